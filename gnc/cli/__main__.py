@@ -1,0 +1,5 @@
+import sys
+
+from gnc.cli import main
+
+sys.exit(main())
