@@ -16,11 +16,11 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/gnc simulate --vessel voyager --dof 6 --tau 1,0.5,0,0,0,0.2 --duration 30 --dt 0.01 \
-		--current 0.05,90 --out $(OUT)/voyager_open_loop.csv --plot $(OUT)/voyager_open_loop.png
+	$(BIN)/gnc verify four-corner --vessel voyager --observer ekf --plots $(OUT)/four_corner \
+		--out $(OUT)/four_corner_log
 
 cross-toolchain:
-	bash scripts/ensure_cross_toolchain.sh || true
+	@bash scripts/ensure_cross_toolchain.sh || echo 'cross toolchain incomplete: the aarch64 parity tests will fail (see above)'
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

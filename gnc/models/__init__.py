@@ -1,6 +1,6 @@
 """Vessel models: parameters, the fleet catalogue, the symbolic model and its integrators."""
 
-from gnc.models import fleet
+from gnc.models import fleet, waves
 from gnc.models.integrators import LinearModel, dynamics_jacobian, linearize, rk4, step_jacobian
 from gnc.models.params import DOF3_INDEX, Restoring, RigidBody, Thruster, VesselParams
 from gnc.models.shoebox import shoebox
@@ -26,4 +26,5 @@ __all__ = [
     "shoebox",
     "simulate",
     "step_jacobian",
+    "waves",
 ]

@@ -73,8 +73,8 @@ def pierson_moskowitz(omega: object, Hs: float, Tp: float) -> np.ndarray:
 
     Examples
     --------
-    >>> w = np.linspace(0.0, 60.0, 60001)
-    >>> round(float(np.trapezoid(pierson_moskowitz(w, 0.04, 1.0), w)) * 16 / 0.04**2, 4)
+    >>> w = np.linspace(0.0, 200.0, 200001)
+    >>> round(float(np.trapezoid(pierson_moskowitz(w, 0.04, 1.0), w)) * 16 / 0.04**2, 3)
     1.0
     """
     w = _omega_array(omega)

@@ -1,0 +1,70 @@
+"""Observers: EKF derived from the vessel model and the nonlinear passive observer.
+
+Symbolic builders (need CasADi): `ekf_functions`, `passive_observer`, `passive_gains`,
+`bundle_functions`. Per-tick wrappers that only need NumPy and a runtime (compiled library or
+CasADi): `Ekf`, `PassiveObserver` in `gnc.observers.filters`. Submodules are imported lazily,
+so ``from gnc.observers.filters import Ekf`` does not import CasADi.
+
+Typical 3 DOF use (motion capture at 50 Hz)::
+
+    from gnc.models import fleet
+    from gnc.observers import make_ekf
+    ekf = make_ekf(fleet.load("voyager"), dt=0.02)      # or runtime=runtime.load(lib.path)
+    ekf.predict(tau)            # every tick, tau = [X, Y, N] commanded [N, N m]
+    ekf.update_pose(z)          # when a pose [x, y, psi] arrives; returns accepted
+    ekf.x_hat, ekf.P            # [x, y, psi, u, v, r], (6, 6)
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    "CasadiCalls",
+    "Ekf",
+    "EkfFunctions",
+    "EkfNoise",
+    "MeasurementWarning",
+    "PassiveGains",
+    "PassiveObserver",
+    "bundle_functions",
+    "cv_filter",
+    "ekf_functions",
+    "load_config",
+    "load_ekf_noise",
+    "make_ekf",
+    "make_passive_observer",
+    "passive_gains",
+    "passive_observer",
+]
+
+_LAZY = {
+    "CasadiCalls": "ekf",
+    "EkfFunctions": "ekf",
+    "ekf_functions": "ekf",
+    "Ekf": "filters",
+    "MeasurementWarning": "filters",
+    "PassiveObserver": "filters",
+    "EkfNoise": "noise",
+    "load_config": "noise",
+    "load_ekf_noise": "noise",
+    "PassiveGains": "passive",
+    "passive_gains": "passive",
+    "passive_observer": "passive",
+    "bundle_functions": "factory",
+    "cv_filter": "baseline",
+    "make_ekf": "factory",
+    "make_passive_observer": "factory",
+}
+
+
+def __getattr__(name: str) -> Any:
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'gnc.observers' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"gnc.observers.{mod}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

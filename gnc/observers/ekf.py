@@ -1,0 +1,297 @@
+"""Extended Kalman filter derived from the vessel model: pure, named CasADi Functions.
+
+State ``x_a = [x; b]``: the model state ``x`` (``[eta; nu]``, 6 or 12) and, optionally, a
+slowly varying load bias ``b`` (3 or 6; force components in NED, moments in body axes)
+entering the model as ``tau_eff = tau + T_b(eta)^T b``, ``T_b = blockdiag(R(Theta), I)``
+(3 DOF: ``R(psi)`` with ``b = [b_N, b_E, b_N_moment]``).
+
+Prediction (one step ``dt`` of the model's RK4 integrator, `gnc.models.rk4`)::
+
+    x_next = rk4(x, tau_eff, nu_c),  b_next = b
+    F_a = [[F + G dtau_eff/dx, G dtau_eff/db], [0, I]],   P_next = F_a P F_a^T + Q
+
+with ``F, G`` from `gnc.models.step_jacobian` (CasADi algorithmic differentiation, no finite
+differences). Update (Joseph form, wrapped angle innovations, NIS gate)::
+
+    y = z - h(x_a) (angles wrapped to (-pi, pi]),  S = H P H^T + R,  K = P H^T S^-1
+    nis = y^T S^-1 y;  accept iff nis <= gate
+    x_a+ = x_a + K y,  P+ = (I - K H) P (I - K H)^T + K R K^T   (rejected: unchanged)
+
+Measurement models: motion-capture pose (3 DOF ``[x, y, psi]``, 6 DOF ``eta``); IMU at the body
+origin, ``[omega; f]`` with specific force ``f = nu_dot_lin + omega x v - R^T [0, 0, g]``
+(3 DOF ``[r, f_x, f_y]``); body velocity ``nu``.
+
+Generated Functions (``v = "ekf"``, or ``"ekf_bias"`` with the bias state)::
+
+    <prefix>_<v>_predict(x, P, tau, nu_c, Q) -> x_next, P_next
+    <prefix>_<v>_update_pose(x, P, z, R, gate) -> x_next, P_next, nis, accepted
+    <prefix>_<v>_update_imu(x, P, z, tau, nu_c, R, gate) -> x_next, P_next, nis, accepted
+    <prefix>_<v>_update_velocity(x, P, z, R, gate) -> x_next, P_next, nis, accepted
+
+``x`` here is ``x_a`` (n = nx + nb), ``P`` and ``Q`` are full (n, n) matrices, ``accepted`` is
+1.0 or 0.0. A gate of ``inf`` disables gating.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from gnc.errors import check_positive
+from gnc.models.integrators import rk4, step_jacobian
+from gnc.models.vessel import R_zyx, VesselModel
+
+__all__ = ["CasadiCalls", "EkfFunctions", "ekf_functions", "nis_gate", "wrap_angle_sx"]
+
+
+def wrap_angle_sx(a: ca.SX) -> ca.SX:
+    """Wrap an angle expression to (-pi, pi] with ``atan2(sin a, cos a)``."""
+    return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+@dataclass(frozen=True)
+class EkfFunctions:
+    """The EKF Functions of one model and step, and their dimensions.
+
+    Attributes
+    ----------
+    predict, update_pose, update_imu, update_velocity : casadi.Function
+        See the module docstring for the ports.
+    transition_jacobian : casadi.Function
+        ``<prefix>_<variant>_transition_jac(x, tau, nu_c) -> F`` (n, n), the ``F_a`` of predict.
+    measurements : dict of casadi.Function
+        ``"pose"``, ``"imu"``, ``"velocity"``: ``<prefix>_<variant>_h_<kind>(x, tau, nu_c)
+        -> h, H`` (the prediction of the measurement and its Jacobian; for checks and tools).
+    n : int
+        Filter state dimension ``nx + nb``.
+    nx, nb : int
+        Model state and bias dimensions.
+    dt : float
+        Prediction step [s].
+    prefix, variant : str
+        Names are ``<prefix>_<variant>_<role>``.
+    """
+
+    predict: ca.Function
+    update_pose: ca.Function
+    update_imu: ca.Function
+    update_velocity: ca.Function
+    transition_jacobian: ca.Function
+    measurements: dict
+    n: int
+    nx: int
+    nb: int
+    dt: float
+    prefix: str
+    variant: str
+
+    @property
+    def functions(self) -> list[ca.Function]:
+        """All four Functions, for a bundle."""
+        return [self.predict, self.update_pose, self.update_imu, self.update_velocity]
+
+
+def _bias_map(model: VesselModel, eta: ca.SX) -> ca.SX:
+    """``T_b(eta)^T``: NED bias -> body load."""
+    if model.dof == 3:
+        c, s = ca.cos(eta[2]), ca.sin(eta[2])
+        return ca.vertcat(ca.horzcat(c, s, 0), ca.horzcat(-s, c, 0), ca.horzcat(0, 0, 1))
+    R = R_zyx(eta[3], eta[4], eta[5])
+    return ca.diagcat(R.T, ca.SX.eye(3))
+
+
+def _update_function(
+    name: str,
+    xa: ca.SX,
+    P: ca.SX,
+    z: ca.SX,
+    h: ca.SX,
+    wrap: tuple[int, ...],
+    extra: list[tuple[str, ca.SX]],
+) -> ca.Function:
+    m = z.shape[0]
+    n = xa.shape[0]
+    R = ca.SX.sym("R", m, m)
+    gate = ca.SX.sym("gate")
+    Ps = 0.5 * (P + P.T)
+    H = ca.jacobian(h, xa)
+    y = z - h
+    for i in wrap:
+        y[i] = wrap_angle_sx(y[i])
+    S = H @ Ps @ H.T + R
+    S = 0.5 * (S + S.T)
+    K = ca.solve(S, H @ Ps).T
+    nis = ca.dot(y, ca.solve(S, y))
+    ok = nis <= gate
+    IKH = ca.SX.eye(n) - K @ H
+    P_j = IKH @ Ps @ IKH.T + K @ R @ K.T
+    P_j = 0.5 * (P_j + P_j.T)
+    x_next = xa + ca.if_else(ok, K @ y, ca.SX.zeros(n))
+    P_next = ca.if_else(ok, P_j, Ps)
+    ins = [("x", xa), ("P", P), ("z", z), *extra, ("R", R), ("gate", gate)]
+    return ca.Function(
+        name,
+        [s for _, s in ins],
+        [x_next, P_next, nis, ca.if_else(ok, 1.0, 0.0)],
+        [k for k, _ in ins],
+        ["x_next", "P_next", "nis", "accepted"],
+    )
+
+
+def ekf_functions(
+    model: VesselModel, *, dt: float = 0.02, bias: bool = False, substeps: int = 1
+) -> EkfFunctions:
+    """Derive the EKF Functions from a vessel model.
+
+    Parameters
+    ----------
+    model : VesselModel
+        3 or 6 DOF model.
+    dt : float
+        Prediction step [s] (the filter rate); the RK4 step uses ``substeps`` sub-steps.
+    bias : bool
+        Augment the state with the slowly varying load bias ``b`` (random walk).
+    substeps : int
+        RK4 sub-steps per prediction.
+
+    Returns
+    -------
+    EkfFunctions
+
+    Examples
+    --------
+    >>> from gnc.models import fleet, VesselModel
+    >>> f = ekf_functions(VesselModel(fleet.load("voyager"), dof=3), dt=0.02)
+    >>> f.predict.name(), f.update_pose.name_in()
+    ('voyager_3dof_ekf_predict', ['x', 'P', 'z', 'R', 'gate'])
+    """
+    dt = check_positive("dt", dt)
+    nx, dof = model.nx, model.dof
+    nb = dof if bias else 0
+    n = nx + nb
+    variant = "ekf_bias" if bias else "ekf"
+    base = f"{model.prefix}_{variant}"
+    step = rk4(model, dt, substeps=substeps)
+    jac = step_jacobian(step)
+
+    xa = ca.SX.sym("x", n)
+    P = ca.SX.sym("P", n, n)
+    tau = ca.SX.sym("tau", dof)
+    nu_c = ca.SX.sym("nu_c", model.ncurrent)
+    Q = ca.SX.sym("Q", n, n)
+    x = xa[0:nx]
+    eta, nu = x[0:dof], x[dof:nx]
+    if bias:
+        b = xa[nx:n]
+        tau_eff = tau + _bias_map(model, eta) @ b
+    else:
+        tau_eff = tau
+    x_next = step(x, tau_eff, nu_c)
+    F, G = jac(x, tau_eff, nu_c)
+    if bias:
+        Fa = ca.vertcat(
+            ca.horzcat(F + G @ ca.jacobian(tau_eff, x), G @ ca.jacobian(tau_eff, b)),
+            ca.horzcat(ca.SX.zeros(nb, nx), ca.SX.eye(nb)),
+        )
+        xa_next = ca.vertcat(x_next, b)
+    else:
+        Fa, xa_next = F, x_next
+    Ps = 0.5 * (P + P.T)
+    P_next = Fa @ Ps @ Fa.T + 0.5 * (Q + Q.T)
+    predict = ca.Function(
+        f"{base}_predict",
+        [xa, P, tau, nu_c, Q],
+        [xa_next, 0.5 * (P_next + P_next.T)],
+        ["x", "P", "tau", "nu_c", "Q"],
+        ["x_next", "P_next"],
+    )
+
+    # Motion-capture pose.
+    z_pose = ca.SX.sym("z", dof)
+    wrap_pose = (2,) if dof == 3 else (3, 5)
+    update_pose = _update_function(f"{base}_update_pose", xa, P, z_pose, eta, wrap_pose, [])
+
+    # IMU at the body origin: angular rate and specific force.
+    nu_dot = model.dynamics(x, tau_eff, nu_c)[dof:nx]
+    if dof == 3:
+        u, v, r = nu[0], nu[1], nu[2]
+        h_imu = ca.vertcat(r, nu_dot[0] - r * v, nu_dot[1] + r * u)
+    else:
+        v_lin, omega = nu[0:3], nu[3:6]
+        R = R_zyx(eta[3], eta[4], eta[5])
+        g_n = ca.DM([0.0, 0.0, model.params.g])
+        f = nu_dot[0:3] + ca.cross(omega, v_lin) - R.T @ g_n
+        h_imu = ca.vertcat(omega, f)
+    z_imu = ca.SX.sym("z", h_imu.shape[0])
+    update_imu = _update_function(
+        f"{base}_update_imu", xa, P, z_imu, h_imu, (), [("tau", tau), ("nu_c", nu_c)]
+    )
+
+    z_vel = ca.SX.sym("z", dof)
+    update_velocity = _update_function(f"{base}_update_velocity", xa, P, z_vel, nu, (), [])
+    transition_jacobian = ca.Function(
+        f"{base}_transition_jac", [xa, tau, nu_c], [Fa], ["x", "tau", "nu_c"], ["F"]
+    )
+    measurements = {
+        k: ca.Function(
+            f"{base}_h_{k}",
+            [xa, tau, nu_c],
+            [h, ca.jacobian(h, xa)],
+            ["x", "tau", "nu_c"],
+            ["h", "H"],
+        )
+        for k, h in (("pose", eta), ("imu", h_imu), ("velocity", nu))
+    }
+    return EkfFunctions(
+        predict=predict,
+        update_pose=update_pose,
+        update_imu=update_imu,
+        update_velocity=update_velocity,
+        transition_jacobian=transition_jacobian,
+        measurements=measurements,
+        n=n,
+        nx=nx,
+        nb=nb,
+        dt=dt,
+        prefix=model.prefix,
+        variant=variant,
+    )
+
+
+def nis_gate(probability: float, m: int) -> float:
+    """NIS gate threshold ``chi2.ppf(probability, m)`` for an m-dimensional measurement."""
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(probability, m))
+
+
+class CasadiCalls:
+    """Minimal stand-in for the runtime call interface backed by CasADi Functions.
+
+    ``calls[name](**inputs) -> dict`` of NumPy arrays shaped as the compiled runtime shapes them
+    (a column ``(n, 1)`` becomes ``(n,)``, a ``(1, 1)`` output a 0-d array). Used when no
+    ``gnc.codegen.casadi_runtime`` is given.
+    """
+
+    def __init__(self, functions: list[ca.Function]) -> None:
+        self._f = {f.name(): f for f in functions}
+
+    def __getitem__(self, name: str) -> Callable[..., dict]:
+        f = self._f[name]
+
+        def call(**inputs: object) -> dict:
+            out = f.call({k: ca.DM(np.asarray(v, dtype=float)) for k, v in inputs.items()})
+            res = {}
+            for k, v in out.items():
+                a = np.array(v)
+                res[k] = (
+                    a.reshape(-1)
+                    if a.shape[1] == 1 and a.shape[0] > 1
+                    else (a.reshape(()) if a.size == 1 else a)
+                )
+            return res
+
+        return call

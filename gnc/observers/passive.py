@@ -1,0 +1,205 @@
+"""Nonlinear passive observer with wave filtering and bias estimation (3 DOF).
+
+Fossen (2021), Handbook of Marine Craft Hydrodynamics and Motion Control, 2nd ed., ch. 13
+(passive observer of Fossen and Strand 1999)::
+
+    xi_dot    = A_w xi + K_1(omega_0) y~
+    eta_dot   = R(psi_y) nu + K_2 y~
+    b_dot     = -T^-1 b + K_3 y~
+    M nu_dot  = -D nu + R(psi_y)^T b + tau + R(psi_y)^T K_4 y~
+    y^ = eta + C_w xi,   y~ = y - y^ (yaw entry wrapped to (-pi, pi])
+
+with the second-order wave model per DOF ``i``
+``A_w = [[0, I], [-Omega^2, -2 Lambda Omega]]``, ``C_w = [0, I]``
+(``Omega = diag(omega_0i)``, ``Lambda = diag(lambda_i)``), ``xi = [xi_1; xi_2]``,
+``eta_w = xi_2``, and the handbook's gains (eq. 13.110-13.112)::
+
+    K_1 = [diag(-2 (zeta_ni - lambda_i) omega_ci / omega_0i); diag(2 omega_0i (zeta_ni - lambda_i))]
+    K_2 = diag(omega_ci)
+    1 / T_i << K_3i / K_4i < omega_0i < omega_ci,   zeta_ni > lambda_i
+
+``K_3`` and ``K_4`` are chosen here inside that rule as ``K_4i = M_ii omega_ci omega_vi``
+(velocity-correction bandwidth ``omega_vi = velocity_ratio * omega_0i``) and
+``K_3i = K_4i bias_ratio omega_0i``. ``M`` and ``D`` are the 3 DOF linear matrices of the model.
+
+Discretisation: classical RK4 over one step ``dt`` with ``y``, ``tau`` and ``R(psi_y)`` held
+constant (zero-order hold). ``valid = 0`` sets ``y~ = 0`` and uses the estimated heading in
+``R`` (dead reckoning on the model).
+
+Generated Function::
+
+    <prefix>_passive_observer(x, y, tau, valid) -> x_next, eta_hat, nu_hat, b_hat, eta_w_hat
+
+``x`` (15,) = ``[xi (6); eta (3); nu (3); b (3)]``, ``b`` in NED (N, N, N m); outputs from
+``x_next``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from gnc.errors import ArgumentError, ParameterError, check_positive
+from gnc.models.params import VesselParams
+from gnc.observers.ekf import wrap_angle_sx
+from gnc.observers.noise import load_config
+
+__all__ = ["PassiveGains", "passive_gains", "passive_observer"]
+
+
+@dataclass(frozen=True)
+class PassiveGains:
+    """Gains and wave model of the passive observer (all per DOF x, y, psi).
+
+    Attributes
+    ----------
+    omega_0, lambda_ : numpy.ndarray
+        Dominant wave frequency [rad/s] and relative damping of the wave model, (3,).
+    K1 : numpy.ndarray
+        (6, 3). ``K2``, ``K3``, ``K4``: (3, 3) diagonal. ``T``: bias time constants [s], (3,).
+    M, D : numpy.ndarray
+        3 DOF inertia and linear damping used by the observer, (3, 3).
+    """
+
+    omega_0: np.ndarray
+    lambda_: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    K4: np.ndarray
+    T: np.ndarray
+    M: np.ndarray
+    D: np.ndarray
+
+
+def _v3(name: str, v: object) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    if a.size == 1:
+        a = np.full(3, float(a[0]))
+    if a.shape != (3,) or np.any(~np.isfinite(a)) or np.any(a <= 0):
+        raise ParameterError(f"{name} must be 3 positive numbers, got {a}")
+    return a
+
+
+def passive_gains(
+    params: VesselParams,
+    *,
+    omega_0: object | None = None,
+    lambda_: object | None = None,
+    zeta_n: object | None = None,
+    omega_c_ratio: float | None = None,
+    velocity_ratio: float | None = None,
+    bias_ratio: float | None = None,
+    T_bias: float | None = None,
+) -> PassiveGains:
+    """Gains from the handbook's tuning rules; unset options come from the data files.
+
+    Raises
+    ------
+    ParameterError
+        The tuning violates ``zeta_n > lambda``, ``omega_c > omega_0`` or
+        ``1/T < K3/K4 < omega_0``.
+    """
+    cfg = load_config(params.name)["passive"]
+    w0 = _v3("omega_0", cfg["omega_0"] if omega_0 is None else omega_0)
+    lam = _v3("lambda_", cfg["lambda"] if lambda_ is None else lambda_)
+    zeta = _v3("zeta_n", cfg["zeta_n"] if zeta_n is None else zeta_n)
+    rc = check_positive(
+        "omega_c_ratio", cfg["omega_c_ratio"] if omega_c_ratio is None else omega_c_ratio
+    )
+    rv = check_positive(
+        "velocity_ratio", cfg["velocity_ratio"] if velocity_ratio is None else velocity_ratio
+    )
+    rb = check_positive("bias_ratio", cfg["bias_ratio"] if bias_ratio is None else bias_ratio)
+    T = check_positive("T_bias", cfg["T_bias"] if T_bias is None else T_bias)
+    if np.any(zeta <= lam):
+        raise ParameterError(f"passivity needs zeta_n > lambda, got zeta_n={zeta}, lambda={lam}")
+    if rc <= 1.0:
+        raise ParameterError(f"passivity needs omega_c > omega_0 (omega_c_ratio > 1), got {rc}")
+    if rb >= 1.0 or 1.0 / T >= rb * float(np.min(w0)):
+        raise ParameterError(
+            f"tuning rule 1/T << K3/K4 < omega_0 violated: K3/K4 = {rb} omega_0, T = {T} s"
+        )
+    wc = rc * w0
+    M, D = params.matrices_3dof()
+    K1 = np.vstack([np.diag(-2.0 * (zeta - lam) * wc / w0), np.diag(2.0 * w0 * (zeta - lam))])
+    K4 = np.diag(np.diag(M) * wc * rv * w0)
+    K3 = K4 @ np.diag(rb * w0)
+    return PassiveGains(
+        omega_0=w0, lambda_=lam, K1=K1, K2=np.diag(wc), K3=K3, K4=K4, T=np.full(3, T), M=M, D=D
+    )
+
+
+def _rot(psi: ca.SX) -> ca.SX:
+    c, s = ca.cos(psi), ca.sin(psi)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def passive_observer(
+    params: VesselParams, *, dt: float = 0.02, gains: PassiveGains | None = None
+) -> ca.Function:
+    """Build ``<name>_3dof_passive_observer`` (see the module docstring for the ports).
+
+    Parameters
+    ----------
+    params : VesselParams
+    dt : float
+        Step [s] (RK4, zero-order hold on ``y``, ``tau``).
+    gains : PassiveGains, optional
+        Default `passive_gains(params)`.
+
+    Examples
+    --------
+    >>> from gnc.models import fleet
+    >>> passive_observer(fleet.load("voyager")).name_out()
+    ['x_next', 'eta_hat', 'nu_hat', 'b_hat', 'eta_w_hat']
+    """
+    dt = check_positive("dt", dt)
+    g = passive_gains(params) if gains is None else gains
+    if not isinstance(g, PassiveGains):
+        raise ArgumentError("gains must be a PassiveGains")
+    if np.max(g.omega_0) * 1.1 * dt > 1.0:
+        raise ArgumentError(f"dt = {dt} s is too long for omega_0 = {np.max(g.omega_0)} rad/s")
+    x = ca.SX.sym("x", 15)
+    y = ca.SX.sym("y", 3)
+    tau = ca.SX.sym("tau", 3)
+    valid = ca.SX.sym("valid")
+    on = valid > 0.5
+    R = _rot(ca.if_else(on, y[2], x[8]))  # measured heading; estimate when dead reckoning
+    Minv = ca.DM(np.linalg.inv(g.M))
+    Aw = np.block(
+        [
+            [np.zeros((3, 3)), np.eye(3)],
+            [-np.diag(g.omega_0**2), -np.diag(2 * g.lambda_ * g.omega_0)],
+        ]
+    )
+    Aw, K1, K2, K3, K4 = (ca.DM(a) for a in (Aw, g.K1, g.K2, g.K3, g.K4))
+    D = ca.DM(g.D)
+    Tinv = ca.DM(1.0 / g.T)
+
+    def f(s: ca.SX) -> ca.SX:
+        xi, eta, nu, b = s[0:6], s[6:9], s[9:12], s[12:15]
+        y_hat = eta + xi[3:6]
+        e = y - y_hat
+        e[2] = wrap_angle_sx(e[2])
+        e = ca.if_else(on, e, ca.SX.zeros(3))
+        xi_dot = Aw @ xi + K1 @ e
+        eta_dot = R @ nu + K2 @ e
+        b_dot = -Tinv * b + K3 @ e
+        nu_dot = Minv @ (-D @ nu + R.T @ b + tau + R.T @ (K4 @ e))
+        return ca.vertcat(xi_dot, eta_dot, nu_dot, b_dot)
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    xn = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function(
+        f"{params.name}_3dof_passive_observer",
+        [x, y, tau, valid],
+        [xn, xn[6:9], xn[9:12], xn[12:15], xn[3:6]],
+        ["x", "y", "tau", "valid"],
+        ["x_next", "eta_hat", "nu_hat", "b_hat", "eta_w_hat"],
+    )

@@ -1,0 +1,384 @@
+"""Scenarios as data: vessel, timing, initial state, reference schedule, disturbances, sensors.
+
+A `Scenario` is a frozen dataclass validated once at construction, so a bad scenario fails
+before the run with a message that names the field. `four_corner` builds the lab's 4-corner
+DP test; `Scenario.from_toml` reads the same fields from a file.
+
+Frames and units: NED basin frame (x north along the basin, y east across it), metres,
+radians, seconds; 3 DOF poses ``[x, y, psi]``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from gnc.errors import ArgumentError
+from gnc.models import fleet
+
+__all__ = [
+    "Basin",
+    "Disturbance",
+    "Goal",
+    "MocapConfig",
+    "Scenario",
+    "four_corner",
+    "four_corner_distinct_headings",
+]
+
+ObserverKind = Literal["ekf", "passive", "truth"]
+OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
+
+
+@dataclass(frozen=True)
+class Basin:
+    """Rectangular basin outline in the NED basin frame [m] (MC-Lab: 32 m x 6.4 m, centred)."""
+
+    x_min: float = -16.0
+    x_max: float = 16.0
+    y_min: float = -3.2
+    y_max: float = 3.2
+
+    def __post_init__(self) -> None:
+        if not (self.x_min < self.x_max and self.y_min < self.y_max):
+            raise ArgumentError(f"basin limits must be increasing, got {self}")
+
+    def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
+        """True if ``(x, y)`` lies inside the outline shrunk by ``margin`` [m]."""
+        return (self.x_min + margin <= x <= self.x_max - margin) and (
+            self.y_min + margin <= y <= self.y_max - margin
+        )
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A DP set-point leg: reach ``eta`` within the tolerances, hold, then go on.
+
+    Parameters
+    ----------
+    eta : tuple of 3 float
+        Target pose ``(x [m], y [m], psi [rad])`` in NED.
+    pos_tol_m : float
+        Position tolerance [m]; positive.
+    yaw_tol_rad : float
+        Heading tolerance [rad]; positive.
+    hold_s : float
+        Time the pose must stay within the tolerances [s].
+    timeout_s : float
+        The leg fails when not completed within this time [s].
+    """
+
+    eta: tuple[float, float, float]
+    pos_tol_m: float = 0.25
+    yaw_tol_rad: float = 0.1
+    hold_s: float = 1.0
+    timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        eta = tuple(float(v) for v in self.eta)
+        if len(eta) != 3 or not all(math.isfinite(v) for v in eta):
+            raise ArgumentError(f"goal eta must be 3 finite numbers (x, y, psi), got {self.eta!r}")
+        object.__setattr__(self, "eta", eta)
+        for name in ("pos_tol_m", "yaw_tol_rad", "timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ArgumentError(f"goal {eta}: {name} must be positive, got {v!r}")
+        if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s < self.timeout_s):
+            raise ArgumentError(
+                f"goal {eta}: hold_s must be in [0, timeout_s), got {self.hold_s!r}"
+            )
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Environmental loads on the plant.
+
+    Parameters
+    ----------
+    current_ned : tuple of 2 float
+        Mean current velocity ``(V_N, V_E)`` [m/s].
+    current_variation : tuple of 2 float
+        Amplitude [m/s] and period [s] of a slow sinusoidal variation of the current speed
+        (``(0, 0)``: constant current).
+    force_ned : tuple of 3 float
+        Constant load ``(X_N, Y_E, N)`` fixed in NED [N, N, N m] (e.g. mean wind/wave drift).
+    random_force_std : tuple of 3 float
+        Standard deviation of a first-order Gauss-Markov body load ``(X, Y, N)`` [N, N, N m].
+    random_force_tau_s : float
+        Correlation time of the random load [s].
+    """
+
+    current_ned: tuple[float, float] = (0.0, 0.0)
+    current_variation: tuple[float, float] = (0.0, 0.0)
+    force_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    random_force_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    random_force_tau_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name, n in (
+            ("current_ned", 2),
+            ("current_variation", 2),
+            ("force_ned", 3),
+            ("random_force_std", 3),
+        ):
+            v = tuple(float(a) for a in getattr(self, name))
+            if len(v) != n or not all(math.isfinite(a) for a in v):
+                raise ArgumentError(f"disturbance.{name} must be {n} finite numbers, got {v!r}")
+            object.__setattr__(self, name, v)
+        if any(s < 0 for s in self.random_force_std):
+            raise ArgumentError("disturbance.random_force_std must be non-negative")
+        amp, period = self.current_variation
+        if amp < 0 or (amp > 0 and period <= 0):
+            raise ArgumentError(
+                "disturbance.current_variation needs amplitude >= 0 and period > 0, "
+                f"got {amp, period}"
+            )
+        if not self.random_force_tau_s > 0:
+            raise ArgumentError("disturbance.random_force_tau_s must be positive")
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Motion-capture pose sensor of the simulation.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate [Hz]; must divide the plant rate.
+    pos_std_m, yaw_std_rad : float
+        White-noise standard deviations [m], [rad].
+    dropout_prob : float
+        Probability that a sample is lost, in [0, 1).
+    latency_s : float
+        Transport delay [s] (a whole number of plant steps).
+    """
+
+    rate_hz: float = 50.0
+    pos_std_m: float = 0.002
+    yaw_std_rad: float = 0.003
+    dropout_prob: float = 0.0
+    latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.rate_hz > 0:
+            raise ArgumentError(f"mocap.rate_hz must be positive, got {self.rate_hz!r}")
+        if self.pos_std_m < 0 or self.yaw_std_rad < 0 or self.latency_s < 0:
+            raise ArgumentError("mocap noise and latency must be non-negative")
+        if not 0 <= self.dropout_prob < 1:
+            raise ArgumentError(f"mocap.dropout_prob must be in [0, 1), got {self.dropout_prob!r}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop verification run, as data.
+
+    Parameters
+    ----------
+    name : str
+        Scenario name (logs, plots).
+    vessel : str
+        Fleet vessel name.
+    goals : tuple of Goal
+        DP legs in order.
+    x0 : tuple of 6 float
+        Initial 3 DOF state ``[x, y, psi, u, v, r]`` (the 6 DOF plant starts level and at rest
+        in heave, roll and pitch).
+    plant_dt : float
+        Plant integration step [s].
+    control_rate_hz : float
+        Controller rate [Hz]; the plant rate ``1 / plant_dt`` must be a whole multiple of it.
+    plant_dof : {3, 6}
+        DOF of the simulated plant (the controller and observer are 3 DOF).
+    observer : {'ekf', 'passive', 'truth'}
+        State estimate fed to the controller.
+    disturbance : Disturbance
+    mocap : MocapConfig
+    basin : Basin
+    seed : int
+        Seed of every random stream of the run.
+    max_duration_s : float or None
+        Hard stop [s]; default: the sum of the legs' timeouts.
+    """
+
+    name: str
+    vessel: str
+    goals: tuple[Goal, ...]
+    x0: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    plant_dt: float = 0.01
+    control_rate_hz: float = 50.0
+    plant_dof: Literal[3, 6] = 6
+    observer: ObserverKind = "ekf"
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    mocap: MocapConfig = field(default_factory=MocapConfig)
+    basin: Basin = field(default_factory=Basin)
+    seed: int = 0
+    max_duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.vessel not in fleet.names():
+            raise ArgumentError(
+                f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"
+            )
+        goals = tuple(self.goals)
+        if not goals or not all(isinstance(g, Goal) for g in goals):
+            raise ArgumentError("a scenario needs at least one Goal")
+        object.__setattr__(self, "goals", goals)
+        for k, g in enumerate(goals):
+            if not self.basin.contains(g.eta[0], g.eta[1]):
+                raise ArgumentError(
+                    f"goal {k} at ({g.eta[0]}, {g.eta[1]}) m lies outside the basin "
+                    f"x in [{self.basin.x_min}, {self.basin.x_max}], "
+                    f"y in [{self.basin.y_min}, {self.basin.y_max}]"
+                )
+        x0 = tuple(float(v) for v in self.x0)
+        if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
+            raise ArgumentError(
+                f"x0 must be 6 finite numbers [x, y, psi, u, v, r], got {self.x0!r}"
+            )
+        object.__setattr__(self, "x0", x0)
+        if not self.basin.contains(x0[0], x0[1]):
+            raise ArgumentError(f"x0 at ({x0[0]}, {x0[1]}) m lies outside the basin")
+        if not (math.isfinite(self.plant_dt) and self.plant_dt > 0):
+            raise ArgumentError(f"plant_dt must be positive, got {self.plant_dt!r}")
+        if not (math.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
+            raise ArgumentError(f"control_rate_hz must be positive, got {self.control_rate_hz!r}")
+        plant_rate = 1.0 / self.plant_dt
+        for label, rate in (
+            ("control_rate_hz", self.control_rate_hz),
+            ("mocap.rate_hz", self.mocap.rate_hz),
+        ):
+            ratio = plant_rate / rate
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+                raise ArgumentError(
+                    f"{label} = {rate} Hz must divide the plant rate {plant_rate:g} Hz "
+                    f"(plant steps per sample = {ratio:.4g} is not a whole number)"
+                )
+        lat_steps = self.mocap.latency_s / self.plant_dt
+        if abs(lat_steps - round(lat_steps)) > 1e-9:
+            raise ArgumentError("mocap.latency_s must be a whole number of plant steps")
+        if self.plant_dof not in (3, 6):
+            raise ArgumentError(f"plant_dof must be one of 3, 6, got {self.plant_dof!r}")
+        if self.observer not in OBSERVERS:
+            raise ArgumentError(
+                f"observer must be one of {', '.join(map(repr, OBSERVERS))}, got {self.observer!r}"
+            )
+        if self.max_duration_s is not None and not (
+            math.isfinite(self.max_duration_s) and self.max_duration_s > 0
+        ):
+            raise ArgumentError(f"max_duration_s must be positive, got {self.max_duration_s!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ArgumentError(f"seed must be a non-negative integer, got {self.seed!r}")
+
+    @property
+    def steps_per_control(self) -> int:
+        """Plant steps per controller tick."""
+        return round(1.0 / (self.plant_dt * self.control_rate_hz))
+
+    @property
+    def control_dt(self) -> float:
+        """Controller period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def duration_s(self) -> float:
+        """Hard stop of the run [s]."""
+        if self.max_duration_s is not None:
+            return self.max_duration_s
+        return float(sum(g.timeout_s for g in self.goals))
+
+    def with_(self, **changes: object) -> Scenario:
+        """A copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable form (stored in every log)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Scenario:
+        """Inverse of `to_dict`; unknown keys raise `ArgumentError`."""
+        data = dict(data)
+        allowed = set(cls.__dataclass_fields__)
+        unknown = set(data) - allowed
+        if unknown:
+            raise ArgumentError(
+                f"unknown scenario keys {sorted(unknown)}; allowed: {sorted(allowed)}"
+            )
+        try:
+            data["goals"] = tuple(Goal(**g) for g in data.get("goals", ()))
+            if "disturbance" in data:
+                data["disturbance"] = Disturbance(**data["disturbance"])
+            if "mocap" in data:
+                data["mocap"] = MocapConfig(**data["mocap"])
+            if "basin" in data:
+                data["basin"] = Basin(**data["basin"])
+        except TypeError as exc:
+            raise ArgumentError(f"bad scenario field: {exc}") from exc
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables)."""
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ArgumentError(f"cannot read scenario file {path}: {exc}") from exc
+        return cls.from_dict(data)
+
+
+#: The lab's 4-corner sequence: corners of a 3 m square centred on the basin origin.
+LAB_FOUR_CORNER = (
+    (-1.5, -1.5, 0.0),
+    (1.5, -1.5, 0.0),
+    (1.5, 1.5, 0.0),
+    (1.5, 1.5, math.radians(45.0)),
+    (-1.5, 1.5, math.radians(45.0)),
+    (-1.5, -1.5, 0.0),
+)
+#: A variant with a distinct heading at every corner.
+DISTINCT_HEADINGS = (
+    (-1.5, -1.5, 0.0),
+    (1.5, -1.5, math.radians(90.0)),
+    (1.5, 1.5, math.radians(180.0)),
+    (-1.5, 1.5, math.radians(-90.0)),
+    (-1.5, -1.5, 0.0),
+)
+
+
+def _corners(
+    name: str, poses: tuple, vessel: str, *, timeout_s: float, **kwargs: object
+) -> Scenario:
+    goals = tuple(Goal(eta=p, timeout_s=timeout_s) for p in poses)
+    x0 = (*poses[0], 0.0, 0.0, 0.0)
+    return Scenario(name=name, vessel=vessel, goals=goals, x0=x0, **kwargs)  # type: ignore[arg-type]
+
+
+def four_corner(vessel: str = "voyager", *, timeout_s: float = 60.0, **kwargs: object) -> Scenario:
+    """The lab's 4-corner DP test (each corner within 0.25 m and 0.1 rad, held 1 s).
+
+    Examples
+    --------
+    >>> s = four_corner("voyager")
+    >>> len(s.goals), s.goals[3].eta[2] > 0.78, s.steps_per_control
+    (6, True, 2)
+    """
+    return _corners("four_corner", LAB_FOUR_CORNER, vessel, timeout_s=timeout_s, **kwargs)
+
+
+def four_corner_distinct_headings(
+    vessel: str = "voyager", *, timeout_s: float = 60.0, **kwargs: object
+) -> Scenario:
+    """The 4-corner test with a distinct heading at every corner (0, 90, 180, -90 deg)."""
+    return _corners(
+        "four_corner_distinct_headings", DISTINCT_HEADINGS, vessel, timeout_s=timeout_s, **kwargs
+    )
+
+
+def as_array(goals: tuple[Goal, ...]) -> np.ndarray:
+    """Goal poses as an array, shape (n_goals, 3)."""
+    return np.array([g.eta for g in goals])
