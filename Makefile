@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(BIN)/gnc verify four-corner --vessel voyager --observer ekf --plots $(OUT)/four_corner \
-		--out $(OUT)/four_corner_log
+		--out $(OUT)/four_corner_log.npz
 
 cross-toolchain:
 	@bash scripts/ensure_cross_toolchain.sh || echo 'cross toolchain incomplete: the aarch64 parity tests will fail (see above)'

@@ -7,6 +7,7 @@ legs on the true pose from the log.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,9 +83,10 @@ class GoalSequencer:
             self._t_start = t
         k = self.leg
         g = self.poses[k]
+        d_psi = (float(eta[2]) - float(g[2]) + math.pi) % (2.0 * math.pi) - math.pi
         inside = (
-            np.hypot(eta[0] - g[0], eta[1] - g[1]) <= self.pos_tol[k]
-            and abs(wrap_angle(eta[2] - g[2])) <= self.yaw_tol[k]
+            math.hypot(float(eta[0]) - float(g[0]), float(eta[1]) - float(g[1])) <= self.pos_tol[k]
+            and abs(d_psi) <= self.yaw_tol[k]
         )
         if not inside:
             self._t_inside = None

@@ -1,0 +1,156 @@
+"""Allocation benchmark: µs per call of the compiled allocators vs skadipy and cvxpy + clarabel.
+
+Run as ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_allocation.py``. Prints, in
+one run, the µs per call of each compiled allocator (C Voyager 3 DOF bundle) through
+`gnc.runtime` and in the C driver loop, of skadipy's MinimumMagnitude reference filter, and of
+the same QP (same polygon) in cvxpy + clarabel (a parametrised problem, re-solved), and the
+ratios against the targets (dynamic >= 20x faster than skadipy, QP >= 100x faster than cvxpy).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cvxpy as cp
+import numpy as np
+
+from gnc import runtime
+from gnc.allocation import bundle_functions, configuration_matrix, layout_meta
+from gnc.allocation.config import QpConfig
+from gnc.allocation.qp import polygon_normals, qp_problem_data
+from gnc.codegen import Bundle, bench_with_driver, build
+from gnc.models import fleet
+
+
+def _per_call(fn, n: int) -> float:
+    fn()
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+def _skadipy(dt: float):
+    import pyquaternion as quat
+    import shapely.geometry as geom
+    import skadipy.allocator.reference_filters as rf
+    import skadipy.safety
+    import skadipy.toolbox
+    from skadipy import actuator, allocator
+
+    ea = {"rate_limit": 0.5, "saturation_limit": 1.0}
+    acts = [
+        actuator.Fixed(
+            position=geom.Point(0.3875, 0.0, 0.0),
+            orientation=quat.Quaternion(axis=[0, 0, 1], angle=np.pi / 2),
+            extra_attributes=dict(ea),
+        ),
+        actuator.Azimuth(position=geom.Point(-0.4574, -0.055, 0.0), extra_attributes=dict(ea)),
+        actuator.Azimuth(position=geom.Point(-0.4574, 0.055, 0.0), extra_attributes=dict(ea)),
+    ]
+    F = allocator.ForceTorqueComponent
+    al = rf.MinimumMagnitude(
+        actuators=acts,
+        force_torque_components=[F.X, F.Y, F.N],
+        gamma=0.1,
+        mu=0.5,
+        rho=0.1,
+        zeta=0.01,
+        time_step=dt,
+        control_barrier_function=skadipy.safety.ControlBarrierFunctionType.ABSOLUTE,
+        derivative=skadipy.toolbox.derivative.ExponentialSmoothing(r=0.1),
+    )
+    al.compute_configuration_matrix()
+    return al
+
+
+def _cvxpy_problem(p, cfg: QpConfig):
+    d = qp_problem_data(p, cfg)
+    normals, _ = polygon_normals(cfg.n_polygon)
+    ap = np.cos(np.pi / cfg.n_polygon)
+    nt, nf = d["B"].shape
+    tau = cp.Parameter(nt)
+    f, s = cp.Variable(nf), cp.Variable(nt)
+    cons, i = [d["B"] @ f - s == tau], 0
+    for t in p.thrusters:
+        fi = f[i : i + t.n_forces]
+        if t.kind == "fixed":
+            cons += [fi >= t.force_min_N, fi <= t.force_max_N]
+        elif t.kind == "vectored":
+            cons += [cp.abs(fi) <= t.force_max_N]
+        else:
+            cons += [normals @ fi <= t.force_max_N * ap]
+        i += t.n_forces
+    obj = 0.5 * cp.sum(cp.multiply(d["w_f"], cp.square(f))) + d["q1"] @ cp.abs(s)
+    obj += 0.5 * cp.sum(cp.multiply(d["q2"], cp.square(s)))
+    return cp.Problem(cp.Minimize(obj), cons), tau
+
+
+def main() -> None:
+    p = fleet.load("voyager")
+    dt = 0.02
+    funcs = bundle_functions(p, dt=dt)
+    lib = build(Bundle("voyager_alloc", funcs, params=p, meta={"layout": layout_meta(p)}))
+    rt = runtime.load(lib.path)
+    tau = np.array([0.8, 0.1, 0.05])
+    ones = np.ones(3)
+    B = configuration_matrix(p)
+
+    # steady states to time from (warm, as in the control loop)
+    states = {}
+    for f in funcs:
+        st = np.zeros(f.size1_in(0))
+        for _ in range(200):
+            args = {"state": st, "tau_cmd": tau, "mask": ones}
+            if "f_pref" in f.name_in():
+                args["f_pref"] = np.zeros(B.shape[1])
+            if "tau_dot" in f.name_in():
+                args.update(tau_dot=np.zeros(3), use_tau_dot=np.zeros(1))
+            st = np.asarray(f.call(args)["state_next"]).ravel()
+        args["state"] = st
+        states[f.name()] = args
+
+    res = {}
+    for name, args in states.items():
+        g = rt[name]
+        res[name] = _per_call(lambda g=g, a=args: g(**a), 5000)
+        try:
+            res[name + " (C loop)"] = (
+                bench_with_driver(lib.directory, name, args, n=20000).best * 1e6
+            )
+        except Exception as exc:
+            print(f"driver bench of {name} unavailable: {exc}")
+
+    al = _skadipy(dt)
+    tau6 = np.zeros((6, 1))
+    tau6[[0, 1, 5], 0] = tau
+    res["skadipy MinimumMagnitude"] = _per_call(lambda: al.allocate(tau6), 3000)
+
+    prob, tau_par = _cvxpy_problem(p, QpConfig(dt=dt))
+    tau_par.value = tau
+    res["cvxpy + clarabel QP"] = _per_call(lambda: prob.solve(solver=cp.CLARABEL), 50)
+
+    print("µs per call (Voyager, 3 DOF, best of 3 runs)")
+    for k, v in res.items():
+        print(f"  {k:45s} {v:10.2f}")
+    dyn = res["voyager_3dof_alloc_dynamic"]
+    qp = res["voyager_3dof_alloc_qp"]
+    print("ratios (runtime call)")
+    print(
+        f"  skadipy / compiled dynamic   {res['skadipy MinimumMagnitude'] / dyn:8.1f}x"
+        "  (target >= 20)"
+    )
+    print(
+        f"  cvxpy / compiled QP          {res['cvxpy + clarabel QP'] / qp:8.1f}x  (target >= 100)"
+    )
+    for k in ("voyager_3dof_alloc_dynamic (C loop)", "voyager_3dof_alloc_qp (C loop)"):
+        if k in res:
+            ref = res["skadipy MinimumMagnitude"] if "dynamic" in k else res["cvxpy + clarabel QP"]
+            print(f"  (C loop) {k.split('_alloc_')[1]:20s} {ref / res[k]:8.1f}x")
+
+
+if __name__ == "__main__":
+    main()

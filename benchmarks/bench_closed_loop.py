@@ -1,0 +1,56 @@
+"""Real-time factor of the whole closed loop (plant 100 Hz, control 50 Hz) on one core.
+
+The 4-corner DP test on C/S Voyager (EKF, noisy motion capture), run through the compiled
+runtime and through the CasADi Functions of the same bundle; prints both real-time factors
+(simulated seconds per wall-clock second) and their ratio, measured in this one run.
+
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_closed_loop.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from gnc import runtime
+from gnc.bundles import vessel_bundle
+from gnc.codegen import build, casadi_runtime
+from gnc.models import fleet
+from sim.loop import run
+from sim.scenario import four_corner
+
+
+def real_time_factor(scenario, rt, repeat: int = 3) -> tuple[float, float]:
+    """Best real-time factor over ``repeat`` runs, and the simulated duration [s]."""
+    best = 0.0
+    sim_s = 0.0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = run(scenario, rt)
+        wall = time.perf_counter() - t0
+        sim_s = float(res.log["t"][-1])
+        best = max(best, sim_s / wall)
+    return best, sim_s
+
+
+def main() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    bundle = vessel_bundle(fleet.load("voyager"))
+    rt = runtime.load(build(bundle).path)
+    crt = casadi_runtime(bundle)
+    full = four_corner("voyager")
+    short = four_corner("voyager", max_duration_s=20.0)
+    rtf_c, sim_c = real_time_factor(full, rt)
+    rtf_s, sim_s = real_time_factor(short, crt, repeat=1)
+    print("closed loop, C/S Voyager 4-corner DP test, plant 100 Hz, control 50 Hz, one core")
+    print(f"  compiled runtime : {rtf_c:9.1f}x real time ({sim_c:.1f} s simulated, best of 3)")
+    print(f"  CasADi Functions : {rtf_s:9.1f}x real time ({sim_s:.1f} s simulated)")
+    print(f"  ratio            : {rtf_c / rtf_s:9.1f}x")
+    print("  target           :    1000.0x real time through the runtime")
+
+
+if __name__ == "__main__":
+    main()

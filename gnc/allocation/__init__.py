@@ -1,0 +1,103 @@
+"""Thrust allocation: layout and ``B``, pseudo-inverse, QP and the dynamic CLF/CBF allocator.
+
+The NumPy-only parts (`layout`, `outputs`, `config`) import without CasADi, so the hardware
+image can use ``gnc.allocation.outputs`` with a compiled bundle; the CasADi builders
+(`pinv_function`, `qp_function`, `dynamic_function`, the wrapper classes and
+`bundle_functions`) are imported on first use.
+
+Generated functions (``prefix = <vessel>_3dof`` for 3 DOF, ``<vessel>`` for 6 DOF; ``nf``
+forces, ``nt`` DOF, ``n_thr`` thrusters, ``mask`` 1 = healthy)::
+
+    <prefix>_alloc_pinv(state[nf], tau_cmd[nt], f_pref[nf], mask[n_thr])
+        -> state_next[nf], f[nf], tau_ach[nt], tau_err[nt], f_unsat[nf]
+    <prefix>_alloc_qp(state[ns_qp], tau_cmd[nt], mask[n_thr])
+        -> state_next[ns_qp], f[nf], tau_ach[nt], tau_err[nt], slack[nt]
+    <prefix>_alloc_dynamic(state[ns_dyn], tau_cmd[nt], tau_dot[nt], use_tau_dot[1], mask[n_thr])
+        -> state_next[ns_dyn], f[nf], tau_ach[nt], tau_err[nt], xi_d[nf]
+
+``tau_err = tau_cmd - tau_ach``; zero states are valid initial states.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from gnc.allocation.config import DynamicConfig, PinvConfig, QpConfig
+from gnc.allocation.layout import configuration_matrix, force_labels, force_slices, layout_meta
+from gnc.allocation.outputs import CommandMapper, commands_from_forces, wrap_angle
+
+__all__ = [
+    "CommandMapper",
+    "DynamicAllocator",
+    "DynamicConfig",
+    "PinvAllocator",
+    "PinvConfig",
+    "QpAllocator",
+    "QpConfig",
+    "bundle_functions",
+    "commands_from_forces",
+    "configuration_matrix",
+    "dynamic_function",
+    "force_labels",
+    "force_slices",
+    "layout_meta",
+    "pinv_function",
+    "qp_function",
+    "wrap_angle",
+]
+
+_LAZY = {
+    "PinvAllocator": "gnc.allocation.pinv",
+    "pinv_function": "gnc.allocation.pinv",
+    "QpAllocator": "gnc.allocation.qp",
+    "qp_function": "gnc.allocation.qp",
+    "DynamicAllocator": "gnc.allocation.dynamic",
+    "dynamic_function": "gnc.allocation.dynamic",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'gnc.allocation' has no attribute {name!r}")
+
+
+def bundle_functions(
+    params: Any,
+    *,
+    dt: float = 0.02,
+    dof: int = 3,
+    pinv: PinvConfig | None = None,
+    qp: QpConfig | None = None,
+    dynamic: DynamicConfig | None = None,
+) -> list:
+    """The allocation artefacts of one vessel for the compiled bundle.
+
+    Parameters
+    ----------
+    params : VesselParams
+        Vessel.
+    dt : float
+        Sample time [s] of the QP rate limits and of the dynamic allocator (ignored for a
+        config given explicitly).
+    dof : {3, 6}
+        DOF set (ignored for a config given explicitly).
+    pinv, qp, dynamic : config, optional
+        Options of each allocator.
+
+    Returns
+    -------
+    list of casadi.Function
+        ``[<prefix>_alloc_pinv, <prefix>_alloc_qp, <prefix>_alloc_dynamic]``; put
+        `layout_meta` ``(params, dof)`` into the manifest for `gnc.allocation.outputs`.
+    """
+    from gnc.allocation.dynamic import dynamic_function
+    from gnc.allocation.pinv import pinv_function
+    from gnc.allocation.qp import qp_function
+
+    return [
+        pinv_function(params, pinv or PinvConfig(dof=dof)),
+        qp_function(params, qp or QpConfig(dof=dof, dt=dt)),
+        dynamic_function(params, dynamic or DynamicConfig(dof=dof, dt=dt)),
+    ]

@@ -1,0 +1,150 @@
+"""Symbolic building blocks shared by the allocators (CasADi SX)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from gnc.allocation.layout import configuration_matrix, force_slices
+from gnc.errors import ArgumentError
+
+__all__ = ["Layout", "clip", "dual_newton", "masked_pinv", "project_box_disc", "project_limits"]
+
+#: Trial step lengths of the dual Newton line search (the best dual value is kept).
+NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
+
+
+def clip(x, lo, hi):
+    """Element-wise ``min(max(x, lo), hi)``."""
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def dual_newton(primal, lmb0, iterations: int):
+    """Maximise a concave dual ``g(lambda)`` by damped (semismooth) Newton steps.
+
+    ``primal(lmb) -> (x, g, grad, curv)``: the primal minimiser (always feasible), the dual
+    value, its gradient and a positive definite curvature model. Each iteration keeps the best
+    of the trial steps `NEWTON_STEPS` (or none), so ``g`` never decreases. Returns
+    ``(lambda, x)``.
+    """
+    lmb = lmb0
+    x, val, grad, curv = primal(lmb)
+    for _ in range(iterations):
+        d = ca.solve(curv, grad)
+        best_l, best_val = lmb, val
+        for alpha in NEWTON_STEPS:
+            lt = lmb + alpha * d
+            _, vt, _, _ = primal(lt)
+            take = vt > best_val
+            best_l = ca.if_else(take, lt, best_l)
+            best_val = ca.if_else(take, vt, best_val)
+        lmb = best_l
+        x, val, grad, curv = primal(lmb)
+    return lmb, x
+
+
+def project_box_disc(p, F, r, rad):
+    """Exact projection of ``p`` (2) onto ``{|v - F|_inf <= r} ∩ {|v| <= rad}`` and its
+    generalised Jacobian (2, 2); ``F`` must lie in both sets."""
+    tol = 1e-12
+
+    def in_disc(q):
+        return ca.sumsqr(q) <= rad**2 * (1.0 + tol) + 1e-300
+
+    def in_box(q):
+        return ca.logic_and(
+            ca.fabs(q[0] - F[0]) <= r * (1.0 + tol), ca.fabs(q[1] - F[1]) <= r * (1.0 + tol)
+        )
+
+    lo, hi = F - r, F + r
+    p_box = clip(p, lo, hi)
+    J_box = ca.diag(ca.logic_and(p > lo, p < hi))
+    n_p = ca.sqrt(ca.sumsqr(p))
+    n = p / (n_p + 1e-300)
+    p_disc = ca.if_else(n_p > rad, rad * n, p)
+    J_disc = ca.if_else(n_p > rad, (rad / (n_p + 1e-300)) * (ca.DM.eye(2) - n @ n.T), ca.DM.eye(2))
+    best, best_d = p_box, ca.inf
+    for axis in (0, 1):
+        other = 1 - axis
+        for side in (-1.0, 1.0):
+            edge = F[axis] + side * r
+            disc = rad**2 - edge**2
+            root = ca.sqrt(ca.fmax(disc, 0.0))
+            for sgn in (-1.0, 1.0):
+                q = [None, None]
+                q[axis] = edge
+                q[other] = sgn * root
+                cand = ca.vertcat(q[0], q[1])
+                ok = ca.logic_and(disc >= 0.0, ca.fabs(q[other] - F[other]) <= r * (1.0 + tol))
+                dist = ca.sumsqr(cand - p)
+                take = ca.logic_and(ok, dist < best_d)
+                best = ca.if_else(take, cand, best)
+                best_d = ca.if_else(take, dist, best_d)
+    zero = ca.DM.zeros(2, 2)
+    v = ca.if_else(in_disc(p_box), p_box, ca.if_else(in_box(p_disc), p_disc, best))
+    J = ca.if_else(in_disc(p_box), J_box, ca.if_else(in_box(p_disc), J_disc, zero))
+    return v, J
+
+
+class Layout:
+    """Numeric layout data of one vessel for one DOF set (built once, read-only)."""
+
+    def __init__(self, params: Any, dof: int, thrust_weight: tuple[float, ...] | None) -> None:
+        self.params = params
+        self.dof = dof
+        self.B = configuration_matrix(params, dof)
+        self.nt, self.nf = self.B.shape
+        self.thrusters = tuple(params.thrusters)
+        self.n_thr = len(self.thrusters)
+        self.slices = force_slices(params)
+        w = np.ones(self.n_thr) if thrust_weight is None else np.asarray(thrust_weight, float)
+        if w.shape != (self.n_thr,):
+            raise ArgumentError(
+                f"thrust_weight must have {self.n_thr} entries (one per thruster), got {w.shape[0]}"
+            )
+        self.w_thr = w
+        self.w_f = np.concatenate([[w[i]] * t.n_forces for i, t in enumerate(self.thrusters)])
+        self.prefix = f"{params.name}_3dof" if dof == 3 else params.name
+
+    def expand(self, per_thruster: ca.SX) -> ca.SX:
+        """Repeat a per-thruster vector to the force vector."""
+        return ca.vertcat(
+            *[ca.repmat(per_thruster[i], t.n_forces, 1) for i, t in enumerate(self.thrusters)]
+        )
+
+
+def masked_pinv(layout: Layout, m_f: ca.SX, reg: float, refinements: int) -> ca.SX:
+    """Weighted, masked pseudo-inverse ``B_W^+ = W_m^-1 B^T (B W_m^-1 B^T)^-1`` as SX.
+
+    ``W_m^-1 = diag(m_f / w)`` (failed forces get zero inverse weight, hence zero force). The
+    inverse is the iterated Tikhonov one, ``K_{j+1} = K_j + K_0 (I - B K_j)`` with
+    ``K_0 = W_m^-1 B^T (B W_m^-1 B^T + eps I)^-1``; it equals ``B_W^+`` to rounding for a
+    full-rank ``B W_m^-1 B^T`` and stays finite (least-squares) when a failure costs rank.
+    """
+    B = ca.DM(layout.B)
+    Winv = ca.diag(m_f / ca.DM(layout.w_f))
+    A = B @ Winv @ B.T
+    eps = reg * float(np.trace(layout.B @ np.diag(1.0 / layout.w_f) @ layout.B.T))
+    K0 = Winv @ B.T @ ca.inv(A + eps * ca.DM.eye(layout.nt))
+    K = K0
+    for _ in range(refinements):
+        K = K + K0 @ (ca.DM.eye(layout.nt) - B @ K)
+    return K
+
+
+def project_limits(layout: Layout, f: ca.SX, m_f: ca.SX, *, shrink: float = 1.0) -> ca.SX:
+    """Project ``f`` onto the actuator limits (clip; azimuth radially onto ``shrink * R``)."""
+    out = []
+    for t, sl in zip(layout.thrusters, layout.slices, strict=True):
+        fi = f[sl.start : sl.stop]
+        if t.kind == "fixed":
+            out.append(ca.fmin(ca.fmax(fi, t.force_min_N), t.force_max_N))
+        elif t.kind == "vectored":
+            out.append(ca.fmin(ca.fmax(fi, -t.force_max_N), t.force_max_N))
+        else:
+            R = shrink * t.force_max_N
+            n = ca.sqrt(ca.sumsqr(fi))
+            out.append(fi * ca.if_else(n > R, R / (n + 1e-300), 1.0))
+    return ca.vertcat(*out) * m_f

@@ -1,0 +1,146 @@
+"""Per-actuator hardware commands from an allocated force vector (NumPy only, no CasADi).
+
+Runs from a layout description alone (`gnc.allocation.layout.layout_meta`, stored in the
+compiled bundle's manifest), so the hardware loop needs neither CasADi nor the fleet files.
+
+- fixed / tunnel: ``{"force": f, "command": f / max_force_N}`` ([N] and the lab's normalised
+  command in ``[command_min, command_max]``);
+- azimuth: ``{"angle": alpha, "force": F, "rotation": d_alpha}``: ``alpha`` in ``(-pi, pi]``
+  [rad] from the body x axis toward starboard, ``F = |(Fx, Fy)|`` [N]; among the angles that
+  realise the force (and, with ``allow_reverse``, the reversed angle with a negative force) the
+  one nearest the previous angle is chosen, so the thruster takes the shorter rotation
+  ``d_alpha`` in ``[-pi, pi]``; a zero force keeps the previous angle;
+- vectored (VSP): ``{"Fx": Fx, "Fy": Fy}`` [N].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+import math
+
+import numpy as np
+
+from gnc.errors import ArgumentError, check_finite, check_shape
+
+__all__ = ["CommandMapper", "commands_from_forces", "wrap_angle"]
+
+#: A planar force below this magnitude [N] keeps the previous azimuth angle.
+ZERO_FORCE_N = 1e-9
+
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
+    """Wrap an angle [rad] into ``(-pi, pi]`` (a float for a scalar, else an array)."""
+    if isinstance(angle, (int, float)) and not isinstance(angle, bool):
+        return _wrap(float(angle))
+    a = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    a = np.where(a <= -np.pi, a + 2.0 * np.pi, a)
+    a = np.where(a == -np.pi, np.pi, a)
+    return float(a) if np.ndim(a) == 0 else a
+
+
+def _wrap(a: float) -> float:
+    """Scalar `wrap_angle` with `math` (same floating-point operations as the array path)."""
+    a = (a + math.pi) % _TWO_PI - math.pi
+    if a <= -math.pi:
+        a += _TWO_PI
+    return math.pi if a == -math.pi else a
+
+
+def _azimuth(fx: float, fy: float, prev: float, allow_reverse: bool) -> tuple[float, float, float]:
+    prev = float(prev)
+    mag = math.hypot(fx, fy)
+    if mag < ZERO_FORCE_N:
+        return _wrap(prev), 0.0, 0.0
+    alpha = math.atan2(fy, fx)
+    d = _wrap(alpha - prev)
+    force = mag
+    if allow_reverse:
+        d_rev = _wrap(alpha + math.pi - prev)
+        if abs(d_rev) < abs(d):
+            d, force = d_rev, -mag
+    return _wrap(prev + d), force, d
+
+
+def commands_from_forces(
+    f: np.ndarray,
+    meta: Mapping[str, Any],
+    previous_angles: Mapping[str, float] | None = None,
+    *,
+    allow_reverse: bool = False,
+) -> dict[str, dict[str, float]]:
+    """Convert the force vector ``f`` into one command dict per actuator.
+
+    Parameters
+    ----------
+    f : array_like, shape (n_forces,)
+        Allocated forces [N], ordered as in ``meta["labels"]``.
+    meta : dict
+        Layout description from `layout_meta` (or the bundle manifest).
+    previous_angles : dict, optional
+        Last commanded angle [rad] per azimuth name (default 0).
+    allow_reverse : bool
+        Allow an azimuth to reverse its thrust (negative ``force``) when that is the shorter
+        rotation.
+
+    Returns
+    -------
+    dict
+        ``{name: command}`` with the command dicts described in the module docstring.
+    """
+    n = int(meta["n_forces"])
+    f = check_finite("f", check_shape("f", f, (n,)))
+    prev = previous_angles or {}
+    fl = f.tolist()
+    out: dict[str, dict[str, float]] = {}
+    for t in meta["thrusters"]:
+        i, kind, name = int(t["index"]), t["kind"], t["name"]
+        if kind == "fixed":
+            out[name] = {
+                "force": fl[i],
+                "command": fl[i] / t.get("max_force_N", t["force_max_N"]),
+            }
+        elif kind == "azimuth":
+            angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
+            out[name] = {"angle": angle, "force": force, "rotation": rot}
+        elif kind == "vectored":
+            out[name] = {"Fx": fl[i], "Fy": fl[i + 1]}
+        else:
+            raise ArgumentError(f"thruster {name}: unknown kind {kind!r} in the layout")
+    return out
+
+
+@dataclass
+class CommandMapper:
+    """Stateful mapper keeping each azimuth's last angle for continuity.
+
+    Parameters
+    ----------
+    meta : dict
+        Layout description (`layout_meta` or the manifest entry).
+    allow_reverse : bool
+        See `commands_from_forces`.
+
+    Examples
+    --------
+    >>> meta = {"n_forces": 2, "thrusters": [{"name": "a", "kind": "azimuth", "index": 0,
+    ...         "force_max_N": 1.0}]}
+    >>> m = CommandMapper(meta)
+    >>> round(m([0.0, 0.5])["a"]["angle"], 6)
+    1.570796
+    """
+
+    meta: Mapping[str, Any]
+    allow_reverse: bool = False
+    angles: dict[str, float] = field(default_factory=dict)
+
+    def __call__(self, f: np.ndarray) -> dict[str, dict[str, float]]:
+        """Commands for ``f``; remembers the azimuth angles for the next call."""
+        cmds = commands_from_forces(f, self.meta, self.angles, allow_reverse=self.allow_reverse)
+        for name, c in cmds.items():
+            if "angle" in c:
+                self.angles[name] = c["angle"]
+        return cmds

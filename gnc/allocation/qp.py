@@ -1,0 +1,375 @@
+"""Constrained QP allocation, solved exactly by a code-generated dual semismooth Newton method.
+
+Problem (forces ``f`` [N], generalised-force slack ``s`` [N, N m])::
+
+    min  1/2 f^T W f + sum_j w_j (q1 |s_j| + 1/2 q2 s_j^2)
+    s.t. B f - s = tau_cmd,   f in C = C_1 x ... x C_n (one convex set per thruster)
+         fixed:    f_min <= f <= f_max
+         vectored: |Fx|, |Fy| <= F_max
+         azimuth:  c_k Fx + s_k Fy <= F_max cos(pi/n),  angle_k = (2k + 1) pi / n
+                   (the inscribed regular n-gon with vertices at 2 pi k / n, n >= 16)
+         rate:     |f - f_prev| <= rate dt          (healthy, rate-limited thrusters)
+         failed:   f = 0
+
+The L1 part of the slack penalty is exact (zero slack whenever the demand is feasible and
+``q1`` exceeds the multipliers); the quadratic part makes the optimum unique otherwise, and
+``w_j`` sets the priority (yaw before surge). ``f_prev`` (from the state) is first projected
+into the limits so the problem is always feasible.
+
+Solver. The problem is strictly convex and separable once the ``nt`` equality constraints are
+dualised. For a multiplier ``lambda`` the Lagrangian minimisers are closed forms:
+``f(lambda) = Proj_C(-W^-1 B^T lambda)`` (per thruster: clip, or the exact projection onto
+the regular polygon through its angular sector, or onto polygon ∩ rate box, whose projection
+is one of the two single-set projections or a vertex of the intersection) and
+``s_j(lambda) = sign(lambda_j) max(|lambda_j| - w_j q1, 0) / (w_j q2)``. The concave dual
+``g(lambda)`` is maximised by damped semismooth Newton steps in the ``nt`` unknowns (generalised
+Hessian ``B J W^-1 B^T + D_s``, a monotone best-of-trials line search), started from the better
+of the previous multiplier (warm start, kept in the state) and the unconstrained one
+``-(B W^-1 B^T)^-1 tau``. The dual function is piecewise quadratic, so Newton terminates on the
+optimum's piece after finitely many steps; the iteration count is fixed (``max_iter``). Every
+iterate ``f(lambda)`` is a projection onto ``C``: the limits and rates hold exactly whatever
+the iteration count, and the result never is NaN. The generated code is a straight-line SX
+graph (no solver library, no status to fail).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from gnc.allocation._core import Layout, clip, project_limits
+from gnc.allocation.config import QpConfig
+from gnc.errors import check_finite, check_shape
+
+__all__ = ["QpAllocator", "polygon_normals", "qp_function", "qp_problem_data"]
+
+#: Relative curvature floor of the Newton model (flat dual directions: saturated, no slack).
+_CURV_FLOOR = 1e-9
+#: Largest multiplier step (|alpha d|_inf) accepted in one iteration.
+_MAX_STEP = 1e15
+#: Kinks crossed by the exact line search of one Newton iteration.
+_WALK = int(__import__('os').environ.get('WALK', '3'))
+#: Relative multiplier step below which the solver stops (the dual optimum is reached).
+_CONVERGED = 1e-13
+
+
+def polygon_normals(n: int) -> tuple[np.ndarray, float]:
+    """Unit outward normals (n, 2) of the inscribed n-gon and its apothem per unit radius."""
+    ang = (2.0 * np.arange(n) + 1.0) * np.pi / n
+    return np.column_stack([np.cos(ang), np.sin(ang)]), float(np.cos(np.pi / n))
+
+
+def qp_problem_data(params: Any, config: QpConfig) -> dict:
+    """Numeric problem data shared by the CasADi build and the cvxpy oracle.
+
+    Returns a dict with ``B``, ``w_f``, ``q1``, ``q2`` (per DOF) and ``lay`` (the `Layout`).
+    """
+    lay = Layout(params, config.dof, config.thrust_weight)
+    prio = np.ones(lay.nt) if config.tau_priority is None else np.asarray(config.tau_priority)
+    return {
+        "lay": lay,
+        "B": lay.B,
+        "w_f": lay.w_f,
+        "q1": config.slack_l1 * prio,
+        "q2": config.slack_quadratic * prio,
+    }
+
+
+def _sector(p, n: int):
+    """Outward normal ``(c, s)`` of the polygon edge whose angular sector contains ``p``."""
+    width = 2.0 * np.pi / n
+    k = ca.floor(ca.atan2(p[1], p[0]) / width)
+    phi = (2.0 * k + 1.0) * (np.pi / n)
+    return ca.cos(phi), ca.sin(phi)
+
+
+def _in_polygon(q, n: int, apo: float, tol: float) -> ca.SX:
+    c, s = _sector(q, n)
+    return c * q[0] + s * q[1] <= apo + tol
+
+
+def project_polygon(p, n: int, R: float):
+    """Exact projection of ``p`` (2) onto the regular n-gon of circumradius ``R`` (vertices at
+    ``2 pi k / n``) and its generalised Jacobian (2, 2).
+
+    The Voronoi region of an edge lies in the edge's angular sector, so the projection is the
+    clip of ``p`` onto the edge of its own sector (a vertex when the clip is active)."""
+    apo, half = R * np.cos(np.pi / n), R * np.sin(np.pi / n)
+    c, s = _sector(p, n)
+    a = c * p[0] + s * p[1]
+    b = -s * p[0] + c * p[1]
+    bc = clip(b, -half, half)
+    q = ca.vertcat(apo * c - bc * s, apo * s + bc * c)
+    t = ca.vertcat(-s, c)
+    inside = a <= apo
+    on_edge = ca.fabs(b) < half
+    J = ca.if_else(inside, ca.DM.eye(2), ca.if_else(on_edge, t @ t.T, ca.DM.zeros(2, 2)))
+    return ca.if_else(inside, p, q), J
+
+
+def project_polygon_box(p, n: int, R: float, F, r):
+    """Exact projection of ``p`` onto polygon ∩ box ``{|v - F|_inf <= r}`` (``F`` inside both)
+    and its generalised Jacobian.
+
+    Either one single-set projection lies in the other set, or constraints of both sets are
+    active at the solution, i.e. it is an intersection of a polygon edge line with a box
+    line (never parallel for the polygon's edge angles ``(2k + 1) pi / n``)."""
+    tol = 1e-12 * (1.0 + R)
+    apo = R * np.cos(np.pi / n)
+    lo, hi = F - r, F + r
+    p_box = clip(p, lo, hi)
+    J_box = ca.diag(ca.logic_and(p > lo, p < hi))
+    p_pol, J_pol = project_polygon(p, n, R)
+    box_ok = ca.logic_and(
+        ca.fabs(p_pol[0] - F[0]) <= r + tol, ca.fabs(p_pol[1] - F[1]) <= r + tol
+    )
+    normals, _ = polygon_normals(n)
+    best, best_d = p_box, ca.inf
+    for c, s in normals:
+        for axis in (0, 1):
+            for side in (-1.0, 1.0):
+                x = F[axis] + side * r
+                y = (apo - (c if axis == 0 else s) * x) / (s if axis == 0 else c)
+                q = ca.vertcat(x, y) if axis == 0 else ca.vertcat(y, x)
+                ok = ca.logic_and(
+                    ca.fabs(y - F[1 - axis]) <= r + tol, _in_polygon(q, n, apo, tol)
+                )
+                dist = ca.sumsqr(q - p)
+                take = ca.logic_and(ok, dist < best_d)
+                best = ca.if_else(take, q, best)
+                best_d = ca.if_else(take, dist, best_d)
+    zero = ca.DM.zeros(2, 2)
+    pol_box = _in_polygon(p_box, n, apo, tol)
+    v = ca.if_else(pol_box, p_box, ca.if_else(box_ok, p_pol, best))
+    J = ca.if_else(pol_box, J_box, ca.if_else(box_ok, J_pol, zero))
+    return v, J
+
+
+def _ratio(num, den):
+    """Step ``alpha >= 0`` at which ``num + alpha den`` (``num <= 0``) reaches 0 (inf if never)."""
+    return ca.if_else(den > 0, ca.fmax(-num, 0.0) / ca.if_else(den > 0, den, 1.0), ca.inf)
+
+
+def _polygon_piece(p, dp, n: int, R: float, normals: np.ndarray):
+    """Projection of ``p`` onto the n-gon, its Jacobian and the step ``alpha`` along ``dp`` at
+    which ``p + alpha dp`` leaves its piece (interior, an edge's strip, a vertex's cone)."""
+    apo, half = R * np.cos(np.pi / n), R * np.sin(np.pi / n)
+    c, s = _sector(p, n)
+    nrm, t = ca.vertcat(c, s), ca.vertcat(-s, c)
+    a, b = ca.dot(nrm, p), ca.dot(t, p)
+    da, db = ca.dot(nrm, dp), ca.dot(t, dp)
+    # interior: first edge line crossed
+    N = ca.DM(normals)
+    a_int = ca.mmin(_ratio(N @ p - apo, N @ dp))
+    # edge strip: back inside, or past an end of the edge
+    a_edge = ca.fmin(_ratio(apo - a, -da), ca.fmin(_ratio(b - half, db), _ratio(-half - b, -db)))
+    # vertex cone at the end b = sg * half: leaves across one of its two normal rays
+    sg = ca.if_else(b >= 0, 1.0, -1.0)
+    v = apo * nrm + sg * half * t
+    phi2 = ca.atan2(s, c) + sg * (2.0 * np.pi / n)
+    t2 = ca.vertcat(-ca.sin(phi2), ca.cos(phi2))
+    d1, d2 = -sg * t, sg * t2
+    u = p - v
+    a_vert = ca.fmin(_ratio(ca.dot(u, d1), ca.dot(dp, d1)), _ratio(ca.dot(u, d2), ca.dot(dp, d2)))
+    inside = a <= apo
+    on_edge = ca.fabs(b) < half
+    q_edge = apo * nrm + b * t
+    q = ca.if_else(inside, p, ca.if_else(on_edge, q_edge, v))
+    J = ca.if_else(inside, ca.DM.eye(2), ca.if_else(on_edge, t @ t.T, ca.DM.zeros(2, 2)))
+    alpha = ca.if_else(inside, a_int, ca.if_else(on_edge, a_edge, a_vert))
+    return q, J, alpha
+
+
+def _interval_piece(p, dp, lo, hi):
+    """Clip of a scalar onto ``[lo, hi]``, its derivative and the step to the next kink."""
+    inside = ca.logic_and(p > lo, p < hi)
+    a_in = ca.fmin(_ratio(p - hi, dp), _ratio(lo - p, -dp))
+    a_out = ca.if_else(p >= hi, _ratio(hi - p, -dp), _ratio(p - lo, dp))
+    return clip(p, lo, hi), inside, ca.if_else(inside, a_in, a_out)
+
+
+def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
+    """Build ``<prefix>_alloc_qp``.
+
+    Ports: ``(state[nz], tau_cmd[nt], mask[n_thr]) -> (state_next[nz], f[nf], tau_ach[nt],
+    tau_err[nt], slack[nt])`` with ``state = [f (nf); s (nt); lambda (nt)]`` (``nz = nf + 2
+    nt``), the last solution: ``f`` are the previous forces of the rate limits, ``lambda`` the
+    multiplier of ``B f - s = tau`` (the warm start). Zeros are a valid initial state.
+    """
+    cfg = config or QpConfig()
+    data = qp_problem_data(params, cfg)
+    lay: Layout = data["lay"]
+    nf, nt, n_poly = lay.nf, lay.nt, cfg.n_polygon
+    nz = nf + 2 * nt
+    normals, apothem = polygon_normals(n_poly)
+    q1, q2, w_f = data["q1"], data["q2"], data["w_f"]
+    B = ca.DM(data["B"])
+    Winv = ca.DM(1.0 / w_f)
+    BWB = data["B"] @ np.diag(1.0 / w_f) @ data["B"].T
+    floor = _CURV_FLOOR * float(np.trace(BWB)) * ca.DM.eye(nt)
+
+    state = ca.SX.sym("state", nz)
+    tau = ca.SX.sym("tau_cmd", nt)
+    mask = ca.SX.sym("mask", lay.n_thr)
+    m_t = clip(mask, 0.0, 1.0) > 0.5
+    m_f = lay.expand(m_t)
+    f_prev = project_limits(lay, state[:nf], m_f, shrink=apothem)
+    lam_prev = state[nf + nt :]
+    rated = [cfg.rate_limits and t.rate_limit_N_s is not None for t in lay.thrusters]
+    backtrack = any(r and t.kind == "azimuth" for r, t in zip(rated, lay.thrusters, strict=True))
+
+    def pieces(lmb, dl):
+        """f(lambda), its Jacobian J (block diagonal), the step along dl to the next kink."""
+        p, dp = -Winv * (B.T @ lmb), -Winv * (B.T @ dl)
+        fs, Js, alpha = [], [], ca.SX(ca.inf)
+        for i, (t, sl) in enumerate(zip(lay.thrusters, lay.slices, strict=True)):
+            pi, di, F = p[sl], dp[sl], f_prev[sl]
+            r = t.rate_limit_N_s * cfg.dt if rated[i] else None
+            if t.kind == "azimuth" and rated[i]:
+                vi, Ji = project_polygon_box(pi, n_poly, t.force_max_N, F, r)
+                ai = ca.SX(ca.inf)  # kinks of polygon ∩ box: found by the backtracking
+            elif t.kind == "azimuth":
+                vi, Ji, ai = _polygon_piece(pi, di, n_poly, t.force_max_N, normals)
+            else:
+                lo = t.force_min_N if t.kind == "fixed" else -t.force_max_N
+                hi = t.force_max_N
+                vs, js, ai = [], [], ca.SX(ca.inf)
+                for k in range(t.n_forces):
+                    lk, hk = (ca.fmax(lo, F[k] - r), ca.fmin(hi, F[k] + r)) if r else (lo, hi)
+                    v, j, a = _interval_piece(pi[k], di[k], lk, hk)
+                    vs, js, ai = [*vs, v], [*js, j], ca.fmin(ai, a)
+                vi, Ji = ca.vertcat(*vs), ca.diag(ca.vertcat(*js))
+            fs.append(ca.if_else(m_t[i], vi, 0.0))
+            Js.append(ca.if_else(m_t[i], Ji, 0.0))
+            alpha = ca.fmin(alpha, ca.if_else(m_t[i], ai, ca.inf))
+        # slack: s_j = sign(l) max(|l| - q1, 0) / q2, kinks at |l_j| = q1_j
+        for j in range(nt):
+            lj, dj = lmb[j], dl[j]
+            a_pos = ca.if_else(lj > 0, _ratio(q1[j] - lj, -dj), _ratio(lj + q1[j], dj))
+            a_dead = ca.fmin(_ratio(lj - q1[j], dj), _ratio(-q1[j] - lj, -dj))
+            alpha = ca.fmin(alpha, ca.if_else(ca.fabs(lj) > q1[j], a_pos, a_dead))
+        return ca.vertcat(*fs), ca.diagcat(*Js), alpha
+
+    def dual(lmb, f):
+        excess = ca.fmax(ca.fabs(lmb) - ca.DM(q1), 0.0)
+        s = ca.sign(lmb) * excess / ca.DM(q2)
+        val = (
+            0.5 * ca.dot(f, ca.DM(w_f) * f)
+            + ca.dot(ca.DM(q1), ca.fabs(s))
+            + 0.5 * ca.dot(ca.DM(q2) * s, s)
+            + ca.dot(lmb, B @ f - s - tau)
+        )
+        return val, B @ f - s - tau, ca.diag((excess > 0) / ca.DM(q2))
+
+    # start: the better of the warm start and the unconstrained multiplier
+    Bm = B @ ca.diag(m_f)
+    lam_unc = -ca.solve(Bm @ ca.diag(Winv) @ Bm.T + floor, tau)
+    zero = ca.DM.zeros(nt)
+    v_warm = dual(lam_prev, pieces(lam_prev, zero)[0])[0]
+    v_unc = dual(lam_unc, pieces(lam_unc, zero)[0])[0]
+    lmb0 = ca.if_else(v_warm > v_unc, lam_prev, lam_unc)
+    args = [state, tau, mask]
+    start = ca.Function("qp_start", args, [lmb0], {"cse": True})
+
+    lmb = ca.SX.sym("lambda", nt)
+    f, J, _ = pieces(lmb, zero)
+    val, grad, D = dual(lmb, f)
+    C = B @ J @ ca.diag(Winv) @ B.T + D
+    d = ca.solve(C + floor, grad)
+    d_inf = ca.mmax(ca.fabs(d))
+    # exact line search along d through up to _WALK kinks of the piecewise quadratic dual
+    acc, done = ca.SX(0.0), d_inf <= 0
+    for _ in range(_WALK):
+        lt = lmb + acc * d
+        ft, Jt, a_kink = pieces(lt, d)
+        _, gt, Dt = dual(lt, ft)
+        slope = ca.dot(d, gt)
+        dCd = ca.dot(d, (B @ Jt @ ca.diag(Winv) @ B.T + Dt) @ d)
+        a_star = ca.if_else(dCd > 1e-300, slope / ca.if_else(dCd > 1e-300, dCd, 1.0), ca.inf)
+        stop = ca.logic_or(slope <= 0, a_star <= a_kink)
+        a_step = ca.if_else(slope <= 0, 0.0, ca.if_else(stop, a_star, a_kink * (1.0 + 1e-9)))
+        a_step = a_step + ca.if_else(stop, 0.0, 1e-10 / (d_inf + 1e-300))
+        acc = ca.if_else(done, acc, acc + a_step)
+        done = ca.logic_or(done, stop)
+    # d = 0 (converged), or no kink and no curvature (impossible for this bounded dual)
+    alpha = ca.if_else(ca.logic_and(acc == acc, acc * d_inf < _MAX_STEP), acc, 0.0)
+    if backtrack:  # polygon ∩ rate box: its kinks are not tracked, keep the best of halvings
+        best_l, best_v = lmb, val
+        for k in range(10):
+            lt = lmb + (0.5**k) * alpha * d
+            vt = dual(lt, pieces(lt, zero)[0])[0]
+            take = ca.logic_and(vt > best_v, best_v == val)
+            best_l = ca.if_else(take, lt, best_l)
+            best_v = ca.if_else(take, vt, best_v)
+        lmb_next = best_l
+    else:
+        lmb_next = lmb + alpha * d
+    step = ca.mmax(ca.fabs(lmb_next - lmb))
+    conv = step <= _CONVERGED * (1.0 + ca.mmax(ca.fabs(lmb)))
+    iterate = ca.Function("qp_iter", [lmb, *args], [lmb_next, conv], {"cse": True})
+    f_out = ca.Function("qp_forces", [lmb, *args], [f], {"cse": True})
+
+    # MX driver: each iteration is evaluated only until the step vanishes (short-circuit)
+    state_m = ca.MX.sym("state", nz)
+    tau_m = ca.MX.sym("tau_cmd", nt)
+    mask_m = ca.MX.sym("mask", lay.n_thr)
+    margs = [state_m, tau_m, mask_m]
+    lm = start(*margs)
+    conv_m = ca.MX(0.0)
+    for _ in range(cfg.max_iter):
+        nxt = iterate(lm, *margs)
+        out = ca.if_else(conv_m, ca.vertcat(lm, conv_m), ca.vertcat(nxt[0], nxt[1]), True)
+        lm, conv_m = out[:nt], out[nt]
+    fm = f_out(lm, *margs)
+    tau_ach = B @ fm
+    err = tau_m - tau_ach
+    return ca.Function(
+        f"{lay.prefix}_alloc_qp",
+        margs,
+        [ca.vertcat(fm, -err, lm), fm, tau_ach, err, -err],
+        ["state", "tau_cmd", "mask"],
+        ["state_next", "f", "tau_ach", "tau_err", "slack"],
+    )
+
+
+class QpAllocator:
+    """Python wrapper of `qp_function`; holds the warm-start state.
+
+    Parameters
+    ----------
+    params : VesselParams
+        Vessel layout.
+    config : QpConfig, optional
+        Options.
+    """
+
+    def __init__(self, params: Any, config: QpConfig | None = None) -> None:
+        self.config = config or QpConfig()
+        self.function = qp_function(params, self.config)
+        self.ns = self.function.size1_in(0)
+        self.nt = self.function.size1_in(1)
+        self.n_thr = self.function.size1_in(2)
+        self.nf = self.function.size1_out(1)
+        self.state = np.zeros(self.ns)
+
+    @property
+    def f(self) -> np.ndarray:
+        """Last allocated force vector [N]."""
+        return self.state[: self.nf].copy()
+
+    def reset(self, f: np.ndarray | None = None) -> None:
+        """Clear the warm start; optionally set the previous forces [N] of the rate limits."""
+        self.state = np.zeros(self.ns)
+        if f is not None:
+            self.state[: self.nf] = check_shape("f", f, (self.nf,))
+
+    def __call__(self, tau_cmd, mask=None) -> dict[str, np.ndarray]:
+        """Allocate ``tau_cmd``; returns ``f``, ``tau_ach``, ``tau_err``, ``slack``."""
+        tau = check_finite("tau_cmd", check_shape("tau_cmd", tau_cmd, (self.nt,)))
+        m = np.ones(self.n_thr) if mask is None else check_shape("mask", mask, (self.n_thr,))
+        out = self.function(state=self.state, tau_cmd=tau, mask=m)
+        res = {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
+        self.state = res.pop("state_next")
+        return res

@@ -1,0 +1,108 @@
+"""The vessel bundle: every run-time artefact of one vessel configuration, in one library.
+
+One place gathers what the simulation harness and the hardware loop load: the plant RK4 steps
+(6 and 3 DOF), the observers, the control laws and the allocators, with the data their NumPy
+wrappers need (thruster layout, EKF noise, rates, gains) in the manifest's ``meta``, so that a
+consumer needs neither CasADi nor the fleet files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import chi2
+
+from gnc import allocation, control, observers
+from gnc.allocation.config import DynamicConfig
+from gnc.allocation.layout import configuration_matrix, layout_meta
+from gnc.codegen import Bundle
+from gnc.design.gains import ControllerGains, default_gains, dumps_gains
+from gnc.errors import ArgumentError, check_positive
+from gnc.models import VesselModel, VesselParams, rk4
+from gnc.observers.noise import load_ekf_noise
+from gnc.tick import OBSERVER_STATE_SIZE, dp_tick_function
+
+__all__ = ["DEFAULT_DYNAMIC_ALLOCATOR", "vessel_bundle"]
+
+#: Dynamic-allocator options of the vessel bundle: a thruster force rate of 2 N/s (full
+#: range of a 1 N lab thruster in 0.5 s; skadipy's 0.5 N/s lags a 50 Hz DP loop so much that
+#: the small, light vessels lose yaw stability), and the CLF regularisation that rate needs
+#: (``U dt < 2 zeta``).
+DEFAULT_DYNAMIC_ALLOCATOR: tuple[tuple[str, float], ...] = (
+    ("default_rate_limit_N_s", 2.0),
+    ("zeta", 0.05),
+)
+
+
+def vessel_bundle(
+    params: VesselParams,
+    *,
+    plant_dt: float = 0.01,
+    control_dt: float = 0.02,
+    gains: ControllerGains | None = None,
+    allocator: tuple[tuple[str, float], ...] = DEFAULT_DYNAMIC_ALLOCATOR,
+) -> Bundle:
+    """Bundle of one vessel: plant, observers, controllers and allocators.
+
+    Parameters
+    ----------
+    params : VesselParams
+    plant_dt : float
+        Plant RK4 step [s] (``<vessel>_rk4_step``, ``<vessel>_3dof_rk4_step``).
+    control_dt : float
+        Controller, observer and allocator sample time [s]; a whole multiple of ``plant_dt``.
+    gains : ControllerGains, optional
+        Default: designed for this vessel by `gnc.design.default_gains`.
+    allocator : tuple of (name, value)
+        Options of the dynamic allocator (`gnc.allocation.DynamicConfig`), besides ``dt``.
+
+    Returns
+    -------
+    Bundle
+        ``meta`` holds ``vessel``, ``display_name``, ``plant_dt``, ``control_dt``,
+        ``layout`` (3 DOF, `gnc.allocation.layout_meta`), ``B6`` (6 DOF configuration matrix),
+        ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``) and ``gains_toml``.
+    """
+    plant_dt = check_positive("plant_dt", plant_dt)
+    control_dt = check_positive("control_dt", control_dt)
+    ratio = control_dt / plant_dt
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ArgumentError(
+            f"control_dt = {control_dt} s must be a whole multiple of plant_dt = {plant_dt} s"
+        )
+    if gains is None:
+        gains = default_gains(params, controller_rate_hz=1.0 / control_dt)
+    functions = [
+        rk4(VesselModel(params, dof=6), plant_dt),
+        rk4(VesselModel(params, dof=3), plant_dt),
+        *observers.bundle_functions(params, dt=control_dt),
+        *control.bundle_functions(params, gains=gains, dt=control_dt),
+        *allocation.bundle_functions(
+            params, dt=control_dt, dynamic=DynamicConfig(dt=control_dt, **dict(allocator))
+        ),
+    ]
+    noise = load_ekf_noise(params, dof=3, dt=control_dt, bias=False)
+    gate = float(chi2.ppf(noise.gate_probability, 3)) if noise.gate_probability < 1 else np.inf
+    by_name = {f.name(): f for f in functions}
+    prefix = f"{params.name}_3dof"
+    functions += [
+        dp_tick_function(by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate)
+        for obs in OBSERVER_STATE_SIZE
+    ]
+    sd0 = np.full(6, 0.1)
+    meta = {
+        "vessel": params.name,
+        "display_name": params.display_name,
+        "plant_dt": plant_dt,
+        "control_dt": control_dt,
+        "layout": layout_meta(params, 3),
+        "B6": configuration_matrix(params, 6).tolist(),
+        "ekf": {
+            "Q": np.asarray(noise.Q).tolist(),
+            "R_pose": np.asarray(noise.R_pose).tolist(),
+            "P0": np.diag(sd0**2).tolist(),
+            "gate_probability": float(noise.gate_probability),
+            "gate": gate if np.isfinite(gate) else None,
+        },
+        "gains_toml": dumps_gains(gains),
+    }
+    return Bundle(params.name, functions, params=params, meta=meta)

@@ -1,0 +1,283 @@
+"""``gnc hardware``: the vessel's fixed-rate loop and the virtual vessel for HIL.
+
+``gnc hardware run --vessel voyager --config hardware/configs/voyager.toml`` runs the loop
+(pose source, command source, stack, PCA9685 or network sink, run log) until SIGINT/SIGTERM
+or ``--duration``; ``gnc hardware virtual-vessel --vessel voyager --config FILE`` runs the
+plant of the compiled bundle behind the same network protocols. ``--set section.key=VALUE``
+(TOML value) overrides single settings, e.g. ``--set loop.pose_wait_s=0.5``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import signal
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gnc.errors import ArgumentError
+
+__all__ = ["register"]
+
+log = logging.getLogger(__name__)
+
+
+def _overrides(items: list[str]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        sec, dot, name = key.partition(".")
+        if not sep or not dot:
+            raise ArgumentError(f"--set needs section.key=value, got {item!r}")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value  # a bare string
+        out.setdefault(sec, {})[name] = parsed
+    return out
+
+
+def _load(args: argparse.Namespace):
+    from hardware.config import default_config_path, load_config
+
+    path = Path(args.config) if args.config else default_config_path(args.vessel)
+    cfg = load_config(path)
+    if cfg.vessel and cfg.vessel != args.vessel:
+        raise ArgumentError(f"config {path} is for vessel {cfg.vessel!r}, not {args.vessel!r}")
+    return cfg.with_overrides(**_overrides(args.set))
+
+
+def _runtime(args: argparse.Namespace):
+    if not args.bundle:
+        return None
+    from gnc import runtime
+
+    return runtime.load(args.bundle)
+
+
+def _specs(cfg, vessel: str, rt=None):
+    if rt is not None and "layout" in rt.meta:
+        from hardware.interfaces import ThrusterSpec
+
+        return [ThrusterSpec.from_layout(e) for e in rt.meta["layout"]["thrusters"]]
+    if all("kind" in t for t in cfg.thrusters.values()):
+        return cfg.thruster_specs(None)
+    from gnc.models import fleet  # needs casadi; give thruster kinds in the config to avoid it
+
+    return cfg.thruster_specs(fleet.load(vessel).thrusters)
+
+
+def _stop_flag() -> list[bool]:
+    flag = [False]
+
+    def handler(signum, frame):
+        flag[0] = True
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return flag
+
+
+def _make_stack(args: argparse.Namespace, specs, dt: float, rt=None):
+    if args.stack == "fake":
+        from hardware.fake import FakeStack
+        from hardware.interfaces import thrust_matrix_3dof
+
+        return FakeStack(thrust_matrix_3dof(specs), dt=dt), {"stack": "hardware.fake.FakeStack"}
+    if rt is None:
+        raise ArgumentError("--stack gnc needs --bundle (the compiled vessel bundle)")
+    from gnc.sequencer import GoalSequencer
+    from gnc.stack import ControlStack
+    from hardware.gnc_stack import GncStackAdapter
+
+    control_dt = float(rt.meta["control_dt"])
+    if abs(control_dt - dt) > 1e-12:
+        raise ArgumentError(f"the bundle's control_dt is {control_dt} s, the loop's period {dt} s")
+    stack = ControlStack(rt, observer=args.observer)
+    meta: dict[str, Any] = {"stack": "gnc.stack.ControlStack", "observer": args.observer}
+    sequencer = None
+    if args.scenario:
+        from sim import scenario as scenarios  # the goal list of a named scenario
+
+        sc = getattr(scenarios, args.scenario)(args.vessel)
+        goals = sc.goals
+        sequencer = GoalSequencer(
+            np.array([g.eta for g in goals]), [g.pos_tol_m for g in goals],
+            [g.yaw_tol_rad for g in goals], [g.hold_s for g in goals],
+            [g.timeout_s for g in goals],
+        )  # fmt: skip
+        meta["scenario"] = sc.to_dict()
+    return GncStackAdapter(stack, sequencer=sequencer), meta
+
+
+def _log_dir(base: str, explicit: str | None, kind: str, vessel: str) -> Path:
+    if explicit:
+        return Path(explicit)
+    stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+    return Path(base) / f"{vessel}_{kind}_{stamp}"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hardware.clock import MonotonicClock, SteppedClock, set_realtime_priority
+    from hardware.config import build_actuator_sink, build_calibration, build_imu, build_pose_source
+    from hardware.interfaces import Command
+    from hardware.loop import HardwareLoop
+    from hardware.netproto import UdpCommandSource
+
+    cfg = _load(args)
+    lc = cfg.loop
+    rt = _runtime(args)
+    specs = _specs(cfg, args.vessel, rt)
+    cal = build_calibration(cfg, specs)
+    stack, stack_meta = _make_stack(args, specs, lc.dt, rt)
+    if rt is not None:
+        stack_meta = {**stack_meta, "bundle_hash": rt.hash, "bundle": str(args.bundle)}
+    hooks = []
+    if cfg["dds"]["enabled"]:
+        from hardware.dds import DdsBridge, use_loopback
+
+        if args.dds_loopback:
+            use_loopback()
+        hooks.append(
+            DdsBridge(
+                cal.names,
+                namespace=cfg["dds"]["namespace"],
+                publish_every=int(cfg["dds"]["publish_every"]),
+            )
+        )
+    eta_ref = np.array([float(v) for v in args.eta_ref.split(",")]) if args.eta_ref else np.zeros(3)
+    initial = Command(mode=args.mode, eta_ref=eta_ref)
+    with contextlib.ExitStack() as opened:  # closes what was opened if a later part fails
+        sink = build_actuator_sink(cfg)
+        opened.callback(sink.close)
+        pose_source = build_pose_source(cfg)
+        opened.callback(pose_source.close)
+        commands = UdpCommandSource(cfg["commands"]["bind"], initial=initial)
+        opened.callback(commands.close)
+        imu = build_imu(cfg)
+        loop = HardwareLoop(
+            stack=stack,
+            calibration=cal,
+            pose_source=pose_source,
+            actuator_sink=sink,
+            config=lc,
+            command_source=commands,
+            imu=imu,
+            clock=SteppedClock() if args.clock == "stepped" else MonotonicClock(),
+            log_path=_log_dir(cfg["loop"]["log_dir"], args.log, "loop", args.vessel),
+            meta={"vessel": args.vessel, "config": cfg.source, **stack_meta},
+            initial_command=initial,
+            hooks=hooks,
+        )
+        flag = _stop_flag()
+        if args.rt_priority and not set_realtime_priority(args.rt_priority):
+            log.warning("SCHED_FIFO %d not permitted; running at normal priority", args.rt_priority)
+        print(f"gnc hardware run: logging to {loop.log_path}", flush=True)
+        done = getattr(stack, "done", False)
+        stats = loop.run(
+            duration_s=args.duration, stop=lambda: flag[0] or getattr(stack, "done", done)
+        )
+        s = stats.summary()
+        print(
+            f"ticks {s['n_ticks']}, overruns {s['n_overruns']}, skipped {s['n_skipped']}, "
+            f"trips {s['n_trips']}, jitter p99 {s['jitter_s']['p99'] * 1e3:.3f} ms, "
+            f"compute p99 {s['compute_s']['p99'] * 1e3:.3f} ms"
+        )
+        return 0
+
+
+def _plant_function(vessel: str, dt: float, kind: str):
+    """The plant step ``<vessel>_3dof_rk4_step`` from the compiled bundle (or casadi)."""
+    from gnc.models import VesselModel, fleet, rk4
+
+    params = fleet.load(vessel)
+    step = rk4(VesselModel(params, dof=3), dt=dt)
+    if kind in ("auto", "compiled"):
+        try:
+            from gnc import runtime
+            from gnc.codegen import Bundle, build
+
+            lib = build(Bundle(name=vessel, functions=(step,), params=params), target="native")
+            rt = runtime.load(lib.path)
+            return rt[step.name()], {"plant": step.name(), "bundle_hash": str(lib.hash)}
+        except ImportError:
+            if kind == "compiled":
+                raise
+            log.warning("gnc.codegen / gnc.runtime unavailable: plant runs as casadi Function")
+    return step, {"plant": step.name(), "bundle_hash": "casadi"}
+
+
+def _virtual_vessel(args: argparse.Namespace) -> int:
+    from hardware.config import build_calibration
+    from hardware.virtual_vessel import RuntimePlant, VirtualVessel
+
+    cfg = _load(args)
+    vv = cfg["virtual_vessel"]
+    rt = _runtime(args)
+    specs = _specs(cfg, args.vessel, rt)
+    cal = build_calibration(cfg, specs)
+    if rt is not None:
+        name = f"{args.vessel}_3dof_rk4_step"
+        fn, plant_dt = rt[name], float(rt.meta.get("plant_dt", vv["plant_dt"]))
+        meta = {"plant": name, "bundle_hash": rt.hash, "bundle": str(args.bundle)}
+    else:
+        plant_dt = float(vv["plant_dt"])
+        fn, meta = _plant_function(args.vessel, plant_dt, args.plant)
+    plant = RuntimePlant(fn, dt=plant_dt, nu_c=np.asarray(vv["nu_c"], float))
+    vessel = VirtualVessel(
+        plant=plant,
+        calibration=cal,
+        x0=np.asarray(vv["x0"], float),
+        actuator_bind=vv["actuator_bind"],
+        pose_target=vv["pose_target"],
+        mode=vv["mode"],
+        dt_loop=cfg.loop.dt,
+        pose_std=tuple(vv["pose_std"]),
+        seed=int(vv["seed"]),
+        log_path=_log_dir(vv["log_dir"], args.log, "vessel", args.vessel),
+        meta={"vessel": args.vessel, **meta},
+    )
+    flag = _stop_flag()
+    print(f"gnc hardware virtual-vessel: listening on {vessel.address}", flush=True)
+    vessel.run(duration_s=args.duration, stop=lambda: flag[0])
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``gnc hardware {run, virtual-vessel}``."""
+    p = subparsers.add_parser("hardware", help="hardware loop, virtual vessel (HIL)")
+    sub = p.add_subparsers(dest="hardware_command", required=True, metavar="ACTION")
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--vessel", required=True, help="fleet name, e.g. voyager")
+        q.add_argument("--config", help="hardware TOML (default: hardware/configs/<vessel>.toml)")
+        q.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+        q.add_argument("--duration", type=float, default=None, help="seconds of loop/plant time")
+        q.add_argument("--log", default=None, help="run-log directory (default: under log_dir)")
+        q.add_argument("--bundle", default=None, help="compiled vessel library (gnc.runtime)")
+
+    r = sub.add_parser("run", help="the fixed-rate loop")
+    common(r)
+    r.add_argument("--stack", choices=("gnc", "fake"), default="gnc",
+                   help="gnc: gnc.stack.ControlStack on --bundle; fake: tests only")  # fmt: skip
+    r.add_argument("--observer", choices=("ekf", "passive"), default="ekf")
+    r.add_argument("--scenario", default=None,
+                   help="goal sequence of a sim.scenario factory, e.g. four_corner")  # fmt: skip
+    r.add_argument("--clock", choices=("real", "stepped"), default="real",
+                   help="stepped: faster than real time (HIL lock-step)")  # fmt: skip
+    r.add_argument("--mode", default="idle", help="initial controller mode")
+    r.add_argument("--eta-ref", default=None, help="initial set-point x,y,psi [m, m, rad]")
+    r.add_argument("--dds-loopback", action="store_true", help="Cyclone DDS on lo only")
+    r.add_argument("--rt-priority", type=int, default=0,
+                   help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
+    r.set_defaults(func=_run)
+
+    v = sub.add_parser("virtual-vessel", help="plant behind the network protocols (HIL)")
+    common(v)
+    v.add_argument("--plant", choices=("auto", "compiled", "casadi"), default="auto")
+    v.set_defaults(func=_virtual_vessel)

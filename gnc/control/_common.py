@@ -1,0 +1,58 @@
+"""Shared pieces of the run-time control laws: symbolic helpers and the stateful wrapper."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import casadi as ca
+import numpy as np
+
+from gnc.errors import check_finite, check_shape
+
+__all__ = ["Rz", "Stateful", "ssa", "wrap_angle"]
+
+
+def ssa(angle: ca.SX) -> ca.SX:
+    """Smallest signed angle: ``angle`` wrapped to ``[-pi, pi]`` (symbolic, any shape)."""
+    return ca.atan2(ca.sin(angle), ca.cos(angle))
+
+
+def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
+    """NumPy smallest signed angle in ``[-pi, pi]``."""
+    return np.arctan2(np.sin(angle), np.cos(angle))
+
+
+def Rz(psi: ca.SX) -> ca.SX:
+    """3 DOF rotation ``R(psi)`` (body -> NED) acting on ``[x, y, psi]``."""
+    c, s = ca.cos(psi), ca.sin(psi)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+class Stateful:
+    """Holds the state array of one pure stateful Function and calls it by port name.
+
+    Parameters
+    ----------
+    function : casadi.Function or callable
+        A casadi Function, or a compiled runtime entry (``rt["<name>"]``) with the same ports:
+        called with keyword arguments, returns a mapping of output name to array.
+    state_name : str
+        Name of the state input; the output ``<state_name>_next`` replaces it after each call.
+    state0 : array_like
+        Initial state.
+    """
+
+    def __init__(self, function: Callable[..., Mapping], state_name: str, state0: object) -> None:
+        self.function = function
+        self.state_name = state_name
+        n = len(np.asarray(state0, dtype=float).ravel())
+        self.state = check_finite(state_name, check_shape(state_name, state0, (n,))).copy()
+
+    def call(self, **inputs: object) -> dict[str, np.ndarray]:
+        """Call the function with the held state, advance it, return the other outputs."""
+        kwargs = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+        kwargs[self.state_name] = self.state
+        out = self.function(**kwargs)
+        res = {k: np.array(v, dtype=float).ravel() for k, v in out.items()}
+        self.state = res.pop(f"{self.state_name}_next")
+        return res

@@ -1,0 +1,126 @@
+"""PNG plots of a closed-loop run, drawn from its log alone.
+
+- ``trajectory.png``: the track in the basin (x-y, basin outline, goals, headings).
+- ``errors.png``: position, yaw and velocity errors against time (vs reference and vs goal).
+- ``thrusters.png``: allocated thruster forces and azimuth angles against time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from gnc.sequencer import wrap_angle
+
+__all__ = ["plot_run"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _trajectory(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> None:
+    scen = meta["scenario"]
+    basin = scen["basin"]
+    x = np.asarray(log["x"])
+    eta_d = np.asarray(log["eta_d"])
+    fig, ax = plt.subplots(figsize=(12, 4.2))
+    bx = [basin["y_min"], basin["y_max"], basin["y_max"], basin["y_min"], basin["y_min"]]
+    by = [basin["x_min"], basin["x_min"], basin["x_max"], basin["x_max"], basin["x_min"]]
+    # Basin long axis (north, x) drawn horizontally.
+    ax.plot(by, bx, "k-", lw=1.5, label="basin (32 m x 6.4 m)")
+    ax.plot(eta_d[:, 0], eta_d[:, 1], "--", color="tab:orange", lw=1, label="reference eta_d")
+    ax.plot(x[:, 0], x[:, 1], color="tab:blue", lw=1.2, label="vessel")
+    for k, g in enumerate(scen["goals"]):
+        gx, gy, gpsi = g["eta"]
+        ax.add_patch(plt.Circle((gx, gy), g["pos_tol_m"], fill=False, color="tab:green", lw=0.8))
+        ax.annotate(f"{k}", (gx, gy), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        ax.arrow(gx, gy, 0.3 * np.cos(gpsi), 0.3 * np.sin(gpsi), head_width=0.06, color="tab:green")
+    step = max(1, x.shape[0] // 40)
+    ax.quiver(
+        x[::step, 0],
+        x[::step, 1],
+        np.cos(x[::step, 2]),
+        np.sin(x[::step, 2]),
+        angles="xy",
+        scale=40,
+        width=0.002,
+        color="tab:blue",
+    )
+    ax.set_xlabel("north x [m]")
+    ax.set_ylabel("east y [m]")
+    ax.set_aspect("equal")
+    ax.invert_yaxis()  # NED: east (y) points down the page when north points right
+    ax.set_title(f"{meta.get('vessel_display_name', scen['vessel'])}: {scen['name']}")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
+    t = np.asarray(log["t"])
+    x = np.asarray(log["x"])
+    eta_d = np.asarray(log["eta_d"])
+    nu_d = np.asarray(log["nu_d"])
+    goal = np.asarray(log["goal"])
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    axes[0].plot(t, np.hypot(*(x[:, :2] - eta_d[:, :2]).T), label="vs reference")
+    axes[0].plot(t, np.hypot(*(x[:, :2] - goal[:, :2]).T), alpha=0.6, label="vs goal")
+    axes[0].set_ylabel("position error [m]")
+    axes[1].plot(t, np.degrees(wrap_angle(x[:, 2] - eta_d[:, 2])), label="vs reference")
+    axes[1].plot(t, np.degrees(wrap_angle(x[:, 2] - goal[:, 2])), alpha=0.6, label="vs goal")
+    axes[1].set_ylabel("yaw error [deg]")
+    axes[2].plot(t, np.hypot(*(x[:, 3:5] - nu_d[:, :2]).T), label="vs reference")
+    axes[2].set_ylabel("velocity error [m/s]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _thrusters(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> None:
+    t = np.asarray(log["t"])
+    f = np.asarray(log["f"])
+    labels = meta.get("force_labels") or [f"f{i}" for i in range(f.shape[1])]
+    has_angles = "alpha" in log and np.asarray(log["alpha"]).size > 0
+    fig, axes = plt.subplots(2 if has_angles else 1, 1, figsize=(10, 6), sharex=True, squeeze=False)
+    for i in range(f.shape[1]):
+        axes[0, 0].plot(t, f[:, i], label=labels[i])
+    axes[0, 0].set_ylabel("force [N]")
+    axes[0, 0].legend(fontsize=8, ncol=3)
+    axes[0, 0].grid(True)
+    if has_angles:
+        alpha = np.asarray(log["alpha"])
+        names = meta.get("azimuth_names") or [f"azimuth {i}" for i in range(alpha.shape[1])]
+        for i in range(alpha.shape[1]):
+            axes[1, 0].plot(t, np.degrees(alpha[:, i]), label=names[i])
+        axes[1, 0].set_ylabel("azimuth angle [deg]")
+        axes[1, 0].legend(fontsize=8)
+        axes[1, 0].grid(True)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_run(log: Mapping[str, np.ndarray], meta: dict, directory: str | Path) -> list[Path]:
+    """Write the three PNGs of a run into ``directory``; return their paths."""
+    plt = _pyplot()
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = [d / "trajectory.png", d / "errors.png", d / "thrusters.png"]
+    _trajectory(plt, log, meta, paths[0])
+    _errors(plt, log, paths[1])
+    _thrusters(plt, log, meta, paths[2])
+    return paths

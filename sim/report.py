@@ -1,0 +1,88 @@
+"""Text tables of run metrics, beside the testbed paper's published 4-corner figures."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from sim.metrics import ErrorMetrics, RunMetrics
+
+__all__ = ["PUBLISHED_VOYAGER", "legs_table", "metrics_table", "summary_table"]
+
+#: Published 4-corner DP results for C/S Voyager (Gezer et al., testbed paper).
+PUBLISHED_VOYAGER = {
+    "simulation": {"position_rmse_m": 0.062, "yaw_rmse_deg": 0.439, "velocity_rmse_m_s": 0.031},
+    "basin": {"position_rmse_m": 0.180, "yaw_rmse_deg": 4.295, "velocity_rmse_m_s": 0.036},
+}
+
+_ROWS = (
+    ("position RMSE [m]", "position_rmse_m", "{:.4f}"),
+    ("yaw RMSE [deg]", "yaw_rmse_deg", "{:.3f}"),
+    ("velocity RMSE [m/s]", "velocity_rmse_m_s", "{:.4f}"),
+    ("position IAE [m s]", "position_iae_m_s", "{:.3f}"),
+    ("yaw IAE [deg s]", "yaw_iae_deg_s", "{:.2f}"),
+    ("max position error [m]", "position_max_m", "{:.4f}"),
+    ("max yaw error [deg]", "yaw_max_deg", "{:.3f}"),
+    ("max velocity error [m/s]", "velocity_max_m_s", "{:.4f}"),
+)
+
+
+def metrics_table(m: RunMetrics, *, vessel: str) -> str:
+    """Error metrics against the reference trajectory and against the goals, with the paper's."""
+    pub = PUBLISHED_VOYAGER if vessel == "voyager" else None
+    head = f"{'metric':<26}{'vs reference':>14}{'vs goal':>12}"
+    if pub:
+        head += f"{'paper sim':>12}{'paper basin':>13}"
+    lines = [head, "-" * len(head)]
+    for label, key, fmt in _ROWS:
+        ref, goal = fmt.format(getattr(m.vs_reference, key)), fmt.format(getattr(m.vs_goal, key))
+        row = f"{label:<26}{ref:>14}{goal:>12}"
+        if pub:
+            ps = pub["simulation"].get(key)
+            pb = pub["basin"].get(key)
+            ps = "" if ps is None else fmt.format(ps)
+            pb = "" if pb is None else fmt.format(pb)
+            row += f"{ps:>12}{pb:>13}"
+        lines.append(row)
+    lines.append(f"{'thrust impulse [N s]':<26}{m.thrust_impulse_N_s:>14.2f}")
+    lines.append(f"{'mean total thrust [N]':<26}{m.mean_total_thrust_N:>14.3f}")
+    lines.append(f"{'duration [s]':<26}{m.duration_s:>14.2f}")
+    if pub:
+        lines.append(
+            "The published figures are tracking errors against the reference-filter trajectory\n"
+            "(the 'vs reference' column); 'vs goal' measures the distance to the corner poses,\n"
+            "which is dominated by the planned transit between corners."
+        )
+    return "\n".join(lines)
+
+
+def legs_table(m: RunMetrics) -> str:
+    """One line per leg: goal, times, settling time, pass/fail (on the true pose)."""
+    lines = [
+        f"{'leg':>3}  {'goal x, y [m], psi [deg]':<28}{'start [s]':>10}{'end [s]':>9}"
+        f"{'settle [s]':>11}  result"
+    ]
+    for leg in m.legs:
+        gx, gy, gpsi = leg.goal
+        settle = "-" if leg.settling_time_s is None else f"{leg.settling_time_s:.2f}"
+        lines.append(
+            f"{leg.index:>3}  {f'{gx:+.2f}, {gy:+.2f}, {np.degrees(gpsi):+.1f}':<28}"
+            f"{leg.t_start:>10.2f}{leg.t_end:>9.2f}{settle:>11}  {'PASS' if leg.passed else 'FAIL'}"
+        )
+    return "\n".join(lines)
+
+
+def _field(e: ErrorMetrics, key: str) -> float:
+    return float(getattr(e, key))
+
+
+def summary_table(runs: Sequence[RunMetrics]) -> str:
+    """Mean and worst of each metric (vs reference) over seeded runs, and the pass count."""
+    lines = [f"{'metric (vs reference)':<26}{'mean':>12}{'worst':>12}", "-" * 50]
+    for label, key, fmt in _ROWS:
+        v = np.array([_field(r.vs_reference, key) for r in runs])
+        lines.append(f"{label:<26}{fmt.format(v.mean()):>12}{fmt.format(v.max()):>12}")
+    n_pass = sum(r.passed for r in runs)
+    lines.append(f"runs passed: {n_pass} / {len(runs)}")
+    return "\n".join(lines)
