@@ -15,7 +15,7 @@ import cvxpy as cp
 import numpy as np
 
 from gnc import runtime
-from gnc.allocation import bundle_functions, configuration_matrix, layout_meta
+from gnc.allocation import CommandMapper, bundle_functions, configuration_matrix, layout_meta
 from gnc.allocation.config import QpConfig
 from gnc.allocation.qp import polygon_normals, qp_problem_data
 from gnc.codegen import Bundle, bench_with_driver, build
@@ -124,6 +124,32 @@ def main() -> None:
         except Exception as exc:
             print(f"driver bench of {name} unavailable: {exc}")
 
+    # QP on random feasible / infeasible demands (state carried: each call warm-started from
+    # an unrelated previous demand, the hard case for the warm start)
+    rng = np.random.default_rng(0)
+    taus = rng.uniform(-1, 1, (2000, 3)) * np.array([3.0, 1.5, 0.8])
+    g_qp = rt["voyager_3dof_alloc_qp"]
+    st = np.zeros(funcs[1].size1_in(0))
+    t0 = time.perf_counter()
+    for t in taus:
+        st = g_qp(state=st, tau_cmd=t, mask=ones)["state_next"].copy()
+    res["voyager_3dof_alloc_qp (random demands)"] = (time.perf_counter() - t0) / len(taus) * 1e6
+    # dynamic allocator on a moving demand (transient, line searches active)
+    g_dyn = rt["voyager_3dof_alloc_dynamic"]
+    st = np.zeros(funcs[2].size1_in(0))
+    zeros3, zero1 = np.zeros(3), np.zeros(1)
+    t0 = time.perf_counter()
+    for k in range(5000):
+        tk = np.array([np.sin(0.01 * k), 0.5 * np.cos(0.013 * k), 0.1 * np.sin(0.007 * k)])
+        st = g_dyn(state=st, tau_cmd=tk, tau_dot=zeros3, use_tau_dot=zero1, mask=ones)[
+            "state_next"
+        ].copy()
+    res["voyager_3dof_alloc_dynamic (moving demand)"] = (time.perf_counter() - t0) / 5000 * 1e6
+
+    mapper = CommandMapper(layout_meta(p))
+    f_cmd = np.array([0.2, 0.3, -0.4, -0.1, 0.5])
+    res["CommandMapper (NumPy-only outputs)"] = _per_call(lambda: mapper(f_cmd), 5000)
+
     al = _skadipy(dt)
     tau6 = np.zeros((6, 1))
     tau6[[0, 1, 5], 0] = tau
@@ -146,6 +172,12 @@ def main() -> None:
     print(
         f"  cvxpy / compiled QP          {res['cvxpy + clarabel QP'] / qp:8.1f}x  (target >= 100)"
     )
+    print(
+        f"  cvxpy / compiled QP, random  "
+        f"{res['cvxpy + clarabel QP'] / res['voyager_3dof_alloc_qp (random demands)']:8.1f}x"
+    )
+    moving = res["voyager_3dof_alloc_dynamic (moving demand)"]
+    print(f"  skadipy / dynamic, moving    {res['skadipy MinimumMagnitude'] / moving:8.1f}x")
     for k in ("voyager_3dof_alloc_dynamic (C loop)", "voyager_3dof_alloc_qp (C loop)"):
         if k in res:
             ref = res["skadipy MinimumMagnitude"] if "dynamic" in k else res["cvxpy + clarabel QP"]

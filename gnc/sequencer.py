@@ -41,6 +41,10 @@ class GoalSequencer:
         Goal poses ``[x, y, psi]`` [m, m, rad], NED.
     pos_tol_m, yaw_tol_rad, hold_s, timeout_s : array_like, shape (n,)
         Per-leg tolerances [m], [rad], hold time [s] and timeout [s].
+    pos_margin_m, yaw_margin_rad : float
+        Confidence margins [m], [rad]: the pose counts as inside only when it is within the
+        tolerance shrunk by the margin, so that a decision taken on an estimate (error of
+        the order of the margin) also holds for the true pose.
 
     Notes
     -----
@@ -49,7 +53,17 @@ class GoalSequencer:
     `done` is True and the last goal is held.
     """
 
-    def __init__(self, poses, pos_tol_m, yaw_tol_rad, hold_s, timeout_s) -> None:
+    def __init__(
+        self,
+        poses,
+        pos_tol_m,
+        yaw_tol_rad,
+        hold_s,
+        timeout_s,
+        *,
+        pos_margin_m: float = 0.0,
+        yaw_margin_rad: float = 0.0,
+    ) -> None:
         self.poses = check_shape("poses", poses, (None, 3))
         n = self.poses.shape[0]
         if n == 0:
@@ -60,6 +74,15 @@ class GoalSequencer:
         self.timeout = np.broadcast_to(np.asarray(timeout_s, float), (n,)).copy()
         if np.any(self.pos_tol <= 0) or np.any(self.yaw_tol <= 0) or np.any(self.timeout <= 0):
             raise ArgumentError("tolerances and timeouts must be positive")
+        if not (
+            0 <= pos_margin_m < self.pos_tol.min() and 0 <= yaw_margin_rad < self.yaw_tol.min()
+        ):
+            raise ArgumentError(
+                f"margins must be non-negative and below the tolerances, got {pos_margin_m} m, "
+                f"{yaw_margin_rad} rad"
+            )
+        self.pos_inside = self.pos_tol - pos_margin_m
+        self.yaw_inside = self.yaw_tol - yaw_margin_rad
         self.leg = 0
         self.results: list[LegResult] = []
         self._t_start: float | None = None
@@ -85,8 +108,9 @@ class GoalSequencer:
         g = self.poses[k]
         d_psi = (float(eta[2]) - float(g[2]) + math.pi) % (2.0 * math.pi) - math.pi
         inside = (
-            math.hypot(float(eta[0]) - float(g[0]), float(eta[1]) - float(g[1])) <= self.pos_tol[k]
-            and abs(d_psi) <= self.yaw_tol[k]
+            math.hypot(float(eta[0]) - float(g[0]), float(eta[1]) - float(g[1]))
+            <= self.pos_inside[k]
+            and abs(d_psi) <= self.yaw_inside[k]
         )
         if not inside:
             self._t_inside = None

@@ -161,6 +161,10 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         [g.yaw_tol_rad for g in goals],
         [g.hold_s for g in goals],
         [g.timeout_s for g in goals],
+        # The sequencer decides on the estimate; a 3-sigma margin of the motion-capture noise
+        # makes its decision hold for the true pose too (none for the 'truth' observer).
+        pos_margin_m=0.0 if scenario.observer == "truth" else 3.0 * mc.pos_std_m,
+        yaw_margin_rad=0.0 if scenario.observer == "truth" else 3.0 * mc.yaw_std_rad,
     )
     n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
     chans = _channels(stack.n_f, len(stack.azimuth_names))

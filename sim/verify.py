@@ -11,8 +11,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
+
 from gnc import runtime
+from gnc.runlog import RunLog
 from sim.loop import RunResult, run
+from sim.metrics import compute_metrics
 from sim.scenario import Scenario
 
 __all__ = ["Backend", "build_vessel_library", "load_backend", "run_many", "run_one"]
@@ -63,9 +67,17 @@ def run_one(
     return run(scenario, load_backend(scenario, backend, library), progress=progress)
 
 
-def _worker(args: tuple[Scenario, str]) -> RunResult:
+def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
+    """Run in a pool process; return the log as plain (picklable) arrays, units and meta."""
     scenario, library = args
-    return run(scenario, runtime.load(Path(library)))
+    log = run(scenario, runtime.load(Path(library))).log
+    return {k: np.asarray(v) for k, v in log.data.items()}, dict(log.units), dict(log.meta)
+
+
+def _result(parts: tuple[dict, dict, dict]) -> RunResult:
+    arrays, units, meta = parts
+    log = RunLog.from_arrays(arrays, units, meta=meta)
+    return RunResult(log=log, metrics=compute_metrics(log, meta["scenario"]["goals"]))
 
 
 def run_many(
@@ -76,7 +88,7 @@ def run_many(
     library = build_vessel_library(s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt)
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
-        return [_worker(w) for w in work]
+        return [_result(_worker(w)) for w in work]
     results: list[RunResult] = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         it = pool.map(_worker, work)
@@ -84,5 +96,5 @@ def run_many(
             from tqdm import tqdm
 
             it = tqdm(it, total=len(work), unit="run")
-        results.extend(it)
+        results.extend(_result(parts) for parts in it)
     return results

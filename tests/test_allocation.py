@@ -136,6 +136,48 @@ def test_azimuth_angle_wrapping_and_shorter_rotation() -> None:
         commands_from_forces(np.zeros(3), meta)
 
 
+def _azimuth_reference(fx, fy, prev, allow_reverse):
+    """Independent NumPy (array-path) azimuth command: nearest realising angle to ``prev``."""
+
+    def wrap(a):
+        a = np.mod(np.asarray(a, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+        return float(np.where(a <= -np.pi, a + 2.0 * np.pi, a))
+
+    mag = float(np.hypot(fx, fy))
+    if mag < 1e-9:
+        return wrap(prev), 0.0, 0.0
+    alpha = float(np.arctan2(fy, fx))
+    d, force = wrap(alpha - prev), mag
+    if allow_reverse and abs(wrap(alpha + np.pi - prev)) < abs(d):
+        d, force = wrap(alpha + np.pi - prev), -mag
+    return wrap(prev + d), force, d
+
+
+@pytest.mark.parametrize("allow_reverse", [False, True])
+def test_command_mapper_scalar_path_matches_numpy(allow_reverse: bool) -> None:
+    meta = layout_meta(fleet.load("drillship"))
+    rng = np.random.default_rng(11)
+    mapper = CommandMapper(meta, allow_reverse=allow_reverse)
+    prev = {t["name"]: 0.0 for t in meta["thrusters"]}
+    for k in range(300):
+        f = rng.uniform(-1.0, 1.0, meta["n_forces"])
+        if k % 7 == 0:
+            f[:2] = 0.0  # zero force keeps the angle
+        cmds = mapper(f)
+        for t in meta["thrusters"]:
+            i, c = t["index"], cmds[t["name"]]
+            ref = _azimuth_reference(f[i], f[i + 1], prev[t["name"]], allow_reverse)
+            assert all(type(v) is float for v in c.values())
+            np.testing.assert_allclose(
+                [c["angle"], c["force"], c["rotation"]], ref, rtol=0, atol=1e-12
+            )
+            prev[t["name"]] = c["angle"]
+    # scalar and array paths of wrap_angle agree (incl. the branch points)
+    x = np.concatenate([rng.uniform(-20, 20, 500), np.pi * np.arange(-4, 5)])
+    np.testing.assert_array_equal([wrap_angle(float(v)) for v in x], wrap_angle(x))
+    assert isinstance(wrap_angle(np.float64(4.0)), float)
+
+
 # ----------------------------------------------------------------------------- pinv
 
 
@@ -227,11 +269,20 @@ def _cvxpy_qp(p, cfg: QpConfig, tau, mask, f_prev=None) -> np.ndarray:
     return np.asarray(f.value)
 
 
+def _qp_objective(p, cfg: QpConfig, f, tau) -> float:
+    d = qp_problem_data(p, cfg)
+    s = d["B"] @ f - tau
+    return float(0.5 * f @ (d["w_f"] * f) + d["q1"] @ np.abs(s) + 0.5 * d["q2"] @ (s * s))
+
+
 def _qp_campaign():
     """500 random feasible / infeasible demands (some with a failed thruster) on every layout:
-    (max |f - f_cvxpy|, number of mismatches > 1e-6, worst limit violation)."""
+    (max |f - f_cvxpy| over the matches, the mismatches, worst limit violation). A result
+    that differs from clarabel's by more than 1e-6 counts as a match only when it is feasible
+    and its objective is lower than clarabel's (the oracle then is the inaccurate one: its
+    interior point stops near degenerate kinks of the L1 slack)."""
     rng = np.random.default_rng(42)
-    worst, bad, viol, count = 0.0, 0, 0.0, 0
+    worst, bad, viol, count = 0.0, [], 0.0, 0
     for name, n in (("voyager", 150), ("enterprise", 100), ("drillship", 100), ("saucer", 150)):
         p = fleet.load(name)
         B = configuration_matrix(p)
@@ -247,7 +298,11 @@ def _qp_campaign():
             assert np.all(np.isfinite(out["f"]))
             ref = _cvxpy_qp(p, cfg, tau, mask)
             err = float(np.abs(out["f"] - ref).max())
-            worst, bad = max(worst, err), bad + (err > 1e-6)
+            better = _qp_objective(p, cfg, out["f"], tau) < _qp_objective(p, cfg, ref, tau)
+            if err > 1e-6 and not better:
+                bad.append((name, k, err))
+            elif err <= 1e-6:
+                worst = max(worst, err)
             viol = max(viol, _limit_violation(p, out["f"], polygon=cfg.n_polygon))
             count += 1
     assert count == 500
@@ -263,14 +318,10 @@ def test_qp_limits_hold_on_500_random_demands(qp_campaign) -> None:
     assert qp_campaign[2] <= 1e-9
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="qrqp stops early ('Failed to calculate search direction') on some saturated "
-    "demands; the safeguard keeps those feasible but not optimal",
-)
 def test_qp_matches_cvxpy_clarabel_on_500_random_demands(qp_campaign) -> None:
     worst, bad, _ = qp_campaign
-    assert bad == 0, f"{bad} of 500 differ by more than 1e-6 (worst {worst:.3g} N)"
+    assert not bad, f"{len(bad)} of 500 differ by more than 1e-6: {bad[:5]}"
+    assert worst <= 1e-6
 
 
 def test_qp_rate_limits_against_cvxpy() -> None:

@@ -11,7 +11,6 @@ from gnc import runtime
 from gnc.allocation import bundle_functions, commands_from_forces, layout_meta
 from gnc.cli import main
 from gnc.codegen import Bundle, build
-from gnc.errors import CodegenError
 from gnc.models import fleet
 
 
@@ -56,14 +55,7 @@ def test_compiled_equals_casadi(compiled) -> None:
         for _ in range(40):  # a trajectory of valid states, random demands and masks
             args = _inputs(f, rng, state)
             ref = f.call(args)
-            try:
-                out = rt[f.name()](**args)
-            except CodegenError:
-                # the compiled qrqp reports its early stops as a non-zero status (the CasADi
-                # Function, with error_on_fail=False, only records them): same inputs, same stop
-                assert f.name().endswith("_alloc_qp") and not f.stats()["success"]
-                state = np.asarray(ref["state_next"]).ravel()
-                continue
+            out = rt[f.name()](**args)
             for k in f.name_out():
                 np.testing.assert_allclose(
                     np.asarray(out[k]).ravel(), np.asarray(ref[k]).ravel(), atol=1e-9, rtol=1e-9

@@ -17,7 +17,17 @@ from gnc.models import VesselModel, fleet, rk4
 def test_codegen_cli_exports_library(tmp_path: Path, capsys) -> None:
     out = tmp_path / "export"
     args = ["codegen", "--vessel", "voyager", "--target", "native", "--out", str(out)]
-    assert main([*args, "--dof", "3", "--dt", "0.02", "--cache-dir", str(tmp_path / "c")]) == 0
+    args += [
+        "--contents",
+        "model",
+        "--dof",
+        "3",
+        "--dt",
+        "0.02",
+        "--cache-dir",
+        str(tmp_path / "c"),
+    ]
+    assert main(args) == 0
     printed = capsys.readouterr().out
     assert "built libgnc_voyager_3dof.so for native" in printed
     assert "voyager_3dof_rk4_step(x(6,), tau(3,), nu_c(2,)) -> x_next(6,)" in printed

@@ -75,7 +75,7 @@ def test_cli_aarch64_export_and_note_example_under_qemu(tmp_path, cache, capsys)
 
     out = tmp_path / "pi"
     args = ["codegen", "--vessel", "voyager", "--target", "aarch64", "--out", str(out)]
-    assert main([*args, "--cache-dir", str(cache)]) == 0
+    assert main([*args, "--contents", "model", "--cache-dir", str(cache)]) == 0
     assert "for aarch64 (aarch64)" in capsys.readouterr().out
     note = (out / "README.md").read_text(encoding="utf-8")
     (out / "main.c").write_text(re.search(r"```c\n(.*?)```", note, re.S).group(1), encoding="utf-8")

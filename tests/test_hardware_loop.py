@@ -264,7 +264,7 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
 
     class StubStack:  # the interface of gnc.stack.ControlStack used by the adapter
         def __init__(self):
-            self.resets, self.goals = [], []
+            self.resets, self.goals, self.observed = [], [], []
             z = np.zeros(3)
             self.out = SimpleNamespace(x_hat=np.zeros(6), eta_d=z.copy(), nu_d=z.copy(),
                                        tau_cmd=z.copy(), tau_ach=z.copy(), f=np.zeros(5),
@@ -273,6 +273,12 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
         def reset(self, eta0, nu0=None):  # as the real one: the estimate restarts at eta0
             self.resets.append(np.array(eta0))
             self.out.x_hat[:3] = eta0
+
+        def observe(self, pose=None, tau_applied=None):  # observer alone, applied load
+            self.observed.append(np.array(tau_applied))
+            if pose is not None:
+                self.out.x_hat[:3] = pose
+            return self.out.x_hat
 
         def tick(self, *, eta_r, pose=None):
             self.goals.append(np.array(eta_r))
@@ -292,7 +298,11 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
     out = ad.tick(0.0, np.array([0.5, 0.0, 0.0]), None, safe)
     assert len(stub.resets) == 1  # initialised from the first pose
     assert np.all(out.f == 0.0) and np.all(out.tau_cmd == 0.0) and out.actuator_commands is None
-    np.testing.assert_array_equal(stub.goals[-1], [0.5, 0.0, 0.0])  # holds the estimate
+    # Outside 'dp' only the observer runs, with the load actually applied (zero), and the
+    # controller is not ticked (nothing winds up).
+    assert stub.goals == [] and len(stub.observed) == 1
+    np.testing.assert_array_equal(stub.observed[-1], np.zeros(3))
+    np.testing.assert_array_equal(out.extras["goal"], [0.5, 0.0, 0.0])  # holds the estimate
     out = ad.tick(0.02, np.array([0.5, 0.0, 0.0]), None, dp)
     assert len(stub.resets) == 2  # restart on entry into dp
     np.testing.assert_array_equal(out.extras["goal"], [1.0, 0.0, 0.0])

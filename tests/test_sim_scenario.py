@@ -87,3 +87,13 @@ def test_sequencer_wraps_yaw() -> None:
     seq = GoalSequencer(np.array([[0, 0, math.pi]]), 0.25, 0.1, 0.0, 5.0)
     seq.update(0.0, np.array([0.0, 0.0, -math.pi + 0.05]))
     assert seq.done and seq.results[0].passed
+
+
+def test_sequencer_margin_shrinks_the_tolerance() -> None:
+    strict = GoalSequencer(np.array([[0, 0, 0]]), 0.25, 0.1, 0.0, 5.0, pos_margin_m=0.01)
+    strict.update(0.0, np.array([0.245, 0.0, 0.0]))
+    assert not strict.done
+    strict.update(0.1, np.array([0.235, 0.0, 0.0]))
+    assert strict.done
+    with pytest.raises(ArgumentError, match="margins must be non-negative and below"):
+        GoalSequencer(np.array([[0, 0, 0]]), 0.25, 0.1, 0.0, 5.0, pos_margin_m=0.3)

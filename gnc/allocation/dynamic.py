@@ -24,10 +24,13 @@ closed-form projections, so the QP is solved through its dual in the ``nt`` trac
 multipliers: ``v(lambda) = Proj_C(v_nom - W^-1 B^T lambda)``, damped semismooth Newton with a
 monotone line search, warm-started from the multiplier kept in the state. Every iterate is a
 projection onto ``C``: the limits and rates hold exactly at every sample whatever the
-iteration count. The tracking term is a soft CLF for the manifold; its weights ``Q`` set the
-priority (e.g. yaw over surge) under saturation, where skadipy's per-actuator barrier
-correction loses yaw moment. At an equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at
-the minimum of ``1/2 xi^T H_J xi`` (the minimum-norm solution for ``H_J = W``).
+iteration count. In the generated code an iteration (and the trial steps of its line search)
+only runs while needed: a short-circuit switch skips it once the multiplier stopped moving,
+and the trials once the full Newton step increases the dual value. The tracking term is a
+soft CLF for the manifold; its weights ``Q`` set the priority (e.g. yaw over surge) under
+saturation, where skadipy's per-actuator barrier correction loses yaw moment. At an
+equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at the minimum of
+``1/2 xi^T H_J xi`` (the minimum-norm solution for ``H_J = W``).
 ``H_J = W + k_az sum n_ref n_ref^T`` optionally penalises an azimuth's force normal to its
 reference direction (deviation from the reference angle).
 """
@@ -39,7 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._core import Layout, clip, dual_newton, masked_pinv, project_box_disc
+from gnc.allocation._core import NEWTON_STEPS, Layout, clip, masked_pinv, project_box_disc
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
 
@@ -136,7 +139,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     v_nom = xi + h * ca.vertcat(*u_nom)
 
     # per-actuator feasible sets of v = xi_next: hard rate box and exact discrete CBF
-    def project(p):
+    def project(p, xi, m_t):
         """Projection of p onto C and the (generalised) Jacobian blocks."""
         vs, Js = [], []
         for i, (t, sl) in enumerate(zip(lay.thrusters, lay.slices, strict=True)):
@@ -157,31 +160,74 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
             Js.append(Ji * m_t[i])
         return ca.vertcat(*vs), ca.diagcat(*Js)
 
-    # dual Newton on the tracking multiplier (nt unknowns); every iterate is feasible
-    Winv = 1.0 / lay.w_f
-    Qinv_c = np.diag(1.0 / (cfg.tracking_weight * prio))
+    # dual Newton on the tracking multiplier (nt unknowns); every iterate is feasible.
+    # Pre-processing, each Newton iteration and the final projection are separate SX
+    # Functions; an MX driver evaluates an iteration only while the previous one still moved
+    # the multiplier (short-circuit switch), and the trial steps of the line search only when
+    # the full Newton step does not increase the dual value.
+    Winv = ca.DM(1.0 / lay.w_f)
+    Qinv_c = ca.DM(np.diag(1.0 / (cfg.tracking_weight * prio)))
 
-    def primal(lmb):
-        v, J = project(v_nom - ca.DM(Winv) * (B.T @ lmb))
+    def primal(lmb, v_nom, xi, m_t, tau):
+        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t)
         dv = v - v_nom
-        val = (
-            0.5 * ca.dot(dv, W @ dv)
-            + ca.dot(lmb, B @ v - tau)
-            - 0.5 * ca.dot(lmb, ca.DM(Qinv_c) @ lmb)
-        )
-        grad = B @ v - tau - ca.DM(Qinv_c) @ lmb
-        curv = B @ (J + 1e-2 * ca.DM.eye(nf)) @ ca.diag(ca.DM(Winv)) @ B.T + ca.DM(Qinv_c)
+        val = 0.5 * ca.dot(dv, W @ dv) + ca.dot(lmb, B @ v - tau) - 0.5 * ca.dot(lmb, Qinv_c @ lmb)
+        grad = B @ v - tau - Qinv_c @ lmb
+        curv = B @ (J + 1e-2 * ca.DM.eye(nf)) @ ca.diag(Winv) @ B.T + Qinv_c
         return v, val, grad, curv
 
     lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
-    lmb, v = dual_newton(primal, lmb0, cfg.newton_iterations)
-    xi_next = v
+    pre = ca.Function(
+        "dyn_pre",
+        [state, tau, tau_dot_in, use, mask],
+        [v_nom, m_t, lmb0, zeta_next, est, xi_d],
+        {"cse": True},
+    )
+    l_s, vn_s = ca.SX.sym("lambda", nt), ca.SX.sym("v_nom", nf)
+    xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
+    ctx = [vn_s, xi_s, m_s, tau_s]
+    _, val, grad, curv = primal(l_s, *ctx)
+    d = ca.solve(curv, grad)
+    _, val1, _, _ = primal(l_s + d, *ctx)
+    newton = ca.Function("dyn_newton", [l_s, *ctx], [val1 >= val, l_s + d, d, val], {"cse": True})
+    d_s, v0_s = ca.SX.sym("d", nt), ca.SX.sym("val", 1)
+    best_l, best_val = l_s, v0_s
+    for alpha in NEWTON_STEPS[1:]:
+        lt = l_s + alpha * d_s
+        _, vt, _, _ = primal(lt, *ctx)
+        take = vt > best_val
+        best_l = ca.if_else(take, lt, best_l)
+        best_val = ca.if_else(take, vt, best_val)
+    l1_s = ca.SX.sym("lambda_1", nt)
+    trials = ca.Function("dyn_trials", [l1_s, l_s, d_s, v0_s, *ctx], [best_l], {"cse": True})
+    take_full = ca.Function("dyn_full", [l1_s, l_s, d_s, v0_s, *ctx], [l1_s])
+    search = ca.Function.if_else("dyn_search", take_full, trials)
+    v_fin = ca.Function("dyn_final", [l_s, *ctx], [primal(l_s, *ctx)[0]], {"cse": True})
+
+    args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
+    args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
+    state_m, tau_m = args[0], args[1]
+    vn_m, m_m, lm, zeta_m, est_m, xi_d_m = pre(*args)
+    ctx_m = [vn_m, state_m[:nf], m_m, tau_m]
+    li = ca.MX.sym("lambda", nt)
+    ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
+    ok, l1, d_i, val_i = newton(li, *ctx_i)
+    iterate = ca.Function("dyn_iter", [li, *ctx_i], [search(ok, l1, li, d_i, val_i, *ctx_i)])
+    keep = ca.Function("dyn_keep", [l_s, *ctx], [l_s])
+    step_fn = ca.Function.if_else("dyn_step", iterate, keep)
+    moving = ca.MX(1.0)
+    for _ in range(cfg.newton_iterations):
+        l_next = step_fn(moving, lm, *ctx_m)
+        step = ca.mmax(ca.fabs(l_next - lm))
+        moving = step > 1e-14 * (1.0 + ca.mmax(ca.fabs(lm)))
+        lm = l_next
+    xi_next = v_fin(lm, *ctx_m)
     tau_ach = B @ xi_next
-    state_next = ca.vertcat(xi_next, zeta_next, tau, est, 1.0, lmb)
+    state_next = ca.vertcat(xi_next, zeta_m, tau_m, est_m, 1.0, lm)
     return ca.Function(
         f"{lay.prefix}_alloc_dynamic",
-        [state, tau, tau_dot_in, use, mask],
-        [state_next, xi_next, tau_ach, tau - tau_ach, xi_d],
+        args,
+        [state_next, xi_next, tau_ach, tau_m - tau_ach, xi_d_m],
         ["state", "tau_cmd", "tau_dot", "use_tau_dot", "mask"],
         ["state_next", "f", "tau_ach", "tau_err", "xi_d"],
     )

@@ -15,10 +15,10 @@ compiled bundle's manifest), so the hardware loop needs neither CasADi nor the f
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
-import math
 
 import numpy as np
 

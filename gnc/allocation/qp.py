@@ -19,17 +19,22 @@ into the limits so the problem is always feasible.
 Solver. The problem is strictly convex and separable once the ``nt`` equality constraints are
 dualised. For a multiplier ``lambda`` the Lagrangian minimisers are closed forms:
 ``f(lambda) = Proj_C(-W^-1 B^T lambda)`` (per thruster: clip, or the exact projection onto
-the regular polygon through its angular sector, or onto polygon ∩ rate box, whose projection
-is one of the two single-set projections or a vertex of the intersection) and
+the regular polygon through its angular sector, or onto polygon ∩ rate box) and
 ``s_j(lambda) = sign(lambda_j) max(|lambda_j| - w_j q1, 0) / (w_j q2)``. The concave dual
-``g(lambda)`` is maximised by damped semismooth Newton steps in the ``nt`` unknowns (generalised
-Hessian ``B J W^-1 B^T + D_s``, a monotone best-of-trials line search), started from the better
-of the previous multiplier (warm start, kept in the state) and the unconstrained one
-``-(B W^-1 B^T)^-1 tau``. The dual function is piecewise quadratic, so Newton terminates on the
-optimum's piece after finitely many steps; the iteration count is fixed (``max_iter``). Every
-iterate ``f(lambda)`` is a projection onto ``C``: the limits and rates hold exactly whatever
-the iteration count, and the result never is NaN. The generated code is a straight-line SX
-graph (no solver library, no status to fail).
+``g(lambda)`` is piecewise quadratic: each piece fixes, per thruster, interior / clipped /
+polygon edge / polygon vertex and, per DOF, the sign of the slack. Each iteration takes the
+Newton direction of the current piece (Hessian ``B J W^-1 B^T + D_s``) and an exact line search
+along it that walks through up to `_WALK` kinks (each kink's step length is a closed form); it
+ends on the optimum's piece after finitely many steps, where the step is exact. The start is
+the better of the previous multiplier (warm start, kept in the state) and the unconstrained
+one ``-(B W^-1 B^T)^-1 tau``. Every iterate ``f(lambda)`` is a projection onto ``C``: the limits
+and rates hold exactly whatever the iteration count, and the result never is NaN.
+
+Generated code: the start, one iteration and the final projection are SX Functions (common
+subexpressions eliminated); an MX driver chains ``max_iter`` iterations through a
+short-circuit switch, so an iteration runs only while the previous one still moved the
+multiplier (a warm-started call on an unchanged demand costs one iteration). No solver
+library, no status to fail.
 """
 
 from __future__ import annotations
@@ -50,7 +55,7 @@ _CURV_FLOOR = 1e-9
 #: Largest multiplier step (|alpha d|_inf) accepted in one iteration.
 _MAX_STEP = 1e15
 #: Kinks crossed by the exact line search of one Newton iteration.
-_WALK = int(__import__('os').environ.get('WALK', '3'))
+_WALK = 3
 #: Relative multiplier step below which the solver stops (the dual optimum is reached).
 _CONVERGED = 1e-13
 
@@ -122,9 +127,7 @@ def project_polygon_box(p, n: int, R: float, F, r):
     p_box = clip(p, lo, hi)
     J_box = ca.diag(ca.logic_and(p > lo, p < hi))
     p_pol, J_pol = project_polygon(p, n, R)
-    box_ok = ca.logic_and(
-        ca.fabs(p_pol[0] - F[0]) <= r + tol, ca.fabs(p_pol[1] - F[1]) <= r + tol
-    )
+    box_ok = ca.logic_and(ca.fabs(p_pol[0] - F[0]) <= r + tol, ca.fabs(p_pol[1] - F[1]) <= r + tol)
     normals, _ = polygon_normals(n)
     best, best_d = p_box, ca.inf
     for c, s in normals:
@@ -133,9 +136,7 @@ def project_polygon_box(p, n: int, R: float, F, r):
                 x = F[axis] + side * r
                 y = (apo - (c if axis == 0 else s) * x) / (s if axis == 0 else c)
                 q = ca.vertcat(x, y) if axis == 0 else ca.vertcat(y, x)
-                ok = ca.logic_and(
-                    ca.fabs(y - F[1 - axis]) <= r + tol, _in_polygon(q, n, apo, tol)
-                )
+                ok = ca.logic_and(ca.fabs(y - F[1 - axis]) <= r + tol, _in_polygon(q, n, apo, tol))
                 dist = ca.sumsqr(q - p)
                 take = ca.logic_and(ok, dist < best_d)
                 best = ca.if_else(take, q, best)
@@ -228,8 +229,22 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
             pi, di, F = p[sl], dp[sl], f_prev[sl]
             r = t.rate_limit_N_s * cfg.dt if rated[i] else None
             if t.kind == "azimuth" and rated[i]:
-                vi, Ji = project_polygon_box(pi, n_poly, t.force_max_N, F, r)
-                ai = ca.SX(ca.inf)  # kinks of polygon ∩ box: found by the backtracking
+                # a rate box inside the polygon is the whole set (exact kinks); otherwise the
+                # exact projection onto polygon ∩ box, whose kinks the backtracking handles
+                apo = t.force_max_N * apothem
+                corners = [ca.vertcat(F[0] + a * r, F[1] + b * r) for a in (-1, 1) for b in (-1, 1)]
+                box_in = ca.logic_and(
+                    ca.logic_and(*[_in_polygon(q, n_poly, apo, 0.0) for q in corners[:2]]),
+                    ca.logic_and(*[_in_polygon(q, n_poly, apo, 0.0) for q in corners[2:]]),
+                )
+                vb, jb, ab = zip(
+                    *[_interval_piece(pi[k], di[k], F[k] - r, F[k] + r) for k in range(2)],
+                    strict=True,
+                )
+                vp, Jp = project_polygon_box(pi, n_poly, t.force_max_N, F, r)
+                vi = ca.if_else(box_in, ca.vertcat(*vb), vp)
+                Ji = ca.if_else(box_in, ca.diag(ca.vertcat(*jb)), Jp)
+                ai = ca.if_else(box_in, ca.fmin(ab[0], ab[1]), ca.inf)
             elif t.kind == "azimuth":
                 vi, Ji, ai = _polygon_piece(pi, di, n_poly, t.force_max_N, normals)
             else:
@@ -316,12 +331,12 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     tau_m = ca.MX.sym("tau_cmd", nt)
     mask_m = ca.MX.sym("mask", lay.n_thr)
     margs = [state_m, tau_m, mask_m]
+    keep = ca.Function("qp_keep", [lmb, *args], [lmb, ca.SX(1.0)])
+    step_fn = ca.Function.if_else("qp_step", keep, iterate)
     lm = start(*margs)
     conv_m = ca.MX(0.0)
     for _ in range(cfg.max_iter):
-        nxt = iterate(lm, *margs)
-        out = ca.if_else(conv_m, ca.vertcat(lm, conv_m), ca.vertcat(nxt[0], nxt[1]), True)
-        lm, conv_m = out[:nt], out[nt]
+        lm, conv_m = step_fn(conv_m, lm, *margs)
     fm = f_out(lm, *margs)
     tau_ach = B @ fm
     err = tau_m - tau_ach

@@ -59,7 +59,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vessel", default="voyager", help=f"one of {', '.join(fleet.names())}")
     p.add_argument("--target", choices=TARGETS, default="native")
     p.add_argument("--dof", type=int, choices=(3, 6), default=3)
-    p.add_argument("--dt", type=float, default=0.01, help="RK4 step [s]")
+    p.add_argument("--dt", type=float, default=0.01, help="plant RK4 step [s]")
+    p.add_argument(
+        "--contents",
+        choices=("vessel", "model"),
+        default="vessel",
+        help="vessel: the deployable bundle (plant, observers, controllers, allocators, fused "
+        "control tick); model: the model functions of --dof only",
+    )
+    p.add_argument(
+        "--control-dt", type=float, default=0.02, help="controller step [s] (vessel bundle)"
+    )
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument(
         "--cache-dir", type=Path, help="build cache (default $GNC_CACHE_DIR or ~/.cache/gnc)"
@@ -69,7 +79,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     params = fleet.load(args.vessel)
-    bundle = _bundle_for(params, args.dof, check_positive("--dt", args.dt))
+    dt = check_positive("--dt", args.dt)
+    if args.contents == "vessel":
+        from gnc.bundles import vessel_bundle
+
+        bundle = vessel_bundle(
+            params, plant_dt=dt, control_dt=check_positive("--control-dt", args.control_dt)
+        )
+    else:
+        bundle = _bundle_for(params, args.dof, dt)
     lib = build(bundle, target=args.target, cache_dir=args.cache_dir)
     written = export(lib, args.out)
     m = lib.manifest
