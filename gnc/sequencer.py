@@ -12,14 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, check_shape
 
-__all__ = ["GoalSequencer", "LegResult", "wrap_angle"]
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap an angle [rad] to ``[-pi, pi)``."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+__all__ = ["GoalSequencer", "LegResult"]
 
 
 @dataclass(frozen=True)
@@ -106,7 +102,7 @@ class GoalSequencer:
             self._t_start = t
         k = self.leg
         g = self.poses[k]
-        d_psi = (float(eta[2]) - float(g[2]) + math.pi) % (2.0 * math.pi) - math.pi
+        d_psi = wrap_angle(float(eta[2]) - float(g[2]))
         inside = (
             math.hypot(float(eta[0]) - float(g[0]), float(eta[1]) - float(g[1]))
             <= self.pos_inside[k]

@@ -33,6 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, SafetyError, check_choice, check_shape
 from hardware.i2c import I2CBus
 from hardware.interfaces import ImuSample
@@ -123,7 +124,7 @@ class Bno055:
         gyr = _int16s(gyr_raw[0:6]) / GYR_LSB_PER_RADS
         heading, roll, pitch = _int16s(gyr_raw[6:12]) / EUL_LSB_PER_RAD
         calib = self.bus.read_byte_data(self.address, CALIB_STAT)
-        psi = float((heading + np.pi) % (2 * np.pi) - np.pi)
+        psi = wrap_angle(float(heading))
         return ImuSample(
             t_rx=now,
             euler=np.array([roll, pitch, psi]),

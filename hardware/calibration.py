@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, ParameterError
 from hardware.interfaces import ThrusterSetpoint, ThrusterSpec
 
@@ -53,10 +54,6 @@ def _interp(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
     i = bisect.bisect_right(xp, x)
     x0, x1 = xp[i - 1], xp[i]
     return float(fp[i - 1] + (fp[i] - fp[i - 1]) * (x - x0) / (x1 - x0))
-
-
-def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 @dataclass(frozen=True)
@@ -163,10 +160,10 @@ class ThrusterCalibration:
         """Bring ``(force, angle)`` into the servo range: reverse if the ESC allows, else
         clamp. Returns ``(force, angle, clamped)``."""
         lo, hi = self.servo_angle_rad
-        a = _wrap(angle_rad)
+        a = wrap_angle(angle_rad)
         if lo <= a <= hi:
             return force_N, a, False
-        b = _wrap(a + np.pi)
+        b = wrap_angle(a + np.pi)
         if self.command_limits[0] < 0.0 and lo <= b <= hi:
             return -force_N, b, False
         return force_N, min(max(a, lo), hi), True

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import check_shape
 from hardware.interfaces import Command, ImuSample, PoseSample, TickOutput
 
@@ -66,7 +67,7 @@ class FakeStack:
             eta = np.asarray(pose, dtype=float)
             if self._have_pose and t > self._t_pose:
                 d = eta - x[:3]
-                d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+                d[2] = wrap_angle(d[2])
                 nu_new = _R(eta[2]).T @ (d / (t - self._t_pose))
                 x[3:] = 0.5 * x[3:] + 0.5 * nu_new
             x[:3] = eta
@@ -78,7 +79,7 @@ class FakeStack:
             tau = np.zeros(3)
         else:
             e = x[:3] - command.eta_ref
-            e[2] = (e[2] + np.pi) % (2 * np.pi) - np.pi
+            e[2] = wrap_angle(e[2])
             tau = -self.Kp * (_R(x[2]).T @ e) - self.Kd * (x[3:] - command.nu_ref)
         f = np.clip(self.B_pinv @ tau, -self.f_max, self.f_max)
         return TickOutput(tau_cmd=tau, tau_ach=self.B @ f, f=f, x_hat=x.copy())

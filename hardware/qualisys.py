@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError
 from hardware.interfaces import PoseSample
 
@@ -161,7 +162,7 @@ def _to_ned(raw: np.ndarray, *, z_up: bool) -> np.ndarray:
     eta[3:] = np.deg2rad(raw[3:])
     if z_up:
         eta[[1, 2, 4, 5]] *= -1.0
-    eta[5] = (eta[5] + np.pi) % (2 * np.pi) - np.pi
+    eta[5] = wrap_angle(eta[5])
     return eta
 
 

@@ -30,6 +30,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, check_choice, check_positive
 from gnc.runlog import LogWriter
 from hardware.calibration import Calibration
@@ -70,9 +71,9 @@ class RuntimePlant:
 def _eta6(x: np.ndarray) -> np.ndarray:
     """Pose ``[x, y, z, phi, theta, psi]`` of a 3 DOF (6,) or 6 DOF (12,) state."""
     if x.size == 6:
-        return np.array([x[0], x[1], 0.0, 0.0, 0.0, (x[2] + np.pi) % (2 * np.pi) - np.pi])
+        return np.array([x[0], x[1], 0.0, 0.0, 0.0, wrap_angle(x[2])])
     eta = x[:6].copy()
-    eta[5] = (eta[5] + np.pi) % (2 * np.pi) - np.pi
+    eta[5] = wrap_angle(eta[5])
     return eta
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gnc.sequencer import wrap_angle
+from gnc.angles import wrap_angle
 
 __all__ = ["ErrorMetrics", "LegMetrics", "RunMetrics", "compute_metrics", "legs_from_log"]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc.sequencer import wrap_angle
+from gnc.angles import wrap_angle
 
 __all__ = ["plot_run"]
 

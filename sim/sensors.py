@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, check_finite, check_positive, check_shape
 
 __all__ = ["Imu", "ImuSample", "Mocap", "MocapSample", "specific_force"]
@@ -22,10 +23,6 @@ def _check_rng(rng: object) -> np.random.Generator:
     if not isinstance(rng, np.random.Generator):
         raise ArgumentError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     return rng
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 class _Clock:
@@ -128,7 +125,7 @@ class Mocap:
                 continue
             z = eta + noise
             idx = list(self.angle_index)
-            z[idx] = _wrap(z[idx])
+            z[idx] = wrap_angle(z[idx])
             self._queue.append(MocapSample(t_sample=ts, t=ts + self.latency_s, z=z))
         out = []
         while self._queue and self._queue[0].t <= t + 1e-12:

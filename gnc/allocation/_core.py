@@ -10,7 +10,7 @@ import numpy as np
 from gnc.allocation.layout import configuration_matrix, force_slices
 from gnc.errors import ArgumentError
 
-__all__ = ["Layout", "clip", "dual_newton", "masked_pinv", "project_box_disc", "project_limits"]
+__all__ = ["Layout", "clip", "masked_pinv", "project_box_disc", "project_limits"]
 
 #: Trial step lengths of the dual Newton line search (the best dual value is kept).
 NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
@@ -19,30 +19,6 @@ NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
 def clip(x, lo, hi):
     """Element-wise ``min(max(x, lo), hi)``."""
     return ca.fmin(ca.fmax(x, lo), hi)
-
-
-def dual_newton(primal, lmb0, iterations: int):
-    """Maximise a concave dual ``g(lambda)`` by damped (semismooth) Newton steps.
-
-    ``primal(lmb) -> (x, g, grad, curv)``: the primal minimiser (always feasible), the dual
-    value, its gradient and a positive definite curvature model. Each iteration keeps the best
-    of the trial steps `NEWTON_STEPS` (or none), so ``g`` never decreases. Returns
-    ``(lambda, x)``.
-    """
-    lmb = lmb0
-    x, val, grad, curv = primal(lmb)
-    for _ in range(iterations):
-        d = ca.solve(curv, grad)
-        best_l, best_val = lmb, val
-        for alpha in NEWTON_STEPS:
-            lt = lmb + alpha * d
-            _, vt, _, _ = primal(lt)
-            take = vt > best_val
-            best_l = ca.if_else(take, lt, best_l)
-            best_val = ca.if_else(take, vt, best_val)
-        lmb = best_l
-        x, val, grad, curv = primal(lmb)
-    return lmb, x
 
 
 def project_box_disc(p, F, r, rad):

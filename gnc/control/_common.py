@@ -7,19 +7,10 @@ from collections.abc import Callable, Mapping
 import casadi as ca
 import numpy as np
 
+from gnc.angles import ssa, wrap_angle
 from gnc.errors import check_finite, check_shape
 
 __all__ = ["Rz", "Stateful", "ssa", "wrap_angle"]
-
-
-def ssa(angle: ca.SX) -> ca.SX:
-    """Smallest signed angle: ``angle`` wrapped to ``[-pi, pi]`` (symbolic, any shape)."""
-    return ca.atan2(ca.sin(angle), ca.cos(angle))
-
-
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """NumPy smallest signed angle in ``[-pi, pi]``."""
-    return np.arctan2(np.sin(angle), np.cos(angle))
 
 
 def Rz(psi: ca.SX) -> ca.SX:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.errors import check_positive, check_shape
 
 __all__ = ["cv_filter"]
@@ -67,7 +68,7 @@ def cv_filter(
         ok = np.all(np.isfinite(zk), axis=1)
         if np.any(ok):
             y = zk - x[:, 0:3]
-            y[:, 2] = (y[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            y[:, 2] = wrap_angle(y[:, 2])
             S = H @ P @ H.T + R
             K = np.linalg.solve(S, (P @ H.T).transpose(0, 2, 1)).transpose(0, 2, 1)
             dx = np.einsum("rij,rj->ri", K, y)

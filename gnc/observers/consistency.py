@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from gnc.angles import wrap_angle
 from gnc.models.integrators import rk4
 from gnc.models.params import VesselParams
 from gnc.models.vessel import VesselModel
@@ -113,6 +114,6 @@ def monte_carlo_3dof(
         P = unpack(Pu)
         x_true[:, k], x_hat[:, k], Ps[:, k], z[:, k] = xt, xh, P, zk
     e = x_true - x_hat
-    e[..., 2] = (e[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    e[..., 2] = wrap_angle(e[..., 2])
     nees = np.einsum("rki,rki->rk", e, np.linalg.solve(Ps, e[..., None])[..., 0])
     return MonteCarlo(x_true=x_true, x_hat=x_hat, P=Ps, z=z, nees=nees, dt=dt, R_pose=R, P0=P0)

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from gnc.angles import ssa
 from gnc.errors import check_positive
 from gnc.models.integrators import rk4, step_jacobian
 from gnc.models.vessel import R_zyx, VesselModel
@@ -47,9 +48,8 @@ from gnc.models.vessel import R_zyx, VesselModel
 __all__ = ["CasadiCalls", "EkfFunctions", "ekf_functions", "nis_gate", "wrap_angle_sx"]
 
 
-def wrap_angle_sx(a: ca.SX) -> ca.SX:
-    """Wrap an angle expression to (-pi, pi] with ``atan2(sin a, cos a)``."""
-    return ca.atan2(ca.sin(a), ca.cos(a))
+#: Smallest signed angle of an expression (the project's one implementation).
+wrap_angle_sx = ssa
 
 
 @dataclass(frozen=True)
