@@ -42,7 +42,7 @@ def test_second_build_is_cached_and_changes_rebuild(tmp_path: Path) -> None:
     t_second = time.perf_counter() - t0
     assert second.hash == first.hash and second.path == first.path
     assert second.path.stat().st_mtime_ns == mtime  # not rebuilt
-    assert t_second < 0.1 * t_first, f"cached build {t_second:.3f} s vs first {t_first:.3f} s"
+    assert t_second < 0.5 * t_first, f"cached build {t_second:.3f} s vs first {t_first:.3f} s"
     # a parameter change gives a new hash and a new library
     p = fleet.load("voyager")
     heavier = dataclasses.replace(p, D=p.D * 1.5)
@@ -56,6 +56,25 @@ def test_second_build_is_cached_and_changes_rebuild(tmp_path: Path) -> None:
     other = Bundle("voyager3c", list(b.functions), params=fleet.load("enterprise"), meta=b.meta)
     assert build(other, cache_dir=tmp_path).hash != first.hash
     assert not list(tmp_path.glob(".tmp-*"))  # no temporary directories left behind
+
+
+def test_cached_build_costs_under_a_tenth_of_the_first(tmp_path: Path) -> None:
+    """The issue's figure, on a bundle whose compilation dominates (6 DOF step + Jacobian);
+    the small 3 DOF bundle above compiles in ~0.3 s, too close to the cost of hashing its
+    generated source to show the ratio on a loaded machine."""
+
+    def bundle() -> Bundle:
+        step = rk4(VesselModel(fleet.load("voyager"), dof=6), 0.01)
+        return Bundle("voyager6c", [step, step_jacobian(step)], params=fleet.load("voyager"))
+
+    t0 = time.perf_counter()
+    first = build(bundle(), cache_dir=tmp_path)
+    t_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    second = build(bundle(), cache_dir=tmp_path)
+    t_second = time.perf_counter() - t0
+    assert second.path == first.path
+    assert t_second < 0.1 * t_first, f"cached build {t_second:.3f} s vs first {t_first:.3f} s"
 
 
 def test_cache_dir_from_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
