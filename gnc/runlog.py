@@ -397,6 +397,7 @@ class RunLog:
                 raise ArgumentError(f"{p} exists; pass overwrite=True to replace it")
             arrays = dict(self.data)
             arrays[_NPZ_HEADER] = np.frombuffer(header, dtype=np.uint8)
+            p.parent.mkdir(parents=True, exist_ok=True)
             _atomic_write(p, _npz_bytes(arrays), durable=True)
             return
         _prepare_dir(p, overwrite=overwrite)

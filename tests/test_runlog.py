@@ -184,7 +184,7 @@ def test_single_file_npz_round_trip(tmp_path) -> None:
     log = RunLog.from_arrays(
         {"t": np.arange(4) * 0.1, "x": np.ones((4, 6))}, {"t": "s", "x": "m"}, meta={"seed": 3}
     )
-    f = tmp_path / "run.npz"
+    f = tmp_path / "new_folder" / "run.npz"
     log.save(f)
     back = RunLog.load(f)
     assert f.is_file() and len(back) == 4 and back.units["x"] == "m" and back.meta["seed"] == 3
