@@ -31,35 +31,42 @@ def _trajectory(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> N
     basin = scen["basin"]
     x = np.asarray(log["x"])
     eta_d = np.asarray(log["eta_d"])
-    fig, ax = plt.subplots(figsize=(12, 4.2))
-    bx = [basin["y_min"], basin["y_max"], basin["y_max"], basin["y_min"], basin["y_min"]]
-    by = [basin["x_min"], basin["x_min"], basin["x_max"], basin["x_max"], basin["x_min"]]
-    # Basin long axis (north, x) drawn horizontally.
-    ax.plot(by, bx, "k-", lw=1.5, label="basin (32 m x 6.4 m)")
-    ax.plot(eta_d[:, 0], eta_d[:, 1], "--", color="tab:orange", lw=1, label="reference eta_d")
-    ax.plot(x[:, 0], x[:, 1], color="tab:blue", lw=1.2, label="vessel")
+    fig, (ax, zoom) = plt.subplots(2, 1, figsize=(12, 9), gridspec_kw={"height_ratios": [1, 2]})
+    bx = [basin["x_min"], basin["x_min"], basin["x_max"], basin["x_max"], basin["x_min"]]
+    by = [basin["y_min"], basin["y_max"], basin["y_max"], basin["y_min"], basin["y_min"]]
+    for a in (ax, zoom):
+        # Basin long axis (north, x) drawn horizontally; NED: east (y) points down the page.
+        a.plot(bx, by, "k-", lw=1.5, label="basin (32 m x 6.4 m)")
+        a.plot(eta_d[:, 0], eta_d[:, 1], "--", color="tab:orange", lw=1, label="reference eta_d")
+        a.plot(x[:, 0], x[:, 1], color="tab:blue", lw=1.2, label="vessel")
+        a.set_xlabel("north x [m]")
+        a.set_ylabel("east y [m]")
+        a.set_aspect("equal")
+        a.invert_yaxis()
     for k, g in enumerate(scen["goals"]):
         gx, gy, gpsi = g["eta"]
-        ax.add_patch(plt.Circle((gx, gy), g["pos_tol_m"], fill=False, color="tab:green", lw=0.8))
-        ax.annotate(f"{k}", (gx, gy), textcoords="offset points", xytext=(4, 4), fontsize=8)
-        ax.arrow(gx, gy, 0.3 * np.cos(gpsi), 0.3 * np.sin(gpsi), head_width=0.06, color="tab:green")
+        zoom.add_patch(plt.Circle((gx, gy), g["pos_tol_m"], fill=False, color="tab:green", lw=0.8))
+        zoom.annotate(f"{k}", (gx, gy), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        zoom.arrow(
+            gx, gy, 0.3 * np.cos(gpsi), 0.3 * np.sin(gpsi), head_width=0.06, color="tab:green"
+        )
     step = max(1, x.shape[0] // 40)
-    ax.quiver(
+    zoom.quiver(
         x[::step, 0],
         x[::step, 1],
         np.cos(x[::step, 2]),
         np.sin(x[::step, 2]),
         angles="xy",
-        scale=40,
-        width=0.002,
+        scale=25,
+        width=0.003,
         color="tab:blue",
     )
-    ax.set_xlabel("north x [m]")
-    ax.set_ylabel("east y [m]")
-    ax.set_aspect("equal")
-    ax.invert_yaxis()  # NED: east (y) points down the page when north points right
-    ax.set_title(f"{meta.get('vessel_display_name', scen['vessel'])}: {scen['name']}")
-    ax.legend(loc="upper right", fontsize=8)
+    pad = 0.6
+    zoom.set_xlim(x[:, 0].min() - pad, x[:, 0].max() + pad)
+    zoom.set_ylim(x[:, 1].max() + pad, x[:, 1].min() - pad)
+    ax.set_title(f"{meta.get('vessel_display_name', scen['vessel'])}: {scen['name']} (basin)")
+    zoom.set_title("track, goals with position tolerance, headings")
+    zoom.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
