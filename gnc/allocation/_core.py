@@ -1,4 +1,5 @@
-"""Symbolic building blocks shared by the allocators (CasADi SX)."""
+"""Symbolic building blocks shared by the allocators (CasADi SX), and the numeric convex
+split of an azimuth's allowed angles (`allowed_pieces`)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,61 @@ import numpy as np
 from gnc.allocation.layout import configuration_matrix, force_slices
 from gnc.errors import ArgumentError
 
-__all__ = ["Layout", "clip", "masked_pinv", "project_box_disc", "project_limits"]
+__all__ = [
+    "Layout",
+    "allowed_pieces",
+    "clip",
+    "masked_pinv",
+    "project_box_disc",
+    "project_limits",
+]
 
 #: Trial step lengths of the dual Newton line search (the best dual value is kept).
 NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
+
+
+_TWO_PI = 2.0 * np.pi
+
+
+def allowed_pieces(sectors: tuple[tuple[float, float], ...]) -> list[tuple[float, float]] | None:
+    """Convex pieces ``(start, width)`` [rad] of the angles outside the forbidden sectors.
+
+    A sector ``(start, end)`` [rad] (angle from body x toward starboard) is the arc swept
+    counter-clockwise (increasing angle) from ``start`` to ``end``; the allowed arcs are the
+    complement on the circle, each split into ``ceil(width / pi)`` equal pieces of at most
+    ``pi`` (each piece is then a convex cone: two half-planes through the origin).
+    Returns ``None`` without sectors; raises `ArgumentError` if the sectors cover every angle.
+    """
+    if not sectors:
+        return None
+    arcs = []  # forbidden arcs as [a, b] within [0, 2 pi], split at 0
+    for start, end in sectors:
+        width = end - start
+        if not 0.0 < width <= _TWO_PI:
+            width = float(np.mod(width, _TWO_PI))
+        a = float(np.mod(start, _TWO_PI))
+        if a + width > _TWO_PI:
+            arcs += [(a, _TWO_PI), (0.0, a + width - _TWO_PI)]
+        else:
+            arcs.append((a, a + width))
+    arcs.sort()
+    free, cur = [], 0.0
+    for a, b in arcs:
+        if a > cur:
+            free.append((cur, a))
+        cur = max(cur, b)
+    if cur < _TWO_PI:
+        free.append((cur, _TWO_PI))
+    if not free:
+        raise ArgumentError(f"forbidden sectors {sectors!r} cover every azimuth angle")
+    if len(free) > 1 and free[0][0] == 0.0 and free[-1][1] == _TWO_PI:  # join across 0
+        free = [(free[-1][0], free[0][1] + _TWO_PI), *free[1:-1]]
+    pieces = []
+    for a, b in free:
+        k = max(1, int(np.ceil((b - a) / np.pi - 1e-12)))
+        w = (b - a) / k
+        pieces += [(a + j * w, w) for j in range(k)]
+    return pieces
 
 
 def clip(x, lo, hi):

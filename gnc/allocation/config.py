@@ -60,7 +60,9 @@ class QpConfig:
 
     ``min 1/2 f^T W f + sum_j w_j (q1 |s_j| + 1/2 q2 s_j^2)`` subject to ``B f - s = tau``,
     the actuator limits (azimuth disc as the inscribed regular ``n_polygon``-gon with vertices
-    at angles ``2 pi k / n_polygon``) and, with ``rate_limits``, ``|f - f_prev| <= rate dt``.
+    at angles ``2 pi k / n_polygon``) and, with ``rate_limits``, ``|f - f_prev| <= rate dt``;
+    azimuths with ``slew_rate_rad_s`` or ``forbidden_sectors_rad`` also keep their force in a
+    per-step convex angle sector (see `gnc.allocation.qp`).
     The L1 part makes the slack exact (zero) whenever the demand is feasible and ``q1`` exceeds
     the multipliers; the quadratic part makes the optimum unique when it is not.
 

@@ -9,7 +9,21 @@ Problem (forces ``f`` [N], generalised-force slack ``s`` [N, N m])::
          azimuth:  c_k Fx + s_k Fy <= F_max cos(pi/n),  angle_k = (2k + 1) pi / n
                    (the inscribed regular n-gon with vertices at 2 pi k / n, n >= 16)
          rate:     |f - f_prev| <= rate dt          (healthy, rate-limited thrusters)
+         cone:     angle(F) in [lo, hi], hi - lo <= pi   (azimuths with a slew limit and/or
+                   forbidden sectors: two half-planes through the origin, built per step)
          failed:   f = 0
+
+Azimuth cone (angles from body x toward starboard, ``atan2(Fy, Fx)``). Forbidden sectors
+``(start, end)`` are counter-clockwise arcs; the allowed angles are split into convex pieces
+of at most 180 deg (`gnc.allocation._core.allowed_pieces`: each free arc into
+``ceil(width / pi)`` equal pieces) and the step keeps the piece containing the previous angle
+(the nearest piece if that angle is forbidden). The slew limit cuts it to
+``[alpha_prev - w, alpha_prev + w]``, ``w = min(slew dt, pi / 2)`` (a wider arc is not convex;
+the half-plane is its conservative convex part). A zero previous force (|F| <= 1e-9 N) gives
+no slew constraint, and the piece is then the one containing the unconstrained
+(pseudo-inverse) force's angle, else angle 0; so an azimuth moves to another piece only by
+passing through zero force. If the slew arc misses the piece (previous force forbidden) the
+azimuth gives ``F = 0`` for that step.
 
 The L1 part of the slack penalty is exact (zero slack whenever the demand is feasible and
 ``q1`` exceeds the multipliers); the quadratic part makes the optimum unique otherwise, and
@@ -19,7 +33,8 @@ into the limits so the problem is always feasible.
 Solver. The problem is strictly convex and separable once the ``nt`` equality constraints are
 dualised. For a multiplier ``lambda`` the Lagrangian minimisers are closed forms:
 ``f(lambda) = Proj_C(-W^-1 B^T lambda)`` (per thruster: clip, or the exact projection onto
-the regular polygon through its angular sector, or onto polygon ∩ rate box) and
+the regular polygon through its angular sector, or onto polygon ∩ rate box, each optionally
+∩ cone: `project_cone`, exact) and
 ``s_j(lambda) = sign(lambda_j) max(|lambda_j| - w_j q1, 0) / (w_j q2)``. The concave dual
 ``g(lambda)`` is piecewise quadratic: each piece fixes, per thruster, interior / clipped /
 polygon edge / polygon vertex and, per DOF, the sign of the slack. Each iteration takes the
@@ -27,8 +42,13 @@ Newton direction of the current piece (Hessian ``B J W^-1 B^T + D_s``) and an ex
 along it that walks through up to `_WALK` kinks (each kink's step length is a closed form); it
 ends on the optimum's piece after finitely many steps, where the step is exact. The start is
 the better of the previous multiplier (warm start, kept in the state) and the unconstrained
-one ``-(B W^-1 B^T)^-1 tau``. Every iterate ``f(lambda)`` is a projection onto ``C``: the limits
-and rates hold exactly whatever the iteration count, and the result never is NaN.
+one ``-(B W^-1 B^T)^-1 tau``. Cone kinks are tracked exactly (`_cone_kinks`) on top of the
+polygon's; with a cone or a rate-limited azimuth (polygon ∩ rate box, whose kinks are not
+tracked) a backtracking over step halvings also guards the line search (rate + cone: the
+limits hold, the optimum may be missed by more than 1e-6 on infeasible demands). Thrusters
+without these limits build exactly the graph they built before them. Every iterate
+``f(lambda)`` is a projection onto ``C``: the limits and rates hold exactly whatever the
+iteration count, and the result never is NaN.
 
 Generated code: the start, one iteration and the final projection are SX Functions (common
 subexpressions eliminated); an MX driver chains ``max_iter`` iterations through a
@@ -44,8 +64,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._core import Layout, clip, project_limits
+from gnc.allocation._core import Layout, allowed_pieces, clip, project_limits
 from gnc.allocation.config import QpConfig
+from gnc.allocation.outputs import ZERO_FORCE_N
 from gnc.errors import check_finite, check_shape
 
 __all__ = ["QpAllocator", "polygon_normals", "qp_function", "qp_problem_data"]
@@ -148,9 +169,122 @@ def project_polygon_box(p, n: int, R: float, F, r):
     return v, J
 
 
+def _cross(a, b):
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def _azimuth_cone(F, p_ref, pieces, half_width):
+    """Per-step cone ``[lo, hi]`` (width <= pi) of an azimuth with a slew limit and/or
+    forbidden sectors, from its previous force ``F`` (2).
+
+    Returns ``(active, empty, u_lo, u_hi)``: ``active`` false means no cone this step (slew
+    only and a zero previous force), ``empty`` that only ``f = 0`` is allowed (the slew arc
+    misses the chosen piece: the previous force pointed into a forbidden sector). The
+    reference angle is that of ``F``, or of ``p_ref`` (the unconstrained force) when ``F`` is
+    zero, or 0; the piece is the allowed piece containing it (else the nearest one)."""
+    has = ca.norm_2(F) > ZERO_FORCE_N
+    ref = ca.if_else(has, F, ca.if_else(ca.norm_2(p_ref) > ZERO_FORCE_N, p_ref, ca.DM([1.0, 0.0])))
+    a = ca.atan2(ref[1], ref[0])
+    false = ca.SX(0.0)
+    if pieces is None:  # slew limit only
+        lo, hi, active, empty = a - half_width, a + half_width, has, false
+    else:
+        best = None
+        for start, width in pieces:
+            d = a - start - 2.0 * np.pi * ca.floor((a - start) / (2.0 * np.pi))
+            dist = ca.if_else(d <= width, 0.0, ca.fmin(d - width, 2.0 * np.pi - d))
+            cand = (dist, d, ca.SX(start), ca.SX(width))
+            if best is None:
+                best = cand
+            else:
+                take = dist < best[0]
+                best = tuple(ca.if_else(take, x, y) for x, y in zip(cand, best, strict=True))
+        _, d, start, width = best
+        lo_r, hi_r, empty = ca.SX(0.0), width, false
+        if half_width is not None:
+            w = half_width
+            l1, h1 = ca.fmax(0.0, d - w), ca.fmin(width, d + w)
+            l2, h2 = ca.fmax(0.0, d - 2.0 * np.pi - w), ca.fmin(width, d - 2.0 * np.pi + w)
+            ok1 = l1 <= h1
+            lo_r = ca.if_else(has, ca.if_else(ok1, l1, l2), 0.0)
+            hi_r = ca.if_else(has, ca.if_else(ok1, h1, h2), width)
+            empty = ca.logic_and(has, ca.logic_not(ca.logic_or(ok1, l2 <= h2)))
+        lo, hi, active = start + lo_r, start + hi_r, ca.SX(1.0)
+    u_lo = ca.vertcat(ca.cos(lo), ca.sin(lo))
+    u_hi = ca.vertcat(ca.cos(hi), ca.sin(hi))
+    return active, empty, u_lo, u_hi
+
+
+def _ray_interval(u, n: int, R: float, F=None, r=None):
+    """Parameter interval ``[t0, t1]`` of the ray ``t u`` (``t >= 0``) inside the n-gon of
+    circumradius ``R`` (and inside the box ``|v - F|_inf <= r`` when given)."""
+    c, s = _sector(u, n)
+    t0, t1 = ca.SX(0.0), R * np.cos(np.pi / n) / (c * u[0] + s * u[1])
+    if F is not None:
+        for k in range(2):
+            uk = u[k]
+            safe = ca.if_else(uk == 0, 1.0, uk)
+            ta, tb = (F[k] - r) / safe, (F[k] + r) / safe
+            inside = ca.fabs(F[k]) <= r
+            t0 = ca.if_else(uk == 0, ca.if_else(inside, t0, ca.inf), ca.fmax(t0, ca.fmin(ta, tb)))
+            t1 = ca.if_else(uk == 0, ca.if_else(inside, t1, -ca.inf), ca.fmin(t1, ca.fmax(ta, tb)))
+    return t0, t1
+
+
+def project_cone(p, v_base, J_base, u_lo, u_hi, intervals, fallback=None):
+    """Exact projection of ``p`` onto ``K = S ∩ C`` and its generalised Jacobian, where ``S``
+    is convex with projection ``(v_base, J_base)`` of ``p`` and ``C`` the cone from ``u_lo``
+    counter-clockwise to ``u_hi`` (width <= pi). If ``v_base`` lies in ``C`` it is the answer;
+    otherwise the nearest point of ``K`` lies on a boundary ray of ``C`` (were it interior to
+    ``C``, it would locally, hence globally, be ``Proj_S(p)``), i.e. it is the nearer of the
+    clips of ``p`` onto the two segments ``S ∩ ray`` (``intervals``: their ``[t0, t1]``).
+    ``fallback`` (``(v, J)``) is returned when ``K`` is empty."""
+
+    def in_cone(q):
+        return ca.logic_and(_cross(u_lo, q) >= 0.0, _cross(q, u_hi) >= 0.0)
+
+    best, best_J, best_d = v_base, J_base, ca.inf
+    for u, (t0, t1) in zip((u_lo, u_hi), intervals, strict=True):
+        tp = ca.dot(p, u)
+        q = clip(tp, t0, t1) * u
+        Jq = ca.if_else(ca.logic_and(tp > t0, tp < t1), u @ u.T, ca.DM.zeros(2, 2))
+        dist = ca.sumsqr(q - p)
+        take = ca.logic_and(t0 <= t1, dist < best_d)
+        best = ca.if_else(take, q, best)
+        best_J = ca.if_else(take, Jq, best_J)
+        best_d = ca.if_else(take, dist, best_d)
+    if fallback is not None:
+        none = best_d == ca.inf
+        best = ca.if_else(none, fallback[0], best)
+        best_J = ca.if_else(none, fallback[1], best_J)
+    ok = in_cone(v_base)
+    return ca.if_else(ok, v_base, best), ca.if_else(ok, J_base, best_J)
+
+
 def _ratio(num, den):
     """Step ``alpha >= 0`` at which ``num + alpha den`` (``num <= 0``) reaches 0 (inf if never)."""
     return ca.if_else(den > 0, ca.fmax(-num, 0.0) / ca.if_else(den > 0, den, 1.0), ca.inf)
+
+
+def _crossing(h0, h1):
+    """Step ``alpha > 0`` at which ``h0 + alpha h1`` changes sign (inf if never or ``h0 = 0``)."""
+    return ca.if_else(h0 < 0, _ratio(h0, h1), ca.if_else(h0 > 0, _ratio(-h0, -h1), ca.inf))
+
+
+def _cone_kinks(p, dp, v, J, u_lo, u_hi, rays):
+    """Step along ``dp`` to the first kink of `project_cone` that is not one of the base
+    projection's own: ``v`` (base projection, Jacobian ``J``) crossing a cone ray, or the clip
+    of ``p`` onto a ray segment ``[t0, t1]`` (``rays``) changing (spurious kinks only shorten
+    the walk). The switch between the two segments needs no kink of its own: the projection is
+    continuous, so it happens only through their common point, the origin (a clip kink)."""
+    dv = J @ dp
+    a = ca.fmin(
+        _crossing(_cross(u_lo, v), _cross(u_lo, dv)), _crossing(_cross(v, u_hi), _cross(dv, u_hi))
+    )
+    for u, (t0, t1) in zip((u_lo, u_hi), rays, strict=True):
+        tp, dtp = ca.dot(p, u), ca.dot(dp, u)
+        a = ca.fmin(a, ca.fmin(_crossing(tp - t0, dtp), _crossing(tp - t1, dtp)))
+    return a
 
 
 def _polygon_piece(p, dp, n: int, R: float, normals: np.ndarray):
@@ -219,7 +353,17 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     f_prev = project_limits(lay, state[:nf], m_f, shrink=apothem)
     lam_prev = state[nf + nt :]
     rated = [cfg.rate_limits and t.rate_limit_N_s is not None for t in lay.thrusters]
-    backtrack = any(r and t.kind == "azimuth" for r, t in zip(rated, lay.thrusters, strict=True))
+    # slew limit (half-width of the per-step angle arc, capped at pi / 2: a half-plane) and
+    # the convex pieces of the allowed angles, per azimuth; None where not modelled
+    slew = [
+        min(t.slew_rate_rad_s * cfg.dt, np.pi / 2.0) if t.slew_rate_rad_s is not None else None
+        for t in lay.thrusters
+    ]
+    sectors = [allowed_pieces(t.forbidden_sectors_rad) for t in lay.thrusters]
+    coned = [w is not None or sp is not None for w, sp in zip(slew, sectors, strict=True)]
+    rated_az = any(r and t.kind == "azimuth" for r, t in zip(rated, lay.thrusters, strict=True))
+    backtrack = rated_az or any(coned)
+    cones: dict[int, tuple] = {}  # filled below, once the unconstrained multiplier exists
 
     def pieces(lmb, dl):
         """f(lambda), its Jacobian J (block diagonal), the step along dl to the next kink."""
@@ -245,8 +389,28 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
                 vi = ca.if_else(box_in, ca.vertcat(*vb), vp)
                 Ji = ca.if_else(box_in, ca.diag(ca.vertcat(*jb)), Jp)
                 ai = ca.if_else(box_in, ca.fmin(ab[0], ab[1]), ca.inf)
+                if coned[i]:
+                    active, empty, u_lo, u_hi = cones[i]
+                    R = t.force_max_N
+                    v0, J0 = project_polygon(pi, n_poly, R)
+                    open_rays = [_ray_interval(u, n_poly, R) for u in (u_lo, u_hi)]
+                    vf, Jf = project_cone(pi, v0, J0, u_lo, u_hi, open_rays)
+                    rays = [_ray_interval(u, n_poly, R, F, r) for u in (u_lo, u_hi)]
+                    vc, Jc = project_cone(pi, vi, Ji, u_lo, u_hi, rays, (vf, Jf))
+                    a_c = ca.fmin(ai, _cone_kinks(pi, di, vi, Ji, u_lo, u_hi, rays))
+                    vi = ca.if_else(empty, ca.DM.zeros(2), ca.if_else(active, vc, vi))
+                    Ji = ca.if_else(ca.logic_or(empty, active), ca.if_else(empty, 0.0, Jc), Ji)
+                    ai = ca.if_else(empty, ca.inf, ca.if_else(active, a_c, ai))
             elif t.kind == "azimuth":
                 vi, Ji, ai = _polygon_piece(pi, di, n_poly, t.force_max_N, normals)
+                if coned[i]:
+                    active, empty, u_lo, u_hi = cones[i]
+                    rays = [_ray_interval(u, n_poly, t.force_max_N) for u in (u_lo, u_hi)]
+                    vc, Jc = project_cone(pi, vi, Ji, u_lo, u_hi, rays)
+                    a_c = _cone_kinks(pi, di, vi, Ji, u_lo, u_hi, rays)
+                    vi = ca.if_else(empty, ca.DM.zeros(2), ca.if_else(active, vc, vi))
+                    Ji = ca.if_else(ca.logic_or(empty, active), ca.if_else(empty, 0.0, Jc), Ji)
+                    ai = ca.if_else(empty, ca.inf, ca.if_else(active, ca.fmin(ai, a_c), ai))
             else:
                 lo = t.force_min_N if t.kind == "fixed" else -t.force_max_N
                 hi = t.force_max_N
@@ -281,6 +445,10 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     # start: the better of the warm start and the unconstrained multiplier
     Bm = B @ ca.diag(m_f)
     lam_unc = -ca.solve(Bm @ ca.diag(Winv) @ Bm.T + floor, tau)
+    p_unc = -Winv * (B.T @ lam_unc)
+    for i, sl in enumerate(lay.slices):
+        if coned[i]:
+            cones[i] = _azimuth_cone(f_prev[sl], p_unc[sl], sectors[i], slew[i])
     zero = ca.DM.zeros(nt)
     v_warm = dual(lam_prev, pieces(lam_prev, zero)[0])[0]
     v_unc = dual(lam_unc, pieces(lam_unc, zero)[0])[0]
