@@ -43,6 +43,7 @@ __all__ = [
     "MANIFEST_NAME",
     "CompiledFunction",
     "FunctionInfo",
+    "FunctionMap",
     "Port",
     "Runtime",
     "composite_hash",
@@ -366,13 +367,7 @@ class CompiledFunction:
         except KeyError:
             check_inputs(self.name, self.input_names, inputs)
             raise
-        for port in self._pack:
-            port.pack()
-        if self._fn(*self._cargs) != 0:
-            self._fail()
-        for port in self._unpack:
-            port.unpack()
-        return self._outputs
+        return self.evaluate()
 
     def call(self, *args: object) -> Mapping[str, np.ndarray]:
         """Positional fast path: inputs in port order (``input_names``); same result."""
@@ -386,17 +381,15 @@ class CompiledFunction:
                 buf[...] = value  # faster than np.copyto for small arrays
             else:
                 port.set(value, self.name)
-        for port in self._pack:
-            port.pack()
-        if self._fn(*self._cargs) != 0:
-            self._fail()
-        for port in self._unpack:
-            port.unpack()
-        return self._outputs
+        return self.evaluate()
 
     def evaluate(self) -> Mapping[str, np.ndarray]:
-        """Evaluate on the current contents of the `inputs` buffers (write them in place)."""
-        for port in self._in:
+        """Evaluate on the current contents of the `inputs` buffers (write them in place).
+
+        The one place where inputs are packed, the C function runs and outputs are unpacked;
+        `__call__` and `call` fill the buffers and end here.
+        """
+        for port in self._pack:  # dense vectors are views of their buffers: nothing to pack
             port.pack()
         if self._fn(*self._cargs) != 0:
             self._fail()
@@ -428,7 +421,47 @@ class CompiledFunction:
         return f"<compiled {self.name}({ins}) -> {outs}>"
 
 
-class Runtime:
+class FunctionMap:
+    """Functions by name (``rt["f"]``, ``rt.f``, ``"f" in rt``, iteration, ``len``).
+
+    Shared by `Runtime` and `gnc.codegen.CasadiRuntime` so both answer alike; subclasses set
+    ``name`` and ``_functions``.
+    """
+
+    name: str
+    _functions: dict
+    _holder = "library"  # what the error messages call the container
+
+    def __getitem__(self, name: str):
+        try:
+            return self._functions[name]
+        except KeyError:
+            close = difflib.get_close_matches(name, list(self._functions), 1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ArgumentError(
+                f"{self.name}: no function {name!r}{hint}; "
+                f"the {self._holder} has {', '.join(self._functions)}"
+            ) from None
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        funcs = self.__dict__.get("_functions", {})
+        if name in funcs:
+            return funcs[name]
+        raise AttributeError(f"{type(self).__name__} has no attribute or function {name!r}")
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._functions
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._functions)
+
+    def __len__(self) -> int:
+        return len(self._functions)
+
+
+class Runtime(FunctionMap):
     """A loaded library: functions by name (``rt["f"]`` or ``rt.f``), ``meta``, ``manifest``,
     ``hash``. Create with `load`.
 
@@ -455,34 +488,6 @@ class Runtime:
         self.functions: Mapping[str, FunctionInfo] = types.MappingProxyType(
             {k: f.info for k, f in self._functions.items()}
         )
-
-    def __getitem__(self, name: str) -> CompiledFunction:
-        try:
-            return self._functions[name]
-        except KeyError:
-            close = difflib.get_close_matches(name, list(self._functions), 1)
-            hint = f" (did you mean {close[0]}?)" if close else ""
-            raise ArgumentError(
-                f"{self.name}: no function {name!r}{hint}; "
-                f"the library has {', '.join(self._functions)}"
-            ) from None
-
-    def __getattr__(self, name: str) -> CompiledFunction:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        funcs = self.__dict__.get("_functions", {})
-        if name in funcs:
-            return funcs[name]
-        raise AttributeError(f"{type(self).__name__} has no attribute or function {name!r}")
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._functions
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._functions)
-
-    def __len__(self) -> int:
-        return len(self._functions)
 
     def close(self) -> None:
         """Release every function's memory object."""

@@ -114,7 +114,6 @@ class ControlStack:
         self._tick = runtime[name]
         self._rt = runtime
         info = runtime.functions[name]
-        self._n_obs = int(np.prod(info.inputs["obs"])) if info.inputs["obs"] else 0
         self._n_alloc = int(np.prod(info.inputs["z_alloc"]))
         self.n_f = int(self.layout["n_forces"])
         self.n_thrusters = len(self.layout["thrusters"])

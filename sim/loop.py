@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from gnc.errors import ArgumentError
 from gnc.runlog import RunLog
 from gnc.sequencer import GoalSequencer
 from gnc.stack import ControlStack
@@ -121,8 +122,6 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     -------
     RunResult
     """
-    from gnc.errors import ArgumentError
-
     meta = rt.meta
     if meta.get("vessel") != scenario.vessel:
         raise ArgumentError(
@@ -171,11 +170,10 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     buf = {k: np.full((n_ticks, *shape), np.nan) for k, (shape, _unit) in chans.items()}
     k_sub = scenario.steps_per_control
     loaded = env.has_load
-    sample_every = round(1.0 / (scenario.plant_dt * mc.rate_hz))
-    latency_steps = round(mc.latency_s / scenario.plant_dt)
+    pose_index = [0, 1, 5] if six else [0, 1, 2]
     tau_plant = np.zeros(6 if six else 3)
     nu_c = np.zeros(3 if six else 2)
-    first = mocap(0.0, x[[0, 1, 5]] if six else x[:3])
+    first = mocap(0.0, x[pose_index])
     pose = first[-1].z if first else None
     bar = None
     if progress:
@@ -219,12 +217,9 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
             x[:] = plant.call(x, tau_plant, nu_c)["x_next"]
             step_count += 1
             t = step_count * scenario.plant_dt
-            # The sensor is called at its sample and delivery instants (the only steps at
-            # which it does anything), with the true pose of that instant.
-            if step_count % sample_every == 0 or (step_count - latency_steps) % sample_every == 0:
-                samples = mocap(t, x[[0, 1, 5]] if six else x[:3])
-                if samples:
-                    pose = samples[-1].z
+            samples = mocap(t, x[pose_index])
+            if samples:
+                pose = samples[-1].z
         if not np.all(np.isfinite(x)):
             raise ArgumentError(f"the plant state became non-finite at t = {t:.2f} s")
     if bar is not None:

@@ -32,6 +32,10 @@ class _Clock:
         self.period = 1.0 / check_positive("rate_hz", rate_hz)
         self.k = 0
 
+    def next_time(self) -> float:
+        """Time [s] of the next sample instant not yet taken."""
+        return self.k * self.period
+
     def due(self, t: float) -> int:
         """Number of sample instants in ``[k period, t]`` not yet taken (0 or more)."""
         n = 0
@@ -109,6 +113,10 @@ class Mocap:
 
     def __call__(self, t: float, eta: object) -> list[MocapSample]:
         """Step to time ``t`` [s] with the true pose ``eta``; return delivered samples."""
+        if self._clock.next_time() > t + 1e-9 * self._clock.period and (
+            not self._queue or self._queue[0].t > t + 1e-12
+        ):
+            return []  # nothing sampled or delivered at this call: the cheap common case
         eta = check_shape("eta", eta, (self.n,))
         for _ in range(self._clock.due(t)):
             ts = (self._clock.k - 1) * self._clock.period

@@ -36,7 +36,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _four_corner(args: argparse.Namespace) -> int:
-
     from gnc.cli.simulate import current_ned, parse_floats
     from gnc.errors import ArgumentError
     from sim.plots import plot_run

@@ -8,14 +8,14 @@ and compares; both return dense row-major arrays by output name, converted by th
 from __future__ import annotations
 
 import types
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
 
 from gnc.codegen.bundle import Bundle, describe_function
 from gnc.errors import ArgumentError, CodegenError
-from gnc.runtime import FunctionInfo, Port, check_inputs
+from gnc.runtime import FunctionInfo, FunctionMap, Port, check_inputs
 
 __all__ = ["CasadiFunction", "CasadiRuntime", "casadi_runtime"]
 
@@ -62,8 +62,10 @@ class CasadiFunction:
         return self._outputs
 
 
-class CasadiRuntime:
+class CasadiRuntime(FunctionMap):
     """The same interface as `gnc.runtime.Runtime`, backed by CasADi (``hash`` is None)."""
+
+    _holder = "bundle"
 
     def __init__(self, bundle: Bundle) -> None:
         self.name = bundle.name
@@ -78,29 +80,6 @@ class CasadiRuntime:
             "meta": self.meta,
             "functions": [describe_function(f) for f in bundle.functions],
         }
-
-    def __getitem__(self, name: str) -> CasadiFunction:
-        try:
-            return self._functions[name]
-        except KeyError:
-            raise ArgumentError(
-                f"{self.name}: no function {name!r}; the bundle has {', '.join(self._functions)}"
-            ) from None
-
-    def __getattr__(self, name: str) -> CasadiFunction:
-        funcs = self.__dict__.get("_functions", {})
-        if not name.startswith("_") and name in funcs:
-            return funcs[name]
-        raise AttributeError(f"{type(self).__name__} has no attribute or function {name!r}")
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._functions
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._functions)
-
-    def __len__(self) -> int:
-        return len(self._functions)
 
     def close(self) -> None:
         """No-op (interface parity with `gnc.runtime.Runtime`)."""
