@@ -1,9 +1,10 @@
 """The vessel bundle: every run-time artefact of one vessel configuration, in one library.
 
 One place gathers what the simulation harness and the hardware loop load: the plant RK4 steps
-(6 and 3 DOF), the observers, the control laws and the allocators, with the data their NumPy
-wrappers need (thruster layout, EKF noise, rates, gains) in the manifest's ``meta``, so that a
-consumer needs neither CasADi nor the fleet files.
+(6 and 3 DOF), the observers, the control laws and the allocators, the fused control ticks
+(DP and velocity, per observer) and the simulation periods built on them (`gnc.tick`), with
+the data their NumPy wrappers need (thruster layout, EKF noise, rates, gains, tick layouts) in
+the manifest's ``meta``, so that a consumer needs neither CasADi nor the fleet files.
 """
 
 from __future__ import annotations
@@ -19,7 +20,13 @@ from gnc.design.gains import ControllerGains, default_gains, dumps_gains
 from gnc.errors import ArgumentError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
-from gnc.tick import OBSERVER_STATE_SIZE, dp_tick_function
+from gnc.tick import (
+    OBSERVER_STATE_SIZE,
+    dp_tick_function,
+    sim_period_function,
+    tick_layout,
+    vel_tick_function,
+)
 
 __all__ = ["DEFAULT_DYNAMIC_ALLOCATOR", "vessel_bundle"]
 
@@ -60,7 +67,9 @@ def vessel_bundle(
     Bundle
         ``meta`` holds ``vessel``, ``display_name``, ``plant_dt``, ``control_dt``,
         ``layout`` (3 DOF, `gnc.allocation.layout_meta`), ``B6`` (6 DOF configuration matrix),
-        ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``) and ``gains_toml``.
+        ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``), ``ticks`` (per control
+        tick `gnc.tick.tick_layout` and its simulation periods ``period``: plant DOF -> name)
+        and ``gains_toml``.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     control_dt = check_positive("control_dt", control_dt)
@@ -71,9 +80,11 @@ def vessel_bundle(
         )
     if gains is None:
         gains = default_gains(params, controller_rate_hz=1.0 / control_dt)
+    plant6 = rk4(VesselModel(params, dof=6), plant_dt)
+    plant3 = rk4(VesselModel(params, dof=3), plant_dt)
     functions = [
-        rk4(VesselModel(params, dof=6), plant_dt),
-        rk4(VesselModel(params, dof=3), plant_dt),
+        plant6,
+        plant3,
         *observers.bundle_functions(params, dt=control_dt),
         *control.bundle_functions(params, gains=gains, dt=control_dt),
         *allocation.bundle_functions(
@@ -84,10 +95,25 @@ def vessel_bundle(
     gate = float(chi2.ppf(noise.gate_probability, 3)) if noise.gate_probability < 1 else np.inf
     by_name = {f.name(): f for f in functions}
     prefix = f"{params.name}_3dof"
-    functions += [
-        dp_tick_function(by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate)
+    ticks = [
+        build_tick(by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate)
+        for build_tick in (dp_tick_function, vel_tick_function)
         for obs in OBSERVER_STATE_SIZE
     ]
+    steps = round(ratio)
+    B6 = configuration_matrix(params, 6)
+    B3 = configuration_matrix(params, 3)
+    plants = {6: (plant6, B6), 3: (plant3, B3)}
+    tick_meta = {}
+    for tick in ticks:
+        periods = {
+            dof: sim_period_function(tick, plant, B, steps) for dof, (plant, B) in plants.items()
+        }
+        functions += [tick, *periods.values()]
+        tick_meta[tick.name()] = {
+            **tick_layout(tick),
+            "period": {str(dof): f.name() for dof, f in periods.items()},
+        }
     sd0 = np.full(6, 0.1)
     meta = {
         "vessel": params.name,
@@ -95,7 +121,8 @@ def vessel_bundle(
         "plant_dt": plant_dt,
         "control_dt": control_dt,
         "layout": layout_meta(params, 3),
-        "B6": configuration_matrix(params, 6).tolist(),
+        "B6": B6.tolist(),
+        "ticks": tick_meta,
         "ekf": {
             "Q": np.asarray(noise.Q).tolist(),
             "R_pose": np.asarray(noise.R_pose).tolist(),

@@ -1,11 +1,12 @@
 """The per-tick control stack shared by the simulation harness and the hardware loop.
 
-observer -> reference filter -> DP PID -> thrust allocation -> actuator commands, every tick,
-through the functions of one vessel bundle (`gnc.bundles.vessel_bundle`) loaded as a
-runtime: the compiled library (`gnc.runtime.load`, no CasADi) or the CasADi Functions
-(`gnc.codegen.casadi_runtime`). Everything the stack needs besides the functions (rates,
-thruster layout, EKF noise) is read from the runtime's ``meta``; this module imports only
-NumPy and casadi-free parts of gnc, so it runs on the vessel.
+observer -> controller (reference filter and DP PID, or PI-RFF velocity tracking) -> thrust
+allocation -> actuator commands, every tick, through the functions of one vessel bundle
+(`gnc.bundles.vessel_bundle`) loaded as a runtime: the compiled library (`gnc.runtime.load`,
+no CasADi) or the CasADi Functions (`gnc.codegen.casadi_runtime`). Everything the stack needs
+besides the functions (rates, thruster layout, EKF noise, tick layouts) is read from the
+runtime's ``meta``; this module imports only NumPy and casadi-free parts of gnc, so it runs on
+the vessel.
 
 Frames and units: 3 DOF, NED pose ``eta = [x, y, psi]`` [m, m, rad], body velocity
 ``nu = [u, v, r]``, body load ``tau = [X, Y, N]`` [N, N, N m], forces ``f`` [N].
@@ -24,11 +25,18 @@ from gnc.allocation.outputs import CommandMapper
 from gnc.errors import ArgumentError, check_choice, check_shape
 from gnc.observers.filters import MeasurementWarning
 
-__all__ = ["OBSERVERS", "ControlStack", "TickOutput"]
+__all__ = ["MODES", "OBSERVERS", "ControlStack", "TickOutput"]
 
 
 ObserverKind = Literal["ekf", "passive", "truth"]
 OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
+ControlMode = Literal["dp", "velocity"]
+#: Control modes and the tag of their fused tick ``<vessel>_3dof_<tag>_tick_<observer>``
+#: (`gnc.tick`).
+MODES: dict[str, str] = {"dp": "dp", "velocity": "vel"}
+
+#: `TickOutput` arrays refreshed from the tick's outputs of the same name.
+_TICK_OUTPUTS = ("x_hat", "eta_d", "eta_d_dot", "eta_d_ddot", "nu_d", "tau_cmd", "f", "tau_ach")
 
 
 @dataclass
@@ -62,11 +70,13 @@ class TickOutput:
 
 
 class ControlStack:
-    """observer -> reference filter -> DP PID -> dynamic allocation, one `tick` per period.
+    """observer -> controller -> dynamic allocation, one `tick` per period.
 
-    Each tick is one call of the bundle's fused ``<vessel>_3dof_dp_tick_<observer>``
-    (`gnc.tick`), which composes the bundle's observer, reference-filter, DP PID and
-    allocator Functions; the stack holds their states.
+    Each tick is one call of the bundle's fused ``<vessel>_3dof_<mode>_tick_<observer>``
+    (`gnc.tick`): ``dp`` composes the reference filter and the DP PID, ``vel`` the PI-RFF
+    velocity controller, each with the bundle's observer and allocator Functions. The stack
+    holds their states in one array, `state`, packed as the bundle's ``meta["ticks"]`` layout
+    says (the simulation periods of the harness take the same array).
 
     Parameters
     ----------
@@ -74,9 +84,16 @@ class ControlStack:
         A vessel bundle's runtime (compiled or CasADi), ``runtime[name].call(*inputs)``.
     observer : {'ekf', 'passive', 'truth'}
         'truth' feeds the true state given to `tick` (verification of the control laws).
+    mode : {'dp', 'velocity'}
+        Dynamic positioning (reference ``eta_r``) or velocity tracking (references ``nu_d``,
+        ``nu_d_dot``).
 
     Attributes
     ----------
+    state : numpy.ndarray
+        Packed tick state (observer, controller, allocator, previous achieved load).
+    tick_name : str
+        The fused tick function the stack calls.
     n_invalid : int
         Pose measurements rejected at the boundary for NaN/inf entries (each also warns).
     n_gated : int
@@ -88,8 +105,11 @@ class ControlStack:
     `reset` with the initial pose and then `tick` every ``runtime.meta["control_dt"]``.
     """
 
-    def __init__(self, runtime: Any, *, observer: ObserverKind = "ekf") -> None:
+    def __init__(
+        self, runtime: Any, *, observer: ObserverKind = "ekf", mode: ControlMode = "dp"
+    ) -> None:
         check_choice("observer", observer, OBSERVERS)
+        check_choice("mode", mode, tuple(MODES))
         meta = runtime.meta
         try:
             self.vessel = str(meta["vessel"])
@@ -101,24 +121,51 @@ class ControlStack:
                 "R_pose": np.asarray(meta["ekf"]["R_pose"], dtype=float),
                 "gate": meta["ekf"].get("gate"),
             }
+            ticks = meta["ticks"]
         except KeyError as exc:
             raise ArgumentError(
                 f"runtime meta lacks {exc.args[0]!r}: not a vessel bundle "
-                "(gnc.bundles.vessel_bundle)"
+                "(gnc.bundles.vessel_bundle), or one built before this version"
             ) from exc
         self.prefix = f"{self.vessel}_3dof"
         self.observer_kind = observer
-        name = f"{self.prefix}_dp_tick_{observer}"
-        if name not in runtime:
+        self.mode = mode
+        name = f"{self.prefix}_{MODES[mode]}_tick_{observer}"
+        if name not in runtime or name not in ticks:
             raise ArgumentError(f"the runtime has no {name}: rebuild the vessel bundle")
+        self.tick_name = name
+        self.tick_meta = ticks[name]
         self._tick = runtime[name]
         self._rt = runtime
-        info = runtime.functions[name]
-        self._n_alloc = int(np.prod(info.inputs["z_alloc"]))
         self.n_f = int(self.layout["n_forces"])
         self.n_thrusters = len(self.layout["thrusters"])
         self._azimuths = [t["name"] for t in self.layout["thrusters"] if t["kind"] == "azimuth"]
+        # one state array; each state port is a view into it
+        self.state = np.zeros(sum(int(e[1]) for e in self.tick_meta["state"]))
+        self._views: dict[str, np.ndarray] = {}
+        self._feeds: list[tuple[np.ndarray, str]] = []
+        off = 0
+        for port, size, source in self.tick_meta["state"]:
+            view = self.state[off : off + int(size)]
+            self._views[port] = view
+            self._feeds.append((view, source))
+            off += int(size)
+        self._ref = {p: np.zeros(int(n)) for p, n in self.tick_meta["ref"]}
         self.mask = np.ones(self.n_thrusters)
+        self._x_true = np.zeros(6)
+        self._zero3 = np.zeros(3)
+        self._pose = np.zeros(3)
+        self._valid = np.ones(1)
+        self._invalid = np.zeros(1)
+        self._pose_valid = np.zeros(1)
+        loop_inputs = {
+            "x_true": self._x_true,
+            "pose": self._pose,
+            "pose_valid": self._pose_valid,
+            "mask": self.mask,
+        }
+        by_port = {**self._views, **self._ref, **loop_inputs}
+        self._args = tuple(by_port[p] for p in self._tick.input_names)
         self.out = TickOutput(
             x_hat=np.zeros(6),
             eta_d=np.zeros(3),
@@ -130,9 +177,8 @@ class ControlStack:
             f=np.zeros(self.n_f),
             alpha=np.zeros(len(self._azimuths)),
         )
-        self._zero3 = np.zeros(3)
-        self._valid = np.ones(1)
-        self._invalid = np.zeros(1)
+        outs = set(self._tick.output_names)
+        self._copies = [(getattr(self.out, a), a) for a in _TICK_OUTPUTS if a in outs]
         self.n_invalid = 0
         self.n_gated = 0
         self.reset(np.zeros(3))
@@ -142,45 +188,57 @@ class ControlStack:
         """Names of the azimuth thrusters, in the order of `TickOutput.alpha`."""
         return list(self._azimuths)
 
+    def state_part(self, port: str) -> np.ndarray:
+        """The view of `state` that feeds the tick's state input ``port`` (e.g. ``z_pid``)."""
+        try:
+            return self._views[port]
+        except KeyError:
+            raise ArgumentError(
+                f"{self.tick_name} has no state {port!r}; it has {', '.join(self._views)}"
+            ) from None
+
+    @property
+    def reference_names(self) -> tuple[str, ...]:
+        """Reference inputs of `tick` (``eta_r``; or ``nu_d``, ``nu_d_dot``)."""
+        return tuple(self._ref)
+
     def reset(self, eta0: object, nu0: object | None = None) -> None:
         """Start from pose ``eta0`` (3,) and velocity ``nu0`` (3,), zero controller states."""
         eta0 = check_shape("eta0", eta0, (3,))
         nu0 = np.zeros(3) if nu0 is None else check_shape("nu0", nu0, (3,))
         x0 = np.concatenate([eta0, nu0])
-        self._x_d = np.concatenate([eta0, np.zeros(6)])
-        self._z_pid = np.zeros(6)
-        self._z_alloc = np.zeros(self._n_alloc)
-        self._tau_prev = np.zeros(3)
+        self.state[:] = 0.0
+        v = self._views
+        if "x_d" in v:
+            v["x_d"][:3] = eta0
+        obs = v["obs"]
         if self.observer_kind == "ekf":
-            self._obs = np.concatenate([x0, self._P0.ravel(order="F")])
+            obs[:6] = x0
+            obs[6:] = self._P0.ravel(order="F")
         elif self.observer_kind == "passive":
-            self._obs = np.zeros(15)
-            self._obs[6:9] = eta0
-            self._obs[9:12] = nu0
-        else:
-            self._obs = np.zeros(0)
-        self._x_true = x0.copy()
+            obs[6:9] = eta0
+            obs[9:12] = nu0
+        self._obs = obs
+        self._x_true[:] = x0
         self._mapper = CommandMapper(self.layout)
         self.out.x_hat[:] = x0
 
     def set_failed(self, mask: object) -> None:
         """Thruster health mask (1 healthy, 0 failed), one entry per thruster."""
-        self.mask = check_shape("mask", mask, (self.n_thrusters,)).copy()
+        self.mask[:] = check_shape("mask", mask, (self.n_thrusters,))
 
     def tick(
         self,
         *,
-        eta_r: np.ndarray,
         pose: np.ndarray | None = None,
         x_true: np.ndarray | None = None,
         commands: bool = True,
+        **reference: np.ndarray,
     ) -> TickOutput:
         """One control period.
 
         Parameters
         ----------
-        eta_r : (3,)
-            Target pose for the reference filter (goal), NED.
         pose : (3,) or None
             Motion-capture pose measurement of this tick (None: no sample). A sample with
             NaN/inf entries is rejected (counted in `n_invalid`, with a `MeasurementWarning`).
@@ -189,42 +247,36 @@ class ControlStack:
         commands : bool
             Also convert the forces into per-thruster hardware commands (`TickOutput.commands`,
             `TickOutput.alpha`).
+        **reference : (3,) arrays
+            The mode's references (`reference_names`): ``eta_r`` (target pose, NED) for DP;
+            ``nu_d`` (body velocity) and ``nu_d_dot`` for velocity tracking.
 
         Returns
         -------
         TickOutput
         """
+        if reference.keys() != self._ref.keys():
+            raise ArgumentError(
+                f"{self.tick_name} takes the reference(s) {', '.join(self._ref)}, "
+                f"got {', '.join(reference) or 'none'}"
+            )
+        for name, buf in self._ref.items():
+            buf[:] = reference[name]
         out = self.out
         pose, valid = self._pose_input(pose)
+        self._pose[:] = pose
+        self._pose_valid[:] = valid
         if x_true is not None:
             self._x_true[:] = x_true
         elif self.observer_kind == "truth":
             raise ArgumentError("the 'truth' observer needs x_true")
-        r = self._tick.call(
-            self._obs,
-            self._x_true,
-            self._x_d,
-            self._z_pid,
-            self._z_alloc,
-            self._tau_prev,
-            pose,
-            valid,
-            eta_r,
-            self.mask,
-        )
-        self._obs[:] = r["obs_next"]
-        self._x_d[:] = r["x_d_next"]
-        self._z_pid[:] = r["z_pid_next"]
-        self._z_alloc[:] = r["z_alloc_next"]
-        out.x_hat[:] = r["x_hat"]
-        out.eta_d[:] = r["eta_d"]
-        out.eta_d_dot[:] = r["eta_d_dot"]
-        out.eta_d_ddot[:] = r["eta_d_ddot"]
-        out.nu_d[:] = r["nu_d"]
-        out.tau_cmd[:] = r["tau_cmd"]
-        out.f[:] = r["f"]
-        out.tau_ach[:] = r["tau_ach"]
-        self._tau_prev[:] = out.tau_ach
+        r = self._tick.call(*self._args)
+        for view, source in self._feeds:
+            view[:] = r[source]
+        for buf, name in self._copies:
+            buf[:] = r[name]
+        if "nu_d" in self._ref:
+            out.nu_d[:] = self._ref["nu_d"]
         out.pose_accepted = bool(r["accepted"] > 0.5)
         if valid is self._valid and not out.pose_accepted and self.observer_kind == "ekf":
             self.n_gated += 1

@@ -1,21 +1,39 @@
-"""The fused DP control tick: observer -> reference filter -> DP PID -> allocation, one Function.
+"""Fused control ticks and simulation periods, composed from the bundle's own Functions.
 
-Composed from the bundle's own Functions (nothing re-typed) as an MX graph of calls, so the
-generated C calls the same compiled sub-functions that the bundle exports (no code is
-duplicated) and computes exactly what the separate calls compute, in one call per period.
-The vessel's hot path (the hardware loop) and the simulation harness both call it through
-`gnc.stack.ControlStack`.
+Every function here is an MX graph of calls to the bundle's Functions (nothing re-typed), so
+the generated C calls the same compiled sub-functions that the bundle exports (no code is
+duplicated) and computes exactly what the separate calls compute, in one call.
 
-``<prefix>_dp_tick_<observer>`` for observer ``ekf``, ``passive`` or ``truth``::
+Control ticks (the vessel's hot path: `gnc.stack.ControlStack`, hardware loop and harness):
+
+``<prefix>_dp_tick_<observer>`` (dynamic positioning) for observer ``ekf``, ``passive`` or
+``truth``::
 
     (obs, x_true, x_d, z_pid, z_alloc, tau_prev, pose, pose_valid, eta_r, mask)
       -> (obs_next, x_d_next, z_pid_next, z_alloc_next, x_hat, eta_d, eta_d_dot, eta_d_ddot,
           nu_d, tau_cmd, f, tau_ach, accepted, nis)
 
+``<prefix>_vel_tick_<observer>`` (PI-RFF velocity tracking, `gnc.control.pi_rff`)::
+
+    (obs, x_true, z_pi, z_alloc, tau_prev, pose, pose_valid, nu_d, nu_d_dot, mask)
+      -> (obs_next, z_pi_next, z_alloc_next, x_hat, tau_cmd, f, tau_ach, accepted, nis)
+
 ``obs`` is the observer state: EKF ``[x_hat (6); vec(P) (36, column-major)]``, passive
-observer (15), truth: empty (``x_true`` (6) is used instead). Order within the tick: pose
-update (if ``pose_valid``; gated), estimate, reference filter with target ``eta_r``, DP PID,
+observer (15), truth: empty (``x_true`` (6) is used instead). Order within a tick: pose update
+(if ``pose_valid``; gated), estimate, reference filter (DP) with target ``eta_r``, control law,
 dynamic allocation, EKF prediction with the achieved load ``tau_ach`` (for the next tick).
+
+Simulation period (the harness, `sim.loop`): ``<tick name>_period_<n>dof`` runs one control
+tick and then the ``k`` plant RK4 steps of that period (6 or 3 DOF plant) under the thruster
+load ``B f`` plus the scenario's external loads, so one call advances the closed loop by one
+control period::
+
+    (x, s, pose, pose_valid, ref, mask, env) -> (x_next, s_next, row, poses)
+
+``s`` packs the tick's state ports (`tick_layout`), ``ref`` its reference ports, ``env`` holds
+per plant step ``[F_N, F_E, N_z (NED load, N, N, N m), w_X, w_Y, w_N (body load), V_N, V_E
+(current, m/s)]``; ``row`` is the true 3 DOF state at the tick followed by the tick's logged
+outputs; ``poses`` the true pose ``[x, y, psi]`` after each plant step.
 """
 
 from __future__ import annotations
@@ -25,12 +43,94 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-from gnc.errors import check_choice
+from gnc.errors import ArgumentError, check_choice
 
-__all__ = ["OBSERVER_STATE_SIZE", "dp_tick_function"]
+__all__ = [
+    "OBSERVER_STATE_SIZE",
+    "dp_tick_function",
+    "sim_period_function",
+    "tick_layout",
+    "vel_tick_function",
+]
 
 #: Length of the ``obs`` port per observer.
 OBSERVER_STATE_SIZE = {"ekf": 42, "passive": 15, "truth": 0}
+
+#: Tick inputs fed by the loop every period (not state, not reference).
+_LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
+
+#: Tick outputs logged by the harness, in row order (those the tick has).
+_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_d", "tau_cmd", "tau_ach", "f", "accepted", "nis")
+
+#: Indices of the 3 DOF state (x, y, psi, u, v, r) inside the 6 DOF one.
+IDX6 = (0, 1, 5, 6, 7, 11)
+
+
+class _Observer:
+    """The observer part of a tick: pose update before the control law, prediction after."""
+
+    def __init__(
+        self,
+        functions: Mapping[str, ca.Function],
+        prefix: str,
+        observer: str,
+        Q: np.ndarray,
+        R_pose: np.ndarray,
+        gate: float,
+    ) -> None:
+        check_choice("observer", observer, tuple(OBSERVER_STATE_SIZE))
+        self.f, self.prefix, self.kind = functions, prefix, observer
+        self.Q, self.R_pose, self.gate = Q, R_pose, gate
+        self.obs = ca.MX.sym("obs", OBSERVER_STATE_SIZE[observer])
+        self.x_true = ca.MX.sym("x_true", 6)
+        self.pose = ca.MX.sym("pose", 3)
+        self.pose_valid = ca.MX.sym("pose_valid", 1)
+        self.tau_prev = ca.MX.sym("tau_prev", 3)
+
+    def update(self) -> tuple[ca.MX, ca.MX, ca.MX]:
+        """``(x_hat, accepted, nis)`` after this tick's pose update."""
+        accepted, nis = ca.MX(0), ca.MX(0)
+        if self.kind == "ekf":
+            x_e = self.obs[0:6]
+            P_e = ca.reshape(self.obs[6:42], 6, 6)
+            upd = self.f[f"{self.prefix}_ekf_update_pose"]
+            xu, Pu, nis_u, acc_u = upd(x_e, P_e, self.pose, ca.DM(self.R_pose), ca.DM(self.gate))
+            use = self.pose_valid * acc_u
+            x_hat = ca.if_else(use > 0.5, xu, x_e)
+            self._P_hat = ca.if_else(use > 0.5, Pu, P_e)
+            accepted = use
+            nis = ca.if_else(self.pose_valid > 0.5, nis_u, ca.MX(0))
+        elif self.kind == "passive":
+            po = self.f[f"{self.prefix}_passive_observer"]
+            self._obs_next, eta_hat, nu_hat, _b, _w = po(
+                self.obs, self.pose, self.tau_prev, self.pose_valid
+            )
+            x_hat = ca.vertcat(eta_hat, nu_hat)
+            accepted = self.pose_valid
+        else:
+            x_hat = self.x_true
+        self._x_hat = x_hat
+        return x_hat, accepted, nis
+
+    def next_state(self, tau_ach: ca.MX) -> ca.MX:
+        """Observer state for the next tick (EKF: prediction with the achieved load)."""
+        if self.kind == "ekf":
+            pred = self.f[f"{self.prefix}_ekf_predict"]
+            x_next, P_next = pred(self._x_hat, self._P_hat, tau_ach, ca.DM.zeros(2), ca.DM(self.Q))
+            return ca.vertcat(x_next, ca.vec(P_next))
+        if self.kind == "passive":
+            return self._obs_next
+        return ca.MX(0, 1)
+
+
+def _allocate(functions: Mapping[str, ca.Function], prefix: str, tau_cmd: ca.MX):
+    alloc = functions[f"{prefix}_alloc_dynamic"]
+    z_alloc = ca.MX.sym("z_alloc", alloc.size1_in("state"))
+    mask = ca.MX.sym("mask", alloc.size1_in("mask"))
+    z_alloc_next, f, tau_ach, _err, _xi_d = alloc(
+        z_alloc, tau_cmd, ca.DM.zeros(3), ca.DM.zeros(1), mask
+    )
+    return z_alloc, mask, z_alloc_next, f, tau_ach
 
 
 def dp_tick_function(
@@ -59,107 +159,217 @@ def dp_tick_function(
     gate : float
         NIS gate threshold (chi-square quantile); ``inf`` disables gating.
     """
-    check_choice("observer", observer, tuple(OBSERVER_STATE_SIZE))
+    ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
     ref = functions[f"{prefix}_ref_filter"]
     pid = functions[f"{prefix}_dp_pid"]
-    alloc = functions[f"{prefix}_alloc_dynamic"]
-    n_alloc = alloc.size1_in("state")
-    n_thr = alloc.size1_in("mask")
-    n_obs = OBSERVER_STATE_SIZE[observer]
-    obs = ca.MX.sym("obs", n_obs)
-    x_true = ca.MX.sym("x_true", 6)
     x_d = ca.MX.sym("x_d", 9)
     z_pid = ca.MX.sym("z_pid", 6)
-    z_alloc = ca.MX.sym("z_alloc", n_alloc)
-    tau_prev = ca.MX.sym("tau_prev", 3)
-    pose = ca.MX.sym("pose", 3)
-    pose_valid = ca.MX.sym("pose_valid", 1)
     eta_r = ca.MX.sym("eta_r", 3)
-    mask = ca.MX.sym("mask", n_thr)
-    nu_c0 = ca.DM.zeros(2)
-    accepted = ca.MX(0)
-    nis = ca.MX(0)
-    if observer == "ekf":
-        x_e = obs[0:6]
-        P_e = ca.reshape(obs[6:42], 6, 6)
-        upd = functions[f"{prefix}_ekf_update_pose"]
-        xu, Pu, nis_u, acc_u = upd(x_e, P_e, pose, ca.DM(R_pose), ca.DM(gate))
-        use = pose_valid * acc_u
-        x_hat = ca.if_else(use > 0.5, xu, x_e)
-        P_hat = ca.if_else(use > 0.5, Pu, P_e)
-        accepted = use
-        nis = ca.if_else(pose_valid > 0.5, nis_u, ca.MX(0))
-    elif observer == "passive":
-        po = functions[f"{prefix}_passive_observer"]
-        obs_next_p, eta_hat, nu_hat, _b, _w = po(obs, pose, tau_prev, pose_valid)
-        x_hat = ca.vertcat(eta_hat, nu_hat)
-        accepted = pose_valid
-    else:
-        x_hat = x_true
+    x_hat, accepted, nis = ob.update()
     x_d_next, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
-    z_pid_next, tau_cmd = pid(z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, tau_prev)
-    z_alloc_next, f, tau_ach, _err, _xi_d = alloc(
-        z_alloc, tau_cmd, ca.DM.zeros(3), ca.DM.zeros(1), mask
+    z_pid_next, tau_cmd = pid(
+        z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev
     )
-    if observer == "ekf":
-        pred = functions[f"{prefix}_ekf_predict"]
-        x_next, P_next = pred(x_hat, P_hat, tau_ach, nu_c0, ca.DM(Q))
-        obs_next = ca.vertcat(x_next, ca.vec(P_next))
-    elif observer == "passive":
-        obs_next = obs_next_p
-    else:
-        obs_next = ca.MX(0, 1)
+    z_alloc, mask, z_alloc_next, f, tau_ach = _allocate(functions, prefix, tau_cmd)
     c, s = ca.cos(eta_d[2]), ca.sin(eta_d[2])
     nu_d = ca.vertcat(
         c * eta_d_dot[0] + s * eta_d_dot[1], -s * eta_d_dot[0] + c * eta_d_dot[1], eta_d_dot[2]
     )
-    names_in = [
-        "obs",
-        "x_true",
-        "x_d",
-        "z_pid",
-        "z_alloc",
-        "tau_prev",
-        "pose",
-        "pose_valid",
-        "eta_r",
-        "mask",
-    ]
-    names_out = [
-        "obs_next",
-        "x_d_next",
-        "z_pid_next",
-        "z_alloc_next",
-        "x_hat",
-        "eta_d",
-        "eta_d_dot",
-        "eta_d_ddot",
-        "nu_d",
-        "tau_cmd",
-        "f",
-        "tau_ach",
-        "accepted",
-        "nis",
-    ]
+    ins = {
+        "obs": ob.obs,
+        "x_true": ob.x_true,
+        "x_d": x_d,
+        "z_pid": z_pid,
+        "z_alloc": z_alloc,
+        "tau_prev": ob.tau_prev,
+        "pose": ob.pose,
+        "pose_valid": ob.pose_valid,
+        "eta_r": eta_r,
+        "mask": mask,
+    }
+    outs = {
+        "obs_next": ob.next_state(tau_ach),
+        "x_d_next": x_d_next,
+        "z_pid_next": z_pid_next,
+        "z_alloc_next": z_alloc_next,
+        "x_hat": x_hat,
+        "eta_d": eta_d,
+        "eta_d_dot": eta_d_dot,
+        "eta_d_ddot": eta_d_ddot,
+        "nu_d": nu_d,
+        "tau_cmd": tau_cmd,
+        "f": f,
+        "tau_ach": tau_ach,
+        "accepted": accepted,
+        "nis": nis,
+    }
     return ca.Function(
         f"{prefix}_dp_tick_{observer}",
-        [obs, x_true, x_d, z_pid, z_alloc, tau_prev, pose, pose_valid, eta_r, mask],
-        [
-            obs_next,
-            x_d_next,
-            z_pid_next,
-            z_alloc_next,
-            x_hat,
-            eta_d,
-            eta_d_dot,
-            eta_d_ddot,
-            nu_d,
-            tau_cmd,
-            f,
-            tau_ach,
-            accepted,
-            nis,
-        ],
-        names_in,
-        names_out,
+        list(ins.values()),
+        list(outs.values()),
+        list(ins),
+        list(outs),
+    )
+
+
+def vel_tick_function(
+    functions: Mapping[str, ca.Function],
+    prefix: str,
+    *,
+    observer: str,
+    Q: np.ndarray,
+    R_pose: np.ndarray,
+    gate: float,
+) -> ca.Function:
+    """Build ``<prefix>_vel_tick_<observer>``: observer -> PI-RFF -> dynamic allocation.
+
+    Parameters are those of `dp_tick_function`; ``functions`` must hold ``<prefix>_pi_rff``
+    instead of the reference filter and DP PID. The references ``nu_d`` (body velocity
+    [m/s, m/s, rad/s]) and ``nu_d_dot`` (its time derivative) are inputs.
+    """
+    ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
+    pi = functions[f"{prefix}_pi_rff"]
+    z_pi = ca.MX.sym("z_pi", pi.size1_in("z"))
+    nu_d = ca.MX.sym("nu_d", 3)
+    nu_d_dot = ca.MX.sym("nu_d_dot", 3)
+    x_hat, accepted, nis = ob.update()
+    z_pi_next, tau_cmd = pi(z_pi, x_hat[3:6], nu_d, nu_d_dot, ob.tau_prev)
+    z_alloc, mask, z_alloc_next, f, tau_ach = _allocate(functions, prefix, tau_cmd)
+    ins = {
+        "obs": ob.obs,
+        "x_true": ob.x_true,
+        "z_pi": z_pi,
+        "z_alloc": z_alloc,
+        "tau_prev": ob.tau_prev,
+        "pose": ob.pose,
+        "pose_valid": ob.pose_valid,
+        "nu_d": nu_d,
+        "nu_d_dot": nu_d_dot,
+        "mask": mask,
+    }
+    outs = {
+        "obs_next": ob.next_state(tau_ach),
+        "z_pi_next": z_pi_next,
+        "z_alloc_next": z_alloc_next,
+        "x_hat": x_hat,
+        "tau_cmd": tau_cmd,
+        "f": f,
+        "tau_ach": tau_ach,
+        "accepted": accepted,
+        "nis": nis,
+    }
+    return ca.Function(
+        f"{prefix}_vel_tick_{observer}",
+        list(ins.values()),
+        list(outs.values()),
+        list(ins),
+        list(outs),
+    )
+
+
+def tick_layout(tick: ca.Function) -> dict:
+    """Port layout of a control tick, as data for casadi-free consumers (bundle ``meta``).
+
+    Returns
+    -------
+    dict
+        ``state``: ``[[input, size, output], ...]`` (each state input and the output that
+        feeds it next tick: ``<input>_next``, or ``tau_ach`` for ``tau_prev``), ``ref``:
+        ``[[input, size], ...]`` (reference inputs), ``row``: ``[[output, size], ...]`` (the
+        logged outputs of the period's ``row``, after the true state ``x`` (6)).
+    """
+    names_in = tick.name_in()
+    names_out = set(tick.name_out())
+    state, ref = [], []
+    for i, name in enumerate(names_in):
+        size = int(tick.numel_in(i))
+        source = "tau_ach" if name == "tau_prev" else f"{name}_next"
+        if source in names_out:
+            state.append([name, size, source])
+        elif name not in _LOOP_INPUTS:
+            ref.append([name, size])
+    row = [[n, int(tick.numel_out(n))] for n in _ROW_OUTPUTS if n in names_out]
+    return {"state": state, "ref": ref, "row": [["x", 6], *row]}
+
+
+def sim_period_function(
+    tick: ca.Function,
+    plant: ca.Function,
+    B: np.ndarray,
+    steps: int,
+) -> ca.Function:
+    """One control period of the closed loop: the tick, then ``steps`` plant steps.
+
+    Parameters
+    ----------
+    tick : casadi.Function
+        A control tick of this module (`dp_tick_function`, `vel_tick_function`).
+    plant : casadi.Function
+        The plant RK4 step ``(x, tau, nu_c) -> x_next`` (6 DOF: 12 states, 3 DOF: 6).
+    B : (n_tau, n_f)
+        Thrust configuration matrix of the plant's DOF (6 x n_f or 3 x n_f).
+    steps : int
+        Plant steps per control period (>= 1).
+
+    Returns
+    -------
+    casadi.Function
+        ``<tick>_period_<n>dof(x, s, pose, pose_valid, ref, mask, env)
+        -> (x_next, s_next, row, poses)``; see the module docstring and `tick_layout`.
+    """
+    if steps < 1:
+        raise ArgumentError(f"steps must be >= 1, got {steps}")
+    nx = int(plant.numel_in(0))
+    if nx not in (6, 12):
+        raise ArgumentError(f"the plant must be 3 or 6 DOF (6 or 12 states), got {nx}")
+    six = nx == 12
+    B = np.asarray(B, dtype=float)
+    n_f = int(tick.numel_out("f"))
+    if B.shape != (6 if six else 3, n_f):
+        raise ArgumentError(f"B must be {(6 if six else 3, n_f)}, got {B.shape}")
+    lay = tick_layout(tick)
+    n_s = sum(e[1] for e in lay["state"])
+    n_ref = sum(e[1] for e in lay["ref"])
+    x = ca.MX.sym("x", nx)
+    s = ca.MX.sym("s", n_s)
+    pose = ca.MX.sym("pose", 3)
+    pose_valid = ca.MX.sym("pose_valid", 1)
+    ref = ca.MX.sym("ref", n_ref)
+    mask = ca.MX.sym("mask", int(tick.numel_in("mask")))
+    env = ca.MX.sym("env", 8 * steps)
+    idx3 = list(IDX6) if six else list(range(6))
+    x3 = x[idx3]
+    args = {"x_true": x3, "pose": pose, "pose_valid": pose_valid, "mask": mask}
+    off = 0
+    for name, size, _src in lay["state"]:
+        args[name] = s[off : off + size]
+        off += size
+    off = 0
+    for name, size in lay["ref"]:
+        args[name] = ref[off : off + size]
+        off += size
+    r = tick.call(args)
+    s_next = ca.vertcat(*[r[src] for _n, _s, src in lay["state"]])
+    row = ca.vertcat(x3, *[r[name] for name, _size in lay["row"][1:]])
+    thrust = ca.DM(B) @ r["f"]
+    i_psi, load_idx = (5, [0, 1, 5]) if six else (2, [0, 1, 2])
+    xk = x
+    poses = []
+    for k in range(steps):
+        e = env[8 * k : 8 * k + 8]
+        c, sn = ca.cos(xk[i_psi]), ca.sin(xk[i_psi])
+        load = ca.vertcat(c * e[0] + sn * e[1] + e[3], -sn * e[0] + c * e[1] + e[4], e[2] + e[5])
+        tau = thrust
+        for j, i in enumerate(load_idx):
+            tau = tau + load[j] * ca.DM(np.eye(B.shape[0])[:, i])
+        nu_c = ca.vertcat(e[6], e[7], 0) if six else ca.vertcat(e[6], e[7])
+        xk = plant(xk, tau, nu_c)
+        poses.append(xk[[0, 1, 5] if six else [0, 1, 2]])
+    dof = 6 if six else 3
+    return ca.Function(
+        f"{tick.name()}_period_{dof}dof",
+        [x, s, pose, pose_valid, ref, mask, env],
+        [xk, s_next, row, ca.vertcat(*poses)],
+        ["x", "s", "pose", "pose_valid", "ref", "mask", "env"],
+        ["x_next", "s_next", "row", "poses"],
     )

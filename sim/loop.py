@@ -1,35 +1,52 @@
 """The closed loop: plant -> sensors -> observer -> controller -> allocation -> plant.
 
-Everything that runs on the vessel runs here through `gnc.stack.ControlStack` on a runtime of
-the vessel bundle (compiled, or the CasADi Functions for comparison); the plant is the
-bundle's RK4 step of the 6 DOF (or 3 DOF) model, fed the load of the allocated thruster forces
-plus the scenario's disturbances. The run is logged as named arrays with units
-(`gnc.runlog.RunLog`), together with the scenario and the bundle's manifest hash, so its
-metrics can be recomputed from the log alone.
+Everything that runs on the vessel runs here as the vessel bundle's compiled functions (or
+its CasADi Functions, for comparison): each control period is one call of the bundle's
+simulation period ``<vessel>_3dof_<mode>_tick_<observer>_period_<n>dof`` (`gnc.tick`), i.e.
+the fused control tick that `gnc.stack.ControlStack` calls on the vessel, followed by the
+period's plant RK4 steps (6 or 3 DOF) under the allocated thruster load plus the scenario's
+disturbances. The tick state is the stack's own packed `ControlStack.state`, so the harness
+and the hardware loop run one control law on one state layout.
+
+Nothing of the run that does not depend on the state is computed in the loop: the
+disturbance time series and every motion-capture sample's noise (`sim.sensors.Mocap.plan`)
+are drawn before it, and the hardware commands (azimuth angles) are derived from the logged
+forces after it. The loop itself adds the noise to the true pose, runs the goal sequencer and
+writes one log row per period. The log (`gnc.runlog.RunLog`) holds named arrays with units,
+the scenario and the bundle's manifest hash, so its metrics can be recomputed from it alone.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.signal import lfilter
 
+from gnc.allocation.outputs import azimuth_angle_series
+from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError
 from gnc.runlog import RunLog
 from gnc.sequencer import GoalSequencer
 from gnc.stack import ControlStack
-from sim.metrics import RunMetrics, compute_metrics
+from sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
 from sim.scenario import Disturbance, Scenario
 from sim.sensors import Mocap
 
-__all__ = ["RunResult", "run"]
+__all__ = ["RunResult", "disturbance_series", "run"]
 
 _log = logging.getLogger(__name__)
 
 #: Indices of the 3 DOF state inside the 6 DOF one (x, y, psi, u, v, r).
 _IDX6 = np.array([0, 1, 5, 6, 7, 11])
+
+#: Ticks between checks that the plant state is finite.
+_CHECK_EVERY = 25
+
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -37,73 +54,114 @@ class RunResult:
     """A finished run: its log (with meta) and the metrics computed from it."""
 
     log: RunLog
-    metrics: RunMetrics
+    metrics: RunMetrics | VelocityRunMetrics
 
     @property
     def passed(self) -> bool:
-        """Every leg passed."""
+        """True if every leg passed."""
         return self.metrics.passed
 
 
-class _Environment:
-    """Current and external loads of a scenario, NED and body frame."""
+def disturbance_series(
+    d: Disturbance, rng: np.random.Generator, n_steps: int, plant_dt: float
+) -> np.ndarray:
+    """External loads and current at every plant step, the ``env`` rows of a period.
 
-    def __init__(self, d: Disturbance, rng: np.random.Generator, plant_dt: float) -> None:
-        self.d = d
-        self.rng = rng
-        self.vc = np.asarray(d.current_ned, dtype=float)
-        speed = float(np.hypot(*self.vc))
-        self.vc_dir = self.vc / speed if speed > 0 else np.array([1.0, 0.0])
-        self.amp, self.period = d.current_variation
-        self.F_ned = np.asarray(d.force_ned, dtype=float)
-        self.std = np.asarray(d.random_force_std, dtype=float)
-        self.phi = float(np.exp(-plant_dt / d.random_force_tau_s))
-        self.w = np.zeros(3)
+    Parameters
+    ----------
+    d : Disturbance
+    rng : numpy.random.Generator
+        Stream of the random load (drawn only when ``d.random_force_std`` is non-zero).
+    n_steps : int
+        Plant steps.
+    plant_dt : float
+        Plant step [s].
 
-    def current(self, t: float) -> np.ndarray:
-        """NED current (V_N, V_E) [m/s] at time ``t``."""
-        if self.amp == 0.0:
-            return self.vc
-        return self.vc + self.amp * np.sin(2 * np.pi * t / self.period) * self.vc_dir
-
-    @property
-    def has_load(self) -> bool:
-        """True if the scenario applies an external load (constant or random)."""
-        return bool(np.any(self.F_ned != 0) or np.any(self.std > 0))
-
-    def body_load(self, psi: float) -> np.ndarray:
-        """External body load [X, Y, N]; advances the random load by one plant step."""
-        c, s = np.cos(psi), np.sin(psi)
-        tau = np.array(
-            [
-                c * self.F_ned[0] + s * self.F_ned[1],
-                -s * self.F_ned[0] + c * self.F_ned[1],
-                self.F_ned[2],
-            ]
-        )
-        if np.any(self.std > 0):
-            self.w = self.phi * self.w + np.sqrt(
-                1 - self.phi**2
-            ) * self.std * self.rng.standard_normal(3)
-            tau = tau + self.w
-        return tau
+    Returns
+    -------
+    numpy.ndarray, shape (n_steps, 8)
+        Per step ``s`` (time ``s plant_dt``): ``[F_N, F_E, N_z]`` the constant NED load [N, N,
+        N m], ``[w_X, w_Y, w_N]`` the first-order Gauss-Markov body load (stationary,
+        ``w_s = phi w_(s-1) + sqrt(1 - phi^2) std n_s``, ``w_(-1) = 0``), ``[V_N, V_E]`` the
+        current [m/s] with its slow sinusoidal speed variation.
+    """
+    env = np.zeros((n_steps, 8))
+    env[:, 0:3] = d.force_ned
+    std = np.asarray(d.random_force_std, dtype=float)
+    if np.any(std > 0):
+        phi = math.exp(-plant_dt / d.random_force_tau_s)
+        white = rng.standard_normal((n_steps, 3)) * (math.sqrt(1.0 - phi**2) * std)
+        env[:, 3:6] = lfilter([1.0], [1.0, -phi], white, axis=0)
+    vc = np.asarray(d.current_ned, dtype=float)
+    env[:, 6:8] = vc
+    amp, period = d.current_variation
+    if amp > 0.0:
+        speed = float(np.hypot(*vc))
+        direction = vc / speed if speed > 0 else np.array([1.0, 0.0])
+        t = np.arange(n_steps) * plant_dt
+        env[:, 6:8] += (amp * np.sin(2.0 * np.pi * t / period))[:, None] * direction
+    return env
 
 
-def _channels(n_f: int, n_az: int) -> dict[str, tuple[tuple[int, ...], str]]:
-    return {
+def _channels(layout: dict, n_f: int, n_az: int) -> dict[str, tuple[tuple[int, ...], str]]:
+    units = {
         "t": ((), "s"),
         "x": ((6,), "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)"),
         "x_hat": ((6,), "m, m, rad, m/s, m/s, rad/s (estimate)"),
         "eta_d": ((3,), "m, m, rad (reference filter)"),
         "nu_d": ((3,), "m/s, m/s, rad/s (reference, body)"),
+        "nu_d_dot": ((3,), "m/s^2, m/s^2, rad/s^2 (reference, body)"),
         "goal": ((3,), "m, m, rad"),
         "leg": ((), "-"),
         "pose_meas": ((3,), "m, m, rad (NaN: no sample)"),
+        "pose_accepted": ((), "1 if the pose entered the estimate"),
+        "nis": ((), "- (normalised innovation squared; 0: no sample)"),
         "tau_cmd": ((3,), "N, N, N m"),
         "tau_ach": ((3,), "N, N, N m"),
         "f": ((n_f,), "N"),
         "alpha": ((n_az,), "rad"),
     }
+    return units
+
+
+class _MocapFeed:
+    """Per tick: the motion-capture sample delivered in the tick's period, if any.
+
+    Maps the drawn samples (`Mocap.plan`) onto the run's grid: sample ``j`` is taken at the
+    first plant step at or after its instant and delivered at the first step at or after its
+    delivery time; tick ``n`` (plant step ``n k``) uses the last sample delivered in the steps
+    ``((n - 1) k, n k]`` (tick 0: step 0), like a streaming sensor polled every plant step.
+    """
+
+    def __init__(self, mocap: Mocap, n_ticks: int, k: int, plant_dt: float) -> None:
+        plan = mocap.plan((n_ticks - 1) * k * plant_dt + 1e-9 * plant_dt)
+        eps = 1e-9
+        taken = np.ceil(plan.t_sample / plant_dt - eps).astype(np.int64)
+        delivered = np.ceil(plan.t / plant_dt - eps).astype(np.int64)
+        tick = np.ceil(delivered / k - eps).astype(np.int64)
+        ok = (~plan.dropped) & (tick < n_ticks)
+        self.sample = np.full(n_ticks, -1, dtype=np.int64)
+        np.maximum.at(self.sample, tick[ok], np.flatnonzero(ok))
+        has = self.sample >= 0
+        self.step = np.where(has, taken[np.maximum(self.sample, 0)], -1)
+        self.noise = np.zeros((n_ticks, 3))
+        self.noise[has] = plan.noise[self.sample[has], :3]
+        self.n_dropped = int(plan.dropped.sum())
+
+
+def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
+    goals, mc = scenario.goals, scenario.mocap
+    return GoalSequencer(
+        np.array([g.eta for g in goals]),
+        [g.pos_tol_m for g in goals],
+        [g.yaw_tol_rad for g in goals],
+        [g.hold_s for g in goals],
+        [g.timeout_s for g in goals],
+        # The sequencer decides on the estimate; a 3-sigma margin of the motion-capture noise
+        # makes its decision hold for the true pose too (none for the 'truth' observer).
+        pos_margin_m=0.0 if scenario.observer == "truth" else 3.0 * mc.pos_std_m,
+        yaw_margin_rad=0.0 if scenario.observer == "truth" else 3.0 * mc.yaw_std_rad,
+    )
 
 
 def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
@@ -116,7 +174,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         ``gnc.runtime.load(...)`` of `gnc.bundles.vessel_bundle` (or ``casadi_runtime``);
         its ``meta["control_dt"]`` and ``plant_dt`` must match the scenario's rates.
     progress : bool
-        Show a progress bar (simulated seconds).
+        Show a progress bar (simulated ticks).
 
     Returns
     -------
@@ -130,118 +188,154 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     for key, want in (("plant_dt", scenario.plant_dt), ("control_dt", scenario.control_dt)):
         if abs(float(meta[key]) - want) > 1e-12:
             raise ArgumentError(f"bundle {key} = {meta[key]} s but the scenario needs {want} s")
+    k = scenario.steps_per_control
+    n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
     seeds = np.random.SeedSequence(scenario.seed).spawn(2)
-    env = _Environment(scenario.disturbance, np.random.default_rng(seeds[0]), scenario.plant_dt)
+    env = disturbance_series(
+        scenario.disturbance, np.random.default_rng(seeds[0]), n_ticks * k, scenario.plant_dt
+    ).reshape(-1)
     mc = scenario.mocap
-    mocap = Mocap(
-        [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
-        rng=np.random.default_rng(seeds[1]),
-        rate_hz=mc.rate_hz,
-        latency_s=mc.latency_s,
-        dropout_rate=mc.dropout_prob,
+    feed = _MocapFeed(
+        Mocap(
+            [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
+            rng=np.random.default_rng(seeds[1]),
+            rate_hz=mc.rate_hz,
+            latency_s=mc.latency_s,
+            dropout_rate=mc.dropout_prob,
+        ),
+        n_ticks,
+        k,
+        scenario.plant_dt,
     )
-    stack = ControlStack(rt, observer=scenario.observer)
+    stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
-    six = scenario.plant_dof == 6
-    if six:
-        plant = rt[f"{scenario.vessel}_rk4_step"]
+    period = rt[stack.tick_meta["period"][str(scenario.plant_dof)]]
+    if scenario.plant_dof == 6:
         x = np.zeros(12)
         x[_IDX6] = x0
-        B_plant = np.asarray(meta["B6"], dtype=float)
     else:
-        plant = rt[f"{scenario.vessel}_3dof_rk4_step"]
         x = x0.copy()
-        B_plant = np.asarray(meta["layout"]["B"], dtype=float)
-    goals = scenario.goals
-    seq = GoalSequencer(
-        np.array([g.eta for g in goals]),
-        [g.pos_tol_m for g in goals],
-        [g.yaw_tol_rad for g in goals],
-        [g.hold_s for g in goals],
-        [g.timeout_s for g in goals],
-        # The sequencer decides on the estimate; a 3-sigma margin of the motion-capture noise
-        # makes its decision hold for the true pose too (none for the 'truth' observer).
-        pos_margin_m=0.0 if scenario.observer == "truth" else 3.0 * mc.pos_std_m,
-        yaw_margin_rad=0.0 if scenario.observer == "truth" else 3.0 * mc.yaw_std_rad,
-    )
-    n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
-    chans = _channels(stack.n_f, len(stack.azimuth_names))
-    buf = {k: np.full((n_ticks, *shape), np.nan) for k, (shape, _unit) in chans.items()}
-    k_sub = scenario.steps_per_control
-    loaded = env.has_load
-    pose_index = [0, 1, 5] if six else [0, 1, 2]
-    tau_plant = np.zeros(6 if six else 3)
-    nu_c = np.zeros(3 if six else 2)
-    first = mocap(0.0, x[pose_index])
-    pose = first[-1].z if first else None
+    s = stack.state
+    row_layout = stack.tick_meta["row"]
+    width = sum(int(n) for _name, n in row_layout)
+    rows = np.full((n_ticks, width), np.nan)
+    poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
+    poses[0:3] = x0[:3]
+    dp = scenario.mode == "dp"
+    seq = _goal_sequencer(scenario) if dp else None
+    legs = np.full(n_ticks, np.nan)
+    goals = np.full((n_ticks, 3), np.nan)
+    n_goals = len(scenario.goals)
+    ref_series = None if dp else scenario.velocity_reference(n_ticks)
+    ref = np.zeros(3 if dp else 6)
+    pose = np.zeros(3)
+    valid, invalid = np.ones(1), np.zeros(1)
+    x_hat = x0
+    sample_step, noise = feed.step, feed.noise
+    w8 = 8 * k
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
     n = 0
-    t = 0.0
-    step_count = 0
     for n in range(n_ticks):
-        t = step_count * scenario.plant_dt
-        x3 = x[_IDX6] if six else x
-        goal = seq.update(t, stack.out.x_hat)
-        out = stack.tick(eta_r=goal, pose=pose, x_true=x3)
-        buf["t"][n] = t
-        buf["x"][n] = x3
-        buf["x_hat"][n] = out.x_hat
-        buf["eta_d"][n] = out.eta_d
-        buf["nu_d"][n] = out.nu_d
-        buf["goal"][n] = goal
-        buf["leg"][n] = min(seq.leg, len(goals) - 1) if not seq.done else len(goals)
-        buf["pose_meas"][n] = np.nan if pose is None else pose
-        buf["tau_cmd"][n] = out.tau_cmd
-        buf["tau_ach"][n] = out.tau_ach
-        buf["f"][n] = out.f
-        buf["alpha"][n] = out.alpha
+        if seq is not None:
+            goal = seq.update(n * k * scenario.plant_dt, x_hat)
+            ref[:] = goal
+            goals[n] = goal
+            legs[n] = n_goals if seq.done else seq.leg
+        else:
+            ref[:] = ref_series[n]
+        st = sample_step[n]
+        if st >= 0:
+            pose[:] = poses[3 * st : 3 * st + 3]
+            pose += noise[n]
+            pose[2] = (pose[2] + math.pi) % _TWO_PI - math.pi
+            pv = valid
+        else:
+            pv = invalid
+        r = period.call(x, s, pose, pv, ref, stack.mask, env[n * w8 : (n + 1) * w8])
+        rows[n] = r["row"]
+        poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
+        x[:] = r["x_next"]
+        s[:] = r["s_next"]
+        x_hat = rows[n, 6:12]
         if bar is not None:
             bar.update(1)
-        if seq.done:
+        if seq is not None and seq.done:
             break
-        thrust = B_plant @ out.f
-        pose = None
-        for _ in range(k_sub):
-            if six:
-                tau_plant[:] = thrust
-                if loaded:
-                    tau_plant[[0, 1, 5]] += env.body_load(x[5])
-            else:
-                tau_plant[:] = thrust + env.body_load(x[2]) if loaded else thrust
-            nu_c[:2] = env.current(t)
-            x[:] = plant.call(x, tau_plant, nu_c)["x_next"]
-            step_count += 1
-            t = step_count * scenario.plant_dt
-            samples = mocap(t, x[pose_index])
-            if samples:
-                pose = samples[-1].z
-        if not np.all(np.isfinite(x)):
-            raise ArgumentError(f"the plant state became non-finite at t = {t:.2f} s")
+        if n % _CHECK_EVERY == 0 and not math.isfinite(float(x.sum())):
+            raise ArgumentError(
+                f"the plant state became non-finite by t = {(n + 1) * scenario.control_dt:.2f} s"
+            )
     if bar is not None:
         bar.close()
+    if not np.all(np.isfinite(rows[: n + 1])):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(rows[: n + 1]), axis=1))[0])
+        raise ArgumentError(
+            f"the closed loop became non-finite at t = {bad * scenario.control_dt:.2f} s"
+        )
     n_used = n + 1
-    arrays = {k: v[:n_used] for k, v in buf.items()}
-    # The final 'leg' sample marks completion; metrics use legs 0..n-1 only.
+    arrays = _log_arrays(rows[:n_used], row_layout, stack, scenario, feed, poses, n_used, k)
+    if dp:
+        arrays["goal"] = goals[:n_used]
+        arrays["leg"] = legs[:n_used]
+    else:
+        arrays["nu_d"] = ref_series[:n_used, 0:3]
+        arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
+        arrays["leg"] = scenario.segment_index(n_used)
+    chans = _channels(row_layout, stack.n_f, len(stack.azimuth_names))
+    units = {name: chans[name][1] for name in arrays}
+    pose_valid = feed.sample[:n_used] >= 0
+    gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
     meta_out = {
         "scenario": scenario.to_dict(),
         "bundle_hash": getattr(rt, "hash", None),
         "vessel_display_name": meta.get("display_name", scenario.vessel),
         "force_labels": list(meta["layout"]["labels"]),
         "azimuth_names": stack.azimuth_names,
-        "sequencer_legs": [
+        "sequencer_legs": []
+        if seq is None
+        else [
             {"index": r.index, "t_start": r.t_start, "t_end": r.t_end, "passed": r.passed}
             for r in seq.results
         ],
-        "pose_gated": stack.n_gated,
-        "pose_invalid": stack.n_invalid,
-        "mocap_dropped": mocap.n_dropped,
+        "pose_gated": gated if scenario.observer == "ekf" else 0,
+        "pose_invalid": 0,
+        "mocap_dropped": feed.n_dropped,
     }
-    log = RunLog.from_arrays(arrays, {k: u for k, (_s, u) in chans.items()}, meta=meta_out)
-    metrics = compute_metrics(log, scenario.to_dict()["goals"])
+    log = RunLog.from_arrays(arrays, units, meta=meta_out)
+    metrics = scenario_metrics(log, scenario.to_dict())
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
     return RunResult(log=log, metrics=metrics)
+
+
+def _log_arrays(
+    rows: np.ndarray,
+    row_layout: list,
+    stack: ControlStack,
+    scenario: Scenario,
+    feed: _MocapFeed,
+    poses: np.ndarray,
+    n_used: int,
+    k: int,
+) -> dict[str, np.ndarray]:
+    """Named channels from the period rows, plus time, pose measurements and hardware angles."""
+    arrays: dict[str, np.ndarray] = {"t": np.arange(n_used) * k * scenario.plant_dt}
+    off = 0
+    for name, size in row_layout:
+        block = rows[:, off : off + int(size)]
+        arrays[{"accepted": "pose_accepted"}.get(name, name)] = (
+            block[:, 0] if int(size) == 1 else block
+        )
+        off += int(size)
+    step = feed.step[:n_used]
+    meas = np.full((n_used, 3), np.nan)
+    has = step >= 0
+    meas[has] = poses.reshape(-1, 3)[step[has]] + feed.noise[:n_used][has]
+    meas[has, 2] = wrap_angle(meas[has, 2])
+    arrays["pose_meas"] = meas
+    arrays["alpha"] = azimuth_angle_series(arrays["f"], stack.layout)
+    return arrays

@@ -1,10 +1,14 @@
 """Verification metrics, recomputed from a run log alone.
 
-Errors are taken two ways: against the reference-filter trajectory (``eta_d``, ``nu_d``: what
-the controller was asked to track) and against the goal poses (what the test asks for; the
-velocity reference is then zero). Position error is the horizontal distance [m], yaw error
-the wrapped heading difference [deg], velocity error the norm of the body-frame linear
-velocity error ``(u, v)`` [m/s].
+DP runs (goals). Errors are taken two ways: against the reference-filter trajectory
+(``eta_d``, ``nu_d``: what the controller was asked to track) and against the goal poses (what
+the test asks for; the velocity reference is then zero). Position error is the horizontal
+distance [m], yaw error the wrapped heading difference [deg], velocity error the norm of the
+body-frame linear velocity error ``(u, v)`` [m/s].
+
+Velocity-profile runs (segments): the true body velocity against the reference ``nu_d``;
+linear velocity error ``|(u, v) - (u_d, v_d)|`` [m/s] and yaw-rate error [deg/s]; a segment
+passes when both stay within its tolerances once its ramp and settle time are over.
 """
 
 from __future__ import annotations
@@ -16,7 +20,17 @@ import numpy as np
 
 from gnc.angles import wrap_angle
 
-__all__ = ["ErrorMetrics", "LegMetrics", "RunMetrics", "compute_metrics", "legs_from_log"]
+__all__ = [
+    "ErrorMetrics",
+    "LegMetrics",
+    "RunMetrics",
+    "SegmentMetrics",
+    "VelocityRunMetrics",
+    "compute_metrics",
+    "legs_from_log",
+    "scenario_metrics",
+    "velocity_metrics",
+]
 
 
 @dataclass(frozen=True)
@@ -156,13 +170,115 @@ def compute_metrics(log: Mapping[str, np.ndarray], goals: list[dict]) -> RunMetr
         np.degrees(wrap_angle(x[:, 2] - goal[:, 2])),
         np.hypot(x[:, 3], x[:, 4]),
     )
-    dt = np.diff(t).mean() if t.size > 1 else 0.0
-    total = np.abs(f).sum(axis=1)
+    impulse, mean_thrust = _thrust(t, f)
     return RunMetrics(
         vs_reference=vs_ref,
         vs_goal=vs_goal,
         legs=legs_from_log(log, goals),
-        thrust_impulse_N_s=float(total.sum() * dt),
-        mean_total_thrust_N=float(total.mean()),
+        thrust_impulse_N_s=impulse,
+        mean_total_thrust_N=mean_thrust,
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
     )
+
+
+@dataclass(frozen=True)
+class SegmentMetrics:
+    """One velocity segment: target, span [s], settling time [s] (None: not settled at its
+    end), the largest errors over its judged part (after ramp and settle) and the pass flag."""
+
+    index: int
+    nu: tuple[float, float, float]
+    t_start: float
+    t_end: float
+    settling_time_s: float | None
+    speed_max_m_s: float
+    yaw_rate_max_rad_s: float
+    passed: bool
+
+
+@dataclass(frozen=True)
+class VelocityRunMetrics:
+    """Everything `velocity_metrics` derives from the log of a velocity-profile run."""
+
+    speed_rmse_m_s: float
+    yaw_rate_rmse_deg_s: float
+    speed_iae_m: float
+    speed_max_m_s: float
+    yaw_rate_max_deg_s: float
+    legs: tuple[SegmentMetrics, ...]
+    thrust_impulse_N_s: float
+    mean_total_thrust_N: float
+    duration_s: float
+
+    @property
+    def passed(self) -> bool:
+        """True if every segment passed."""
+        return bool(self.legs) and all(leg.passed for leg in self.legs)
+
+
+def _thrust(t: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    dt = np.diff(t).mean() if t.size > 1 else 0.0
+    total = np.abs(f).sum(axis=1)
+    return float(total.sum() * dt), float(total.mean())
+
+
+def velocity_metrics(log: Mapping[str, np.ndarray], segments: list[dict]) -> VelocityRunMetrics:
+    """Metrics of a velocity-profile run from its log channels.
+
+    Parameters
+    ----------
+    log : mapping
+        Channels ``t`` (N,), ``x`` (N, 6) true 3 DOF state, ``nu_d`` (N, 3) reference body
+        velocity, ``f`` (N, n_f) allocated forces [N].
+    segments : list of dict
+        The scenario's segments (``Scenario.to_dict()["segments"]``).
+    """
+    t = np.asarray(log["t"])
+    x = np.asarray(log["x"])
+    nu_d = np.asarray(log["nu_d"])
+    e_speed = np.hypot(x[:, 3] - nu_d[:, 0], x[:, 4] - nu_d[:, 1])
+    e_r = x[:, 5] - nu_d[:, 2]
+    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if t.size > 1 else 0.0))
+    legs = []
+    t0 = float(t[0]) if t.size else 0.0
+    for k, seg in enumerate(segments):
+        t1 = t0 + float(seg["duration_s"])
+        span = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+        judged = span & (t >= t0 + seg["ramp_s"] + seg["settle_s"] - 1e-9)
+        inside = (e_speed <= seg["speed_tol_m_s"]) & (np.abs(e_r) <= seg["yaw_rate_tol_rad_s"])
+        idx = np.flatnonzero(span)
+        complete = idx.size > 0 and t[idx[-1]] >= t1 - 1e-9
+        if np.any(judged):
+            v_max = float(e_speed[judged].max())
+            r_max = float(np.abs(e_r[judged]).max())
+        else:
+            v_max = r_max = float("nan")
+        settle = None
+        if idx.size and inside[idx[-1]]:
+            out = idx[~inside[idx]]
+            settle = float(t[out[-1] + 1] - t0) if out.size else 0.0
+        passed = bool(complete and np.any(judged) and np.all(inside[judged]))
+        legs.append(SegmentMetrics(k, tuple(seg["nu"]), t0, t1, settle, v_max, r_max, passed))
+        t0 = t1
+    impulse, mean_thrust = _thrust(t, np.asarray(log["f"]))
+    return VelocityRunMetrics(
+        speed_rmse_m_s=float(np.sqrt(np.mean(e_speed**2))),
+        yaw_rate_rmse_deg_s=float(np.degrees(np.sqrt(np.mean(e_r**2)))),
+        speed_iae_m=float(np.sum(e_speed * dt)),
+        speed_max_m_s=float(e_speed.max()),
+        yaw_rate_max_deg_s=float(np.degrees(np.abs(e_r).max())),
+        legs=tuple(legs),
+        thrust_impulse_N_s=impulse,
+        mean_total_thrust_N=mean_thrust,
+        duration_s=float(t[-1] - t[0]) if t.size else 0.0,
+    )
+
+
+def scenario_metrics(
+    log: Mapping[str, np.ndarray], scenario: Mapping[str, object]
+) -> RunMetrics | VelocityRunMetrics:
+    """`compute_metrics` (DP goals) or `velocity_metrics` (segments) for a scenario dict
+    (``Scenario.to_dict()``, as stored in every log's meta)."""
+    if scenario.get("segments"):
+        return velocity_metrics(log, list(scenario["segments"]))  # type: ignore[arg-type]
+    return compute_metrics(log, list(scenario["goals"]))  # type: ignore[arg-type]

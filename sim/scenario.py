@@ -27,6 +27,7 @@ __all__ = [
     "Goal",
     "MocapConfig",
     "Scenario",
+    "VelocitySegment",
     "four_corner",
     "four_corner_distinct_headings",
 ]
@@ -91,6 +92,58 @@ class Goal:
         if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s < self.timeout_s):
             raise ArgumentError(
                 f"goal {eta}: hold_s must be in [0, timeout_s), got {self.hold_s!r}"
+            )
+
+
+@dataclass(frozen=True)
+class VelocitySegment:
+    """A velocity-tracking leg: a smooth transition to the body velocity ``nu``, then hold it.
+
+    The reference goes from the previous segment's velocity (the initial velocity for the
+    first) to ``nu`` along a quintic smoothstep of length ``ramp_s``, so ``nu_d`` is twice
+    continuously differentiable and ``nu_d_dot`` is exact (analytic), zero at both ends.
+
+    Parameters
+    ----------
+    nu : tuple of 3 float
+        Target body velocity ``(u [m/s], v [m/s], r [rad/s])``.
+    duration_s : float
+        Length of the segment [s], ramp included; positive.
+    ramp_s : float
+        Transition time [s], in ``[0, duration_s)`` (0: a step).
+    settle_s : float
+        Time after the ramp before the tolerances apply [s] (>= 0); ``ramp_s + settle_s``
+        must leave part of the segment to judge.
+    speed_tol_m_s : float
+        Tolerance on the linear velocity error ``|(u, v) - (u_d, v_d)|`` [m/s]; positive.
+    yaw_rate_tol_rad_s : float
+        Tolerance on the yaw-rate error ``|r - r_d|`` [rad/s]; positive.
+    """
+
+    nu: tuple[float, float, float]
+    duration_s: float
+    ramp_s: float = 2.0
+    settle_s: float = 3.0
+    speed_tol_m_s: float = 0.02
+    yaw_rate_tol_rad_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        nu = tuple(float(v) for v in self.nu)
+        if len(nu) != 3 or not all(math.isfinite(v) for v in nu):
+            raise ArgumentError(f"segment nu must be 3 finite numbers (u, v, r), got {self.nu!r}")
+        object.__setattr__(self, "nu", nu)
+        for name in ("duration_s", "speed_tol_m_s", "yaw_rate_tol_rad_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ArgumentError(f"segment {nu}: {name} must be positive, got {v!r}")
+        for name in ("ramp_s", "settle_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ArgumentError(f"segment {nu}: {name} must be non-negative, got {v!r}")
+        if self.ramp_s + self.settle_s >= self.duration_s:
+            raise ArgumentError(
+                f"segment {nu}: ramp_s + settle_s = {self.ramp_s + self.settle_s} s leaves "
+                f"nothing of duration_s = {self.duration_s} s to judge"
             )
 
 
@@ -184,7 +237,10 @@ class Scenario:
     vessel : str
         Fleet vessel name.
     goals : tuple of Goal
-        DP legs in order.
+        DP legs in order (dynamic positioning, the ``dp`` mode).
+    segments : tuple of VelocitySegment
+        Velocity-profile legs in order (PI-RFF velocity tracking, the ``velocity`` mode);
+        a scenario has either goals or segments.
     x0 : tuple of 6 float
         Initial 3 DOF state ``[x, y, psi, u, v, r]`` (the 6 DOF plant starts level and at rest
         in heave, roll and pitch).
@@ -207,7 +263,8 @@ class Scenario:
 
     name: str
     vessel: str
-    goals: tuple[Goal, ...]
+    goals: tuple[Goal, ...] = ()
+    segments: tuple[VelocitySegment, ...] = ()
     x0: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     plant_dt: float = 0.01
     control_rate_hz: float = 50.0
@@ -224,10 +281,18 @@ class Scenario:
             raise ArgumentError(
                 f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"
             )
-        goals = tuple(self.goals)
-        if not goals or not all(isinstance(g, Goal) for g in goals):
-            raise ArgumentError("a scenario needs at least one Goal")
+        goals, segments = tuple(self.goals), tuple(self.segments)
+        if bool(goals) == bool(segments):
+            raise ArgumentError(
+                "a scenario needs either goals (DP) or velocity segments, not "
+                + ("both" if goals else "neither")
+            )
+        if not all(isinstance(g, Goal) for g in goals) or not all(
+            isinstance(g, VelocitySegment) for g in segments
+        ):
+            raise ArgumentError("goals must be Goal and segments VelocitySegment instances")
         object.__setattr__(self, "goals", goals)
+        object.__setattr__(self, "segments", segments)
         for k, g in enumerate(goals):
             if not self.basin.contains(g.eta[0], g.eta[1]):
                 raise ArgumentError(
@@ -273,6 +338,67 @@ class Scenario:
             raise ArgumentError(f"max_duration_s must be positive, got {self.max_duration_s!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ArgumentError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if segments:
+            self._check_velocity_path()
+
+    @property
+    def mode(self) -> Literal["dp", "velocity"]:
+        """``dp`` (goals) or ``velocity`` (segments): the control mode of the run."""
+        return "dp" if self.goals else "velocity"
+
+    def velocity_reference(self, n_ticks: int) -> np.ndarray:
+        """Reference ``[nu_d (3); nu_d_dot (3)]`` at the first ``n_ticks`` controller ticks.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_ticks, 6)
+            Body velocity [m/s, m/s, rad/s] and its exact time derivative at ``t = n dt``;
+            after the last segment its velocity is held.
+        """
+        t = np.arange(n_ticks) * self.control_dt
+        nu_d = np.empty((n_ticks, 3))
+        nu_dd = np.zeros((n_ticks, 3))
+        nu_prev = np.asarray(self.x0[3:6], dtype=float)
+        t0 = 0.0
+        nu_d[:] = nu_prev
+        for seg in self.segments:
+            nu = np.asarray(seg.nu)
+            after = t >= t0 - 1e-12
+            tau = (t[after] - t0) / seg.ramp_s if seg.ramp_s > 0 else np.ones(after.sum())
+            tau = np.clip(tau, 0.0, 1.0)
+            smooth = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+            nu_d[after] = nu_prev + np.outer(smooth, nu - nu_prev)
+            if seg.ramp_s > 0:
+                rate = 30.0 * tau**2 * (1.0 - tau) ** 2 / seg.ramp_s
+                nu_dd[after] = np.outer(rate, nu - nu_prev)
+            nu_prev, t0 = nu, t0 + seg.duration_s
+        return np.hstack([nu_d, nu_dd])
+
+    def segment_index(self, n_ticks: int) -> np.ndarray:
+        """Segment index of each of the first ``n_ticks`` ticks (float, like the DP ``leg``)."""
+        t = np.arange(n_ticks) * self.control_dt
+        ends = np.cumsum([seg.duration_s for seg in self.segments])
+        return np.searchsorted(ends, t + 1e-9, side="right").astype(float)
+
+    def _check_velocity_path(self) -> None:
+        """Dead-reckon the velocity reference from ``x0``: it must stay inside the basin."""
+        n = round(self.duration_s / self.control_dt) + 1
+        nu = self.velocity_reference(n)[:, 0:3]
+        dt = self.control_dt
+        psi = self.x0[2] + np.concatenate([[0.0], np.cumsum(nu[:-1, 2]) * dt])
+        c, s = np.cos(psi), np.sin(psi)
+        vn = c * nu[:, 0] - s * nu[:, 1]
+        ve = s * nu[:, 0] + c * nu[:, 1]
+        x = self.x0[0] + np.concatenate([[0.0], np.cumsum(vn[:-1]) * dt])
+        y = self.x0[1] + np.concatenate([[0.0], np.cumsum(ve[:-1]) * dt])
+        b = self.basin
+        out = (x < b.x_min) | (x > b.x_max) | (y < b.y_min) | (y > b.y_max)
+        if np.any(out):
+            i = int(np.flatnonzero(out)[0])
+            raise ArgumentError(
+                f"the velocity schedule leaves the basin at t = {i * dt:.1f} s "
+                f"(dead-reckoned reference at ({x[i]:.2f}, {y[i]:.2f}) m)"
+            )
 
     @property
     def steps_per_control(self) -> int:
@@ -286,9 +412,12 @@ class Scenario:
 
     @property
     def duration_s(self) -> float:
-        """Hard stop of the run [s]."""
+        """Hard stop of the run [s]: ``max_duration_s``, else the sum of the legs' timeouts
+        (DP) or of the segments' durations (velocity)."""
         if self.max_duration_s is not None:
             return self.max_duration_s
+        if self.segments:
+            return float(sum(seg.duration_s for seg in self.segments))
         return float(sum(g.timeout_s for g in self.goals))
 
     def with_(self, **changes: object) -> Scenario:
@@ -311,6 +440,7 @@ class Scenario:
             )
         try:
             data["goals"] = tuple(Goal(**g) for g in data.get("goals", ()))
+            data["segments"] = tuple(VelocitySegment(**g) for g in data.get("segments", ()))
             if "disturbance" in data:
                 data["disturbance"] = Disturbance(**data["disturbance"])
             if "mocap" in data:
@@ -323,7 +453,8 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
-        """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables)."""
+        """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables,
+        velocity segments as ``[[segments]]``)."""
         try:
             data = tomllib.loads(Path(path).read_text())
         except (OSError, tomllib.TOMLDecodeError) as exc:

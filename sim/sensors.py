@@ -16,7 +16,7 @@ import numpy as np
 from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError, check_finite, check_positive, check_shape
 
-__all__ = ["Imu", "ImuSample", "Mocap", "MocapSample", "specific_force"]
+__all__ = ["Imu", "ImuSample", "Mocap", "MocapPlan", "MocapSample", "specific_force"]
 
 
 def _check_rng(rng: object) -> np.random.Generator:
@@ -54,8 +54,33 @@ class MocapSample:
     z: np.ndarray
 
 
+@dataclass(frozen=True)
+class MocapPlan:
+    """Every motion-capture sample up to a horizon, drawn at once (the noise does not depend
+    on the state, only the true pose it is added to does).
+
+    Attributes
+    ----------
+    t_sample : (n,)  sample instants [s]
+    t : (n,)         delivery times ``t_sample + latency`` [s]
+    noise : (n, k)   additive noise per sample [m, rad]
+    dropped : (n,)   True for a sample lost in a dropout burst (never delivered)
+    """
+
+    t_sample: np.ndarray
+    t: np.ndarray
+    noise: np.ndarray
+    dropped: np.ndarray
+
+
 class Mocap:
     """Motion-capture pose with Gaussian noise, burst dropouts and a fixed latency.
+
+    Two ways to consume the same sample stream: call the object every simulation step (the
+    streaming sensor), or draw a whole run's samples at once with `plan` and add the noise to
+    the true poses at the sample instants (the harness's fast path). For one seed both give
+    the same samples: the random numbers are drawn in fixed blocks of `BLOCK` samples either
+    way.
 
     Parameters
     ----------
@@ -71,7 +96,7 @@ class Mocap:
     dropout_mean_s : float
         Mean dropout duration [s] (geometric number of samples).
     angle_index : tuple of int, optional
-        Entries wrapped to (-pi, pi] after the noise (default: psi, and phi in 6 DOF).
+        Entries wrapped to ``[-pi, pi)`` after the noise (default: psi, and phi in 6 DOF).
 
     Examples
     --------
@@ -79,6 +104,9 @@ class Mocap:
     >>> len(m(0.0, np.zeros(3)))
     1
     """
+
+    #: Samples per block of random draws.
+    BLOCK = 256
 
     def __init__(
         self,
@@ -109,7 +137,58 @@ class Mocap:
         self._drop_left = 0
         self.angle_index = ((2,) if self.n == 3 else (3, 5)) if angle_index is None else angle_index
         self._queue: deque[MocapSample] = deque()
+        self._noise = np.zeros((0, self.n))
+        self._dropped = np.zeros(0, dtype=bool)
+        self._next = 0  # next unused entry of the current block
         self.n_dropped = 0
+
+    def _block(self) -> None:
+        """Draw the next block: dropout-burst starts and lengths, then the noise."""
+        rng, n = self._rng, self.BLOCK
+        dropped = np.zeros(n, dtype=bool)
+        if self.dropout_rate > 0:
+            start = rng.random(n) < self.dropout_rate
+            length = rng.geometric(1.0 / self._n_drop_mean, n)
+            left = self._drop_left
+            for i in range(n):  # bursts are sequential: a new one starts only after the last
+                if left == 0 and start[i]:
+                    left = int(length[i])
+                if left > 0:
+                    left -= 1
+                    dropped[i] = True
+            self._drop_left = left
+        self._noise = rng.standard_normal((n, self.n)) * self.sigma
+        self._dropped = dropped
+        self._next = 0
+
+    def _take(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Noise and dropout flags of the next ``count`` samples of the stream."""
+        noise, dropped = [], []
+        while count > 0:
+            if self._next >= self.BLOCK or self._noise.shape[0] == 0:
+                self._block()
+            m = min(count, self.BLOCK - self._next)
+            noise.append(self._noise[self._next : self._next + m])
+            dropped.append(self._dropped[self._next : self._next + m])
+            self._next += m
+            count -= m
+        if not noise:
+            return np.zeros((0, self.n)), np.zeros(0, dtype=bool)
+        return np.concatenate(noise), np.concatenate(dropped)
+
+    def plan(self, t_end: float) -> MocapPlan:
+        """Draw every sample up to time ``t_end`` [s] at once (advancing the stream).
+
+        The pose measurement of sample ``j`` is the true pose at ``t_sample[j]`` (on a
+        simulation step grid: the first step at or after it) plus ``noise[j]``, angles
+        wrapped; it arrives at ``t[j]`` unless ``dropped[j]``. `n_dropped` counts the dropped.
+        """
+        k0 = self._clock.k
+        count = self._clock.due(float(t_end))
+        ts = (k0 + np.arange(count)) * self._clock.period
+        noise, dropped = self._take(count)
+        self.n_dropped += int(dropped.sum())
+        return MocapPlan(t_sample=ts, t=ts + self.latency_s, noise=noise, dropped=dropped)
 
     def __call__(self, t: float, eta: object) -> list[MocapSample]:
         """Step to time ``t`` [s] with the true pose ``eta``; return delivered samples."""
@@ -118,21 +197,16 @@ class Mocap:
         ):
             return []  # nothing sampled or delivered at this call: the cheap common case
         eta = check_shape("eta", eta, (self.n,))
-        for _ in range(self._clock.due(t)):
-            ts = (self._clock.k - 1) * self._clock.period
-            if (
-                self._drop_left == 0
-                and self.dropout_rate > 0
-                and self._rng.random() < self.dropout_rate
-            ):
-                self._drop_left = int(self._rng.geometric(1.0 / self._n_drop_mean))
-            noise = self._rng.standard_normal(self.n) * self.sigma
-            if self._drop_left > 0:
-                self._drop_left -= 1
+        k0 = self._clock.k
+        count = self._clock.due(t)
+        noise, dropped = self._take(count)
+        idx = list(self.angle_index)
+        for i in range(count):
+            if dropped[i]:
                 self.n_dropped += 1
                 continue
-            z = eta + noise
-            idx = list(self.angle_index)
+            ts = (k0 + i) * self._clock.period
+            z = eta + noise[i]
             z[idx] = wrap_angle(z[idx])
             self._queue.append(MocapSample(t_sample=ts, t=ts + self.latency_s, z=z))
         out = []

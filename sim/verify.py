@@ -16,7 +16,7 @@ import numpy as np
 from gnc import runtime
 from gnc.runlog import RunLog
 from sim.loop import RunResult, run
-from sim.metrics import compute_metrics
+from sim.metrics import scenario_metrics
 from sim.scenario import Scenario
 
 __all__ = ["Backend", "build_vessel_library", "load_backend", "run_many", "run_one"]
@@ -77,7 +77,7 @@ def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
 def _result(parts: tuple[dict, dict, dict]) -> RunResult:
     arrays, units, meta = parts
     log = RunLog.from_arrays(arrays, units, meta=meta)
-    return RunResult(log=log, metrics=compute_metrics(log, meta["scenario"]["goals"]))
+    return RunResult(log=log, metrics=scenario_metrics(log, meta["scenario"]))
 
 
 def run_many(

@@ -94,11 +94,11 @@ def test_stack_rejects_nan_pose_and_observes_alone(voyager_rt) -> None:
     assert stack.n_invalid == 1 and not out.pose_accepted
     assert np.all(np.isfinite(out.x_hat)) and np.all(np.isfinite(out.f))
     # Observer alone: the estimate follows a displaced pose, the controller is not run.
-    z_pid = stack._z_pid.copy()
+    z_pid = stack.state_part("z_pid").copy()
     for _ in range(100):
         x_hat = stack.observe(np.array([0.05, -0.02, 0.01]), tau_applied=np.zeros(3))
     assert np.allclose(x_hat[:3], [0.05, -0.02, 0.01], atol=5e-3)
-    assert np.array_equal(stack._z_pid, z_pid)
+    assert np.array_equal(stack.state_part("z_pid"), z_pid)
     # A 1 m jump is gated.
     stack.observe(np.array([1.05, -0.02, 0.01]))
     assert stack.n_gated == 1 and abs(stack.out.x_hat[0] - 0.05) < 5e-3

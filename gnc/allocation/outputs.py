@@ -24,7 +24,7 @@ import numpy as np
 
 from gnc.errors import ArgumentError, check_finite, check_shape
 
-__all__ = ["CommandMapper", "commands_from_forces", "wrap_angle"]
+__all__ = ["CommandMapper", "azimuth_angle_series", "commands_from_forces", "wrap_angle"]
 
 #: A planar force below this magnitude [N] keeps the previous azimuth angle.
 ZERO_FORCE_N = 1e-9
@@ -52,9 +52,9 @@ def _wrap(a: float) -> float:
 
 def _azimuth(fx: float, fy: float, prev: float, allow_reverse: bool) -> tuple[float, float, float]:
     prev = float(prev)
-    mag = math.hypot(fx, fy)
-    if mag < ZERO_FORCE_N:
+    if fx * fx + fy * fy < ZERO_FORCE_N**2:  # the test `azimuth_angle_series` repeats
         return _wrap(prev), 0.0, 0.0
+    mag = math.hypot(fx, fy)
     alpha = math.atan2(fy, fx)
     d = _wrap(alpha - prev)
     force = mag
@@ -144,3 +144,55 @@ class CommandMapper:
             if "angle" in c:
                 self.angles[name] = c["angle"]
         return cmds
+
+
+def azimuth_angle_series(
+    f: np.ndarray,
+    meta: Mapping[str, Any],
+    *,
+    allow_reverse: bool = False,
+    previous_angles: Mapping[str, float] | None = None,
+) -> np.ndarray:
+    """Azimuth angles a `CommandMapper` would command for a series of force vectors.
+
+    Parameters
+    ----------
+    f : array_like, shape (n, n_forces)
+        Allocated forces [N] per sample, ordered as in ``meta["labels"]``.
+    meta : dict
+        Layout description (`layout_meta` or the manifest entry).
+    allow_reverse : bool
+        See `commands_from_forces` (the angles then depend on the path: computed sample by
+        sample; otherwise vectorised).
+    previous_angles : dict, optional
+        Angle [rad] per azimuth before the first sample (default 0).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n_azimuth)
+        Angles [rad] in ``(-pi, pi]``, azimuths in layout order; equal to calling one
+        `CommandMapper` on every row (to rounding).
+    """
+    n_f = int(meta["n_forces"])
+    f = check_finite("f", check_shape("f", f, (None, n_f)))
+    azimuths = [t for t in meta["thrusters"] if t["kind"] == "azimuth"]
+    prev = previous_angles or {}
+    out = np.empty((f.shape[0], len(azimuths)))
+    for j, t in enumerate(azimuths):
+        i, name = int(t["index"]), t["name"]
+        fx, fy = f[:, i], f[:, i + 1]
+        if allow_reverse:
+            a = float(prev.get(name, 0.0))
+            for n in range(f.shape[0]):
+                a = _azimuth(float(fx[n]), float(fy[n]), a, True)[0]
+                out[n, j] = a
+            continue
+        # Without reversal the nearest realising angle is atan2 itself; a zero force keeps
+        # the previous angle (forward fill from the initial one).
+        alpha = np.asarray(wrap_angle(np.arctan2(fy, fx)), dtype=float).reshape(-1)
+        zero = fx * fx + fy * fy < ZERO_FORCE_N**2
+        last = np.where(zero, -1, np.arange(f.shape[0]))
+        np.maximum.accumulate(last, out=last)
+        init = wrap_angle(float(prev.get(name, 0.0)))
+        out[:, j] = np.where(last >= 0, alpha[np.maximum(last, 0)], init)
+    return out

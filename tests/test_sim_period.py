@@ -1,0 +1,254 @@
+"""The harness's fused simulation period against the pieces it is made of.
+
+`sim.loop.run` advances one control period per call of the bundle's
+``<tick>_period_<n>dof``. These tests rebuild the same closed loop from the separate
+compiled functions -- `gnc.stack.ControlStack` (the hardware loop's stack), the plant RK4
+step, the streaming `sim.sensors.Mocap`, a step-by-step Gauss-Markov load -- and require the
+same log; and they check each fused tick against its sub-functions called one by one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gnc import runtime
+from gnc.allocation.outputs import CommandMapper, azimuth_angle_series
+from gnc.sequencer import GoalSequencer
+from gnc.stack import ControlStack
+from sim.loop import run
+from sim.scenario import Disturbance, MocapConfig, VelocitySegment, four_corner
+from sim.sensors import Mocap
+
+IDX6 = [0, 1, 5, 6, 7, 11]
+
+
+@pytest.fixture(scope="module")
+def rt(voyager_library):
+    return runtime.load(voyager_library)
+
+
+def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
+    """The closed loop from separate calls: stack tick, k plant steps, streaming mocap."""
+    meta = rt.meta
+    k = scenario.steps_per_control
+    dt = scenario.plant_dt
+    seeds = np.random.SeedSequence(scenario.seed).spawn(2)
+    rng_load = np.random.default_rng(seeds[0])
+    mc = scenario.mocap
+    mocap = Mocap(
+        [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
+        rng=np.random.default_rng(seeds[1]),
+        rate_hz=mc.rate_hz,
+        latency_s=mc.latency_s,
+        dropout_rate=mc.dropout_prob,
+    )
+    stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
+    x0 = np.asarray(scenario.x0)
+    stack.reset(x0[:3], x0[3:])
+    plant = rt[f"{scenario.vessel}_rk4_step"]
+    B6 = np.asarray(meta["B6"])
+    d = scenario.disturbance
+    phi = math.exp(-dt / d.random_force_tau_s)
+    std = np.asarray(d.random_force_std)
+    w = np.zeros(3)
+    x = np.zeros(12)
+    x[IDX6] = x0
+    if scenario.mode == "dp":
+        g = scenario.goals
+        seq = GoalSequencer(
+            np.array([a.eta for a in g]),
+            [a.pos_tol_m for a in g],
+            [a.yaw_tol_rad for a in g],
+            [a.hold_s for a in g],
+            [a.timeout_s for a in g],
+            pos_margin_m=3 * mc.pos_std_m,
+            yaw_margin_rad=3 * mc.yaw_std_rad,
+        )
+    else:
+        vref = scenario.velocity_reference(n_ticks)
+    log = {name: [] for name in ("x", "x_hat", "f", "tau_cmd", "pose_meas", "alpha")}
+    samples = mocap(0.0, x[[0, 1, 5]])
+    pose = samples[-1].z if samples else None
+    step = 0
+    for n in range(n_ticks):
+        x3 = x[IDX6].copy()
+        if scenario.mode == "dp":
+            ref = {"eta_r": seq.update(n * k * dt, stack.out.x_hat)}
+        else:
+            ref = {"nu_d": vref[n, :3], "nu_d_dot": vref[n, 3:]}
+        out = stack.tick(pose=pose, x_true=x3, **ref)
+        for name, value in (
+            ("x", x3),
+            ("x_hat", out.x_hat),
+            ("f", out.f),
+            ("tau_cmd", out.tau_cmd),
+            ("pose_meas", np.full(3, np.nan) if pose is None else pose),
+            ("alpha", out.alpha),
+        ):
+            log[name].append(np.array(value, copy=True))
+        # B f summed column by column, as the generated C does (BLAS may fuse or reorder)
+        thrust = np.zeros(6)
+        for j in range(B6.shape[1]):
+            thrust += B6[:, j] * out.f[j]
+        pose = None
+        for _ in range(k):
+            t = step * dt
+            w = phi * w + math.sqrt(1 - phi**2) * std * rng_load.standard_normal(3)
+            c, s = math.cos(x[5]), math.sin(x[5])
+            F = d.force_ned
+            tau = thrust.copy()
+            tau[[0, 1, 5]] += [c * F[0] + s * F[1] + w[0], -s * F[0] + c * F[1] + w[1], F[2] + w[2]]
+            amp, per = d.current_variation
+            vc = np.asarray(d.current_ned)
+            sp = np.hypot(*vc)
+            vc_t = vc + amp * math.sin(2 * math.pi * t / per) * (vc / sp) if amp > 0 else vc
+            x = np.array(plant(x=x, tau=tau, nu_c=[vc_t[0], vc_t[1], 0.0])["x_next"])
+            step += 1
+            got = mocap(step * dt, x[[0, 1, 5]])
+            if got:
+                pose = got[-1].z
+    return {name: np.array(v) for name, v in log.items()}
+
+
+DISTURBED = Disturbance(
+    current_ned=(0.02, -0.01),
+    current_variation=(0.01, 20.0),
+    force_ned=(0.1, -0.05, 0.01),
+    random_force_std=(0.2, 0.2, 0.02),
+    random_force_tau_s=2.0,
+)
+MOCAP = MocapConfig(latency_s=0.03, dropout_prob=0.05)
+
+
+@pytest.mark.parametrize("observer", ["ekf", "passive", "truth"])
+def test_period_loop_equals_the_stack_and_plant_calls(rt, observer: str) -> None:
+    s = four_corner(
+        "voyager",
+        observer=observer,
+        seed=4,
+        max_duration_s=8.0,
+        disturbance=DISTURBED,
+        mocap=MOCAP,
+    )
+    got = run(s, rt).log
+    want = _reference_loop(s, rt, len(got["t"]))
+    assert np.isnan(want["pose_meas"][:, 0]).sum() > 20  # latency + dropouts exercised
+    for name, a in want.items():
+        np.testing.assert_allclose(got[name], a, rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_velocity_period_loop_equals_the_stack_and_plant_calls(rt) -> None:
+    segs = (
+        VelocitySegment(nu=(0.15, 0.0, 0.0), duration_s=4.0, ramp_s=1.0, settle_s=1.0),
+        VelocitySegment(nu=(0.1, 0.03, 0.05), duration_s=4.0, ramp_s=1.0, settle_s=1.0),
+    )
+    s = four_corner("voyager", seed=5, disturbance=DISTURBED, mocap=MOCAP).with_(
+        name="vel", goals=(), segments=segs, x0=(-2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    )
+    got = run(s, rt).log
+    want = _reference_loop(s, rt, len(got["t"]))
+    for name, a in want.items():
+        np.testing.assert_allclose(got[name], a, rtol=0, atol=1e-12, err_msg=name)
+
+
+def _random_state(rng, stack: ControlStack) -> None:
+    """A plausible, non-trivial tick state (positive definite P for the EKF)."""
+    st = stack.state
+    st[:] = 0.05 * rng.standard_normal(st.size)
+    if stack.observer_kind == "ekf":
+        A = rng.standard_normal((6, 6))
+        stack.state_part("obs")[6:] = (0.01 * (A @ A.T) + 1e-3 * np.eye(6)).ravel(order="F")
+
+
+@pytest.mark.parametrize("mode", ["dp", "velocity"])
+def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
+    """EKF update -> (reference filter, DP PID | PI-RFF) -> allocation -> EKF predict."""
+    rng = np.random.default_rng(11)
+    stack = ControlStack(rt, observer="ekf", mode=mode)
+    p = "voyager_3dof"
+    e = rt.meta["ekf"]
+    for _ in range(5):
+        _random_state(rng, stack)
+        st = {name: stack.state_part(name).copy() for name, _n, _s in stack.tick_meta["state"]}
+        pose = st["obs"][:3] + 0.01 * rng.standard_normal(3)
+        ref = (
+            {"eta_r": rng.standard_normal(3)}
+            if mode == "dp"
+            else {"nu_d": 0.1 * rng.standard_normal(3), "nu_d_dot": 0.05 * rng.standard_normal(3)}
+        )
+        out = stack.tick(pose=pose, commands=False, **ref)
+        x = st["obs"][:6]
+        P = st["obs"][6:].reshape(6, 6, order="F")
+        gate = np.inf if e["gate"] is None else e["gate"]
+        u = rt[f"{p}_ekf_update_pose"](x=x, P=P, z=pose, R=np.array(e["R_pose"]), gate=gate)
+        assert u["accepted"] > 0.5
+        x_hat, P_hat = u["x_next"].copy(), u["P_next"].copy()
+        if mode == "dp":
+            rf = rt[f"{p}_ref_filter"](x_d=st["x_d"], eta_r=ref["eta_r"])
+            c = rt[f"{p}_dp_pid"](
+                z=st["z_pid"],
+                eta=x_hat[:3],
+                nu=x_hat[3:],
+                eta_d=rf["eta_d"],
+                eta_d_dot=rf["eta_d_dot"],
+                eta_d_ddot=rf["eta_d_ddot"],
+                tau_ach=st["tau_prev"],
+            )
+            ctl_next = ("z_pid", c["z_next"].copy())
+        else:
+            c = rt[f"{p}_pi_rff"](
+                z=st["z_pi"],
+                nu=x_hat[3:],
+                nu_d=ref["nu_d"],
+                nu_d_dot=ref["nu_d_dot"],
+                tau_ach=st["tau_prev"],
+            )
+            ctl_next = ("z_pi", c["z_next"].copy())
+        tau_cmd = c["tau_cmd"].copy()
+        a = rt[f"{p}_alloc_dynamic"](
+            state=st["z_alloc"],
+            tau_cmd=tau_cmd,
+            tau_dot=np.zeros(3),
+            use_tau_dot=0.0,
+            mask=np.ones(stack.n_thrusters),
+        )
+        pr = rt[f"{p}_ekf_predict"](
+            x=x_hat, P=P_hat, tau=a["tau_ach"], nu_c=np.zeros(2), Q=np.array(e["Q"])
+        )
+        tol = dict(rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.x_hat, x_hat, **tol)
+        np.testing.assert_allclose(out.tau_cmd, tau_cmd, **tol)
+        np.testing.assert_allclose(out.f, a["f"], **tol)
+        np.testing.assert_allclose(stack.state_part("z_alloc"), a["state_next"], **tol)
+        np.testing.assert_allclose(stack.state_part(ctl_next[0]), ctl_next[1], **tol)
+        np.testing.assert_allclose(stack.state_part("tau_prev"), a["tau_ach"], **tol)
+        np.testing.assert_allclose(stack.state_part("obs")[:6], pr["x_next"], **tol)
+        np.testing.assert_allclose(
+            stack.state_part("obs")[6:], pr["P_next"].ravel(order="F"), **tol
+        )
+
+
+def test_stack_refuses_the_wrong_references(rt) -> None:
+    from gnc.errors import ArgumentError
+
+    stack = ControlStack(rt, mode="velocity")
+    with pytest.raises(ArgumentError, match="nu_d, nu_d_dot"):
+        stack.tick(eta_r=np.zeros(3))
+    with pytest.raises(ArgumentError, match="has no state 'x_d'"):
+        stack.state_part("x_d")
+
+
+@pytest.mark.parametrize("allow_reverse", [False, True])
+def test_azimuth_angle_series_equals_the_command_mapper(rt, allow_reverse: bool) -> None:
+    layout = rt.meta["layout"]
+    rng = np.random.default_rng(3)
+    f = rng.standard_normal((400, layout["n_forces"]))
+    f[rng.random(400) < 0.2] = 0.0  # zero forces keep the previous angle
+    mapper = CommandMapper(layout, allow_reverse=allow_reverse)
+    names = [t["name"] for t in layout["thrusters"] if t["kind"] == "azimuth"]
+    want = np.array([[mapper(row)[n]["angle"] for n in names] for row in f])
+    got = azimuth_angle_series(f, layout, allow_reverse=allow_reverse)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
