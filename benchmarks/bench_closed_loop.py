@@ -2,7 +2,9 @@
 
 The 4-corner DP test on C/S Voyager (EKF, noisy motion capture), run through the compiled
 runtime and through the CasADi Functions of the same bundle; prints both real-time factors
-(simulated seconds per wall-clock second) and their ratio, measured in this one run.
+(simulated seconds per wall-clock second) and their ratio, measured in this one run, and the
+real-time factor of the PI-RFF velocity-profile test through the runtime. A run includes its
+set-up (noise and disturbance draws), the log and the metrics.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_closed_loop.py``.
 """
@@ -19,7 +21,7 @@ from gnc.bundles import vessel_bundle
 from gnc.codegen import build, casadi_runtime
 from gnc.models import fleet
 from sim.loop import run
-from sim.scenario import four_corner
+from sim.scenario import four_corner, velocity_profile
 
 
 def real_time_factor(scenario, rt, repeat: int = 3) -> tuple[float, float]:
@@ -45,10 +47,12 @@ def main() -> None:
     short = four_corner("voyager", max_duration_s=20.0)
     rtf_c, sim_c = real_time_factor(full, rt)
     rtf_s, sim_s = real_time_factor(short, crt, repeat=1)
+    rtf_v, sim_v = real_time_factor(velocity_profile("voyager"), rt)
     print("closed loop, C/S Voyager 4-corner DP test, plant 100 Hz, control 50 Hz, one core")
     print(f"  compiled runtime : {rtf_c:9.1f}x real time ({sim_c:.1f} s simulated, best of 3)")
     print(f"  CasADi Functions : {rtf_s:9.1f}x real time ({sim_s:.1f} s simulated)")
     print(f"  ratio            : {rtf_c / rtf_s:9.1f}x")
+    print(f"  velocity profile : {rtf_v:9.1f}x real time ({sim_v:.1f} s simulated, runtime)")
     print("  target           :    1000.0x real time through the runtime")
 
 

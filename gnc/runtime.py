@@ -345,7 +345,10 @@ class CompiledFunction:
 
     @property
     def inputs(self) -> Mapping[str, np.ndarray]:
-        """The input buffers (dense row-major, by port name); read them, do not keep them."""
+        """The input buffers (dense row-major, by port name), alive as long as the function.
+
+        The fastest way to call: write them in place and `evaluate` (no copy per call).
+        """
         return types.MappingProxyType({p.name: p.value for p in self._in})
 
     @property

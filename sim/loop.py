@@ -211,12 +211,16 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
     period = rt[stack.tick_meta["period"][str(scenario.plant_dof)]]
+    # The period's own input buffers are the loop's state: written in place, no copy per call.
+    ins = period.inputs
+    x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
+    ref, env_in = ins["ref"], ins["env"]
     if scenario.plant_dof == 6:
-        x = np.zeros(12)
         x[_IDX6] = x0
     else:
-        x = x0.copy()
-    s = stack.state
+        x[:] = x0
+    s[:] = stack.state
+    ins["mask"][:] = stack.mask
     row_layout = stack.tick_meta["row"]
     width = sum(int(n) for _name, n in row_layout)
     rows = np.full((n_ticks, width), np.nan)
@@ -228,9 +232,6 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
     ref_series = None if dp else scenario.velocity_reference(n_ticks)
-    ref = np.zeros(3 if dp else 6)
-    pose = np.zeros(3)
-    valid, invalid = np.ones(1), np.zeros(1)
     x_hat = x0
     sample_step, noise = feed.step, feed.noise
     w8 = 8 * k
@@ -253,10 +254,11 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
             pose[:] = poses[3 * st : 3 * st + 3]
             pose += noise[n]
             pose[2] = (pose[2] + math.pi) % _TWO_PI - math.pi
-            pv = valid
+            pose_valid[0] = 1.0
         else:
-            pv = invalid
-        r = period.call(x, s, pose, pv, ref, stack.mask, env[n * w8 : (n + 1) * w8])
+            pose_valid[0] = 0.0
+        env_in[:] = env[n * w8 : (n + 1) * w8]
+        r = period.evaluate()
         rows[n] = r["row"]
         poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
         x[:] = r["x_next"]

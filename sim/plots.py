@@ -1,7 +1,8 @@
 """PNG plots of a closed-loop run, drawn from its log alone.
 
 - ``trajectory.png``: the track in the basin (x-y, basin outline, goals, headings).
-- ``errors.png``: position, yaw and velocity errors against time (vs reference and vs goal).
+- ``errors.png``: DP: position, yaw and velocity errors against time (vs reference and vs
+  goal); velocity profiles: ``u``, ``v``, ``r`` against the reference ``nu_d``.
 - ``thrusters.png``: allocated thruster forces and azimuth angles against time.
 """
 
@@ -30,14 +31,17 @@ def _trajectory(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> N
     scen = meta["scenario"]
     basin = scen["basin"]
     x = np.asarray(log["x"])
-    eta_d = np.asarray(log["eta_d"])
+    eta_d = np.asarray(log["eta_d"]) if "eta_d" in log else None
     fig, (ax, zoom) = plt.subplots(2, 1, figsize=(12, 9), gridspec_kw={"height_ratios": [1, 2]})
     bx = [basin["x_min"], basin["x_min"], basin["x_max"], basin["x_max"], basin["x_min"]]
     by = [basin["y_min"], basin["y_max"], basin["y_max"], basin["y_min"], basin["y_min"]]
     for a in (ax, zoom):
         # Basin long axis (north, x) drawn horizontally; NED: east (y) points down the page.
         a.plot(bx, by, "k-", lw=1.5, label="basin (32 m x 6.4 m)")
-        a.plot(eta_d[:, 0], eta_d[:, 1], "--", color="tab:orange", lw=1, label="reference eta_d")
+        if eta_d is not None:
+            a.plot(
+                eta_d[:, 0], eta_d[:, 1], "--", color="tab:orange", lw=1, label="reference eta_d"
+            )
         a.plot(x[:, 0], x[:, 1], color="tab:blue", lw=1.2, label="vessel")
         a.set_xlabel("north x [m]")
         a.set_ylabel("east y [m]")
@@ -65,7 +69,9 @@ def _trajectory(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> N
     zoom.set_xlim(x[:, 0].min() - pad, x[:, 0].max() + pad)
     zoom.set_ylim(x[:, 1].max() + pad, x[:, 1].min() - pad)
     ax.set_title(f"{meta.get('vessel_display_name', scen['vessel'])}: {scen['name']} (basin)")
-    zoom.set_title("track, goals with position tolerance, headings")
+    zoom.set_title(
+        "track, goals with position tolerance, headings" if scen["goals"] else "track, headings"
+    )
     zoom.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -87,6 +93,26 @@ def _errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
     axes[1].set_ylabel("yaw error [deg]")
     axes[2].plot(t, np.hypot(*(x[:, 3:5] - nu_d[:, :2]).T), label="vs reference")
     axes[2].set_ylabel("velocity error [m/s]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _velocity_errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
+    t = np.asarray(log["t"])
+    x = np.asarray(log["x"])
+    nu_d = np.asarray(log["nu_d"])
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for i, (label, k) in enumerate(
+        (("u [m/s]", 1.0), ("v [m/s]", 1.0), ("r [deg/s]", 180 / np.pi))
+    ):
+        axes[i].plot(t, k * x[:, 3 + i], label="vessel")
+        axes[i].plot(t, k * nu_d[:, i], "--", label="reference nu_d")
+        axes[i].set_ylabel(label)
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(True)
@@ -128,6 +154,6 @@ def plot_run(log: Mapping[str, np.ndarray], meta: dict, directory: str | Path) -
     d.mkdir(parents=True, exist_ok=True)
     paths = [d / "trajectory.png", d / "errors.png", d / "thrusters.png"]
     _trajectory(plt, log, meta, paths[0])
-    _errors(plt, log, paths[1])
+    (_velocity_errors if meta["scenario"].get("segments") else _errors)(plt, log, paths[1])
     _thrusters(plt, log, meta, paths[2])
     return paths

@@ -6,9 +6,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sim.metrics import ErrorMetrics, RunMetrics
+from sim.metrics import ErrorMetrics, RunMetrics, VelocityRunMetrics
 
-__all__ = ["PUBLISHED_VOYAGER", "legs_table", "metrics_table", "summary_table"]
+__all__ = [
+    "PUBLISHED_VOYAGER",
+    "legs_table",
+    "metrics_table",
+    "segments_table",
+    "summary_table",
+    "velocity_table",
+]
 
 #: Published 4-corner DP results for C/S Voyager (Gezer et al., testbed paper).
 PUBLISHED_VOYAGER = {
@@ -73,16 +80,61 @@ def legs_table(m: RunMetrics) -> str:
     return "\n".join(lines)
 
 
-def _field(e: ErrorMetrics, key: str) -> float:
+def _field(e: ErrorMetrics | VelocityRunMetrics, key: str) -> float:
     return float(getattr(e, key))
 
 
-def summary_table(runs: Sequence[RunMetrics]) -> str:
-    """Mean and worst of each metric (vs reference) over seeded runs, and the pass count."""
-    lines = [f"{'metric (vs reference)':<26}{'mean':>12}{'worst':>12}", "-" * 50]
-    for label, key, fmt in _ROWS:
-        v = np.array([_field(r.vs_reference, key) for r in runs])
-        lines.append(f"{label:<26}{fmt.format(v.mean()):>12}{fmt.format(v.max()):>12}")
+#: Rows of the seeded-run summary of velocity-profile runs.
+_VELOCITY_ROWS = (
+    ("speed RMSE [m/s]", "speed_rmse_m_s", "{:.4f}"),
+    ("max speed error [m/s]", "speed_max_m_s", "{:.4f}"),
+    ("yaw-rate RMSE [deg/s]", "yaw_rate_rmse_deg_s", "{:.3f}"),
+    ("max yaw-rate error [deg/s]", "yaw_rate_max_deg_s", "{:.3f}"),
+)
+
+
+def summary_table(runs: Sequence[RunMetrics | VelocityRunMetrics]) -> str:
+    """Mean and worst of each metric over seeded runs (DP: vs reference), and the pass count."""
+    velocity = isinstance(runs[0], VelocityRunMetrics)
+    rows = _VELOCITY_ROWS if velocity else _ROWS
+    title = "metric (vs nu_d)" if velocity else "metric (vs reference)"
+    lines = [f"{title:<28}{'mean':>12}{'worst':>12}", "-" * 52]
+    for label, key, fmt in rows:
+        v = np.array([_field(r if velocity else r.vs_reference, key) for r in runs])
+        lines.append(f"{label:<28}{fmt.format(v.mean()):>12}{fmt.format(v.max()):>12}")
     n_pass = sum(r.passed for r in runs)
     lines.append(f"runs passed: {n_pass} / {len(runs)}")
+    return "\n".join(lines)
+
+
+def velocity_table(m: VelocityRunMetrics) -> str:
+    """Tracking errors of a velocity-profile run (true velocity against ``nu_d``)."""
+    rows = (
+        ("speed RMSE [m/s]", f"{m.speed_rmse_m_s:.4f}"),
+        ("max speed error [m/s]", f"{m.speed_max_m_s:.4f}"),
+        ("speed IAE [m]", f"{m.speed_iae_m:.3f}"),
+        ("yaw-rate RMSE [deg/s]", f"{m.yaw_rate_rmse_deg_s:.3f}"),
+        ("max yaw-rate error [deg/s]", f"{m.yaw_rate_max_deg_s:.3f}"),
+        ("thrust impulse [N s]", f"{m.thrust_impulse_N_s:.2f}"),
+        ("mean total thrust [N]", f"{m.mean_total_thrust_N:.3f}"),
+        ("duration [s]", f"{m.duration_s:.2f}"),
+    )
+    head = f"{'metric (vs nu_d)':<28}{'value':>12}"
+    return "\n".join([head, "-" * len(head), *(f"{a:<28}{b:>12}" for a, b in rows)])
+
+
+def segments_table(m: VelocityRunMetrics) -> str:
+    """One line per velocity segment: target, span, settling time, judged errors, pass/fail."""
+    lines = [
+        f"{'seg':>3}  {'nu u, v [m/s], r [deg/s]':<26}{'start [s]':>10}{'end [s]':>9}"
+        f"{'settle [s]':>11}{'max dv [m/s]':>13}{'max dr [deg/s]':>15}  result"
+    ]
+    for leg in m.legs:
+        u, v, r = leg.nu
+        settle = "-" if leg.settling_time_s is None else f"{leg.settling_time_s:.2f}"
+        lines.append(
+            f"{leg.index:>3}  {f'{u:+.3f}, {v:+.3f}, {np.degrees(r):+.2f}':<26}"
+            f"{leg.t_start:>10.2f}{leg.t_end:>9.2f}{settle:>11}{leg.speed_max_m_s:>13.4f}"
+            f"{np.degrees(leg.yaw_rate_max_rad_s):>15.3f}  {'PASS' if leg.passed else 'FAIL'}"
+        )
     return "\n".join(lines)

@@ -30,6 +30,7 @@ __all__ = [
     "VelocitySegment",
     "four_corner",
     "four_corner_distinct_headings",
+    "velocity_profile",
 ]
 
 ObserverKind = Literal["ekf", "passive", "truth"]
@@ -508,6 +509,31 @@ def four_corner_distinct_headings(
     return _corners(
         "four_corner_distinct_headings", DISTINCT_HEADINGS, vessel, timeout_s=timeout_s, **kwargs
     )
+
+
+#: A velocity-tracking test: surge, a steady turn, a sideways crab, stop (body frame).
+VELOCITY_PROFILE = (
+    ((0.2, 0.0, 0.0), 15.0),
+    ((0.15, 0.0, 0.1), 20.0),
+    ((0.0, 0.05, 0.0), 15.0),
+    ((0.0, 0.0, 0.0), 10.0),
+)
+
+
+def velocity_profile(vessel: str = "voyager", **kwargs: object) -> Scenario:
+    """A PI-RFF velocity-tracking test: surge at 0.2 m/s, turn at 0.1 rad/s with 0.15 m/s,
+    crab sideways at 0.05 m/s, stop; each segment ramps in 2 s and is judged after 3 s more
+    (0.02 m/s and 0.02 rad/s tolerances). Starts at rest at (-8, -1) m heading north.
+
+    Examples
+    --------
+    >>> s = velocity_profile("voyager")
+    >>> s.mode, len(s.segments), s.duration_s
+    ('velocity', 4, 60.0)
+    """
+    segments = tuple(VelocitySegment(nu=nu, duration_s=d) for nu, d in VELOCITY_PROFILE)
+    opts = {"x0": (-8.0, -1.0, 0.0, 0.0, 0.0, 0.0), **kwargs}
+    return Scenario(name="velocity_profile", vessel=vessel, segments=segments, **opts)  # type: ignore[arg-type]
 
 
 def as_array(goals: tuple[Goal, ...]) -> np.ndarray:

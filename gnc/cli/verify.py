@@ -1,4 +1,9 @@
-"""``gnc verify four-corner``: the closed-loop 4-corner DP test on any fleet vessel."""
+"""``gnc verify``: closed-loop verification runs on any fleet vessel.
+
+- ``four-corner``: the 4-corner DP test (the lab's sequence or distinct headings);
+- ``velocity``: the PI-RFF velocity-profile test (`sim.scenario.velocity_profile`);
+- ``scenario FILE``: any scenario file (`sim.scenario.Scenario.from_toml`).
+"""
 
 from __future__ import annotations
 
@@ -8,64 +13,104 @@ from pathlib import Path
 __all__ = ["register"]
 
 
+def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
+    if vessel:
+        p.add_argument("--vessel", default="voyager")
+        p.add_argument("--observer", choices=("ekf", "passive", "truth"), default="ekf")
+        p.add_argument("--current", help="SPEED,DIRECTION_DEG of a constant current")
+    p.add_argument("--seed", type=int, help="seed of the run's random streams")
+    p.add_argument(
+        "--runs", type=int, default=1, help="seeded variants seed, seed+1, ... (process pool)"
+    )
+    p.add_argument("--jobs", type=int, default=2, help="worker processes for --runs")
+    p.add_argument("--backend", choices=("compiled", "casadi"), default="compiled")
+    p.add_argument("--out", type=Path, help="save the run log (first run) here")
+    p.add_argument(
+        "--plots", type=Path, help="write trajectory/errors/thrusters PNGs into this folder"
+    )
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``verify`` sub-command."""
     p = sub.add_parser("verify", help="closed-loop verification runs")
     vsub = p.add_subparsers(dest="job", required=True, metavar="JOB")
     fc = vsub.add_parser("four-corner", help="the 4-corner DP test")
-    fc.add_argument("--vessel", default="voyager")
-    fc.add_argument("--observer", choices=("ekf", "passive", "truth"), default="ekf")
     fc.add_argument(
         "--variant",
         choices=("lab", "distinct-headings"),
         default="lab",
         help="the lab's corner sequence, or a distinct heading at every corner",
     )
-    fc.add_argument("--seed", type=int, default=0)
-    fc.add_argument(
-        "--runs", type=int, default=1, help="seeded variants seed, seed+1, ... (process pool)"
-    )
-    fc.add_argument("--jobs", type=int, default=2, help="worker processes for --runs")
-    fc.add_argument("--backend", choices=("compiled", "casadi"), default="compiled")
-    fc.add_argument("--current", help="SPEED,DIRECTION_DEG of a constant current")
-    fc.add_argument("--out", type=Path, help="save the run log (first run) here")
-    fc.add_argument(
-        "--plots", type=Path, help="write trajectory/errors/thrusters PNGs into this folder"
-    )
+    _common(fc)
     fc.set_defaults(func=_four_corner)
+    vel = vsub.add_parser("velocity", help="the PI-RFF velocity-profile test")
+    _common(vel)
+    vel.set_defaults(func=_velocity)
+    sc = vsub.add_parser("scenario", help="a scenario file (TOML, fields of sim.scenario.Scenario)")
+    sc.add_argument("file", type=Path)
+    _common(sc, vessel=False)
+    sc.set_defaults(func=_scenario_file)
+
+
+def _options(args: argparse.Namespace) -> dict:
+    from gnc.cli.simulate import current_ned, parse_floats
+    from sim.scenario import Disturbance
+
+    opts: dict = {"observer": args.observer, "seed": args.seed or 0}
+    if args.current:
+        speed, direction = parse_floats("--current", args.current, 2)
+        opts["disturbance"] = Disturbance(current_ned=tuple(current_ned(speed, direction, 3)))
+    return opts
 
 
 def _four_corner(args: argparse.Namespace) -> int:
-    from gnc.cli.simulate import current_ned, parse_floats
+    from sim.scenario import four_corner, four_corner_distinct_headings
+
+    make = four_corner if args.variant == "lab" else four_corner_distinct_headings
+    return _verify(args, make(args.vessel, **_options(args)))
+
+
+def _velocity(args: argparse.Namespace) -> int:
+    from sim.scenario import velocity_profile
+
+    return _verify(args, velocity_profile(args.vessel, **_options(args)))
+
+
+def _scenario_file(args: argparse.Namespace) -> int:
+    from sim.scenario import Scenario
+
+    base = Scenario.from_toml(args.file)
+    return _verify(args, base if args.seed is None else base.with_(seed=args.seed))
+
+
+def _verify(args: argparse.Namespace, base) -> int:
     from gnc.errors import ArgumentError
     from sim.plots import plot_run
-    from sim.report import legs_table, metrics_table, summary_table
-    from sim.scenario import Disturbance, four_corner, four_corner_distinct_headings
+    from sim.report import legs_table, metrics_table, segments_table, summary_table, velocity_table
     from sim.verify import run_many, run_one
 
     if args.runs < 1:
         raise ArgumentError(f"--runs must be at least 1, got {args.runs}")
-    make = four_corner if args.variant == "lab" else four_corner_distinct_headings
-    dist = Disturbance()
-    if args.current:
-        speed, direction = parse_floats("--current", args.current, 2)
-        dist = Disturbance(current_ned=tuple(current_ned(speed, direction, 3)))
-    base = make(args.vessel, observer=args.observer, seed=args.seed, disturbance=dist)
     if args.runs == 1:
         results = [run_one(base, backend=args.backend, progress=True)]
     else:
         if args.backend != "compiled":
             raise ArgumentError("--runs > 1 uses the compiled backend only")
-        scenarios = [base.with_(seed=args.seed + k) for k in range(args.runs)]
+        scenarios = [base.with_(seed=base.seed + k) for k in range(args.runs)]
         results = run_many(scenarios, jobs=args.jobs, progress=True)
     first = results[0]
     print(
-        f"{first.log.meta['vessel_display_name']}: {base.name}, observer {args.observer}, "
-        f"seed {args.seed}, backend {args.backend}, bundle {first.log.meta['bundle_hash']}"
+        f"{first.log.meta['vessel_display_name']}: {base.name}, observer {base.observer}, "
+        f"seed {base.seed}, backend {args.backend}, bundle {first.log.meta['bundle_hash']}"
     )
-    print(metrics_table(first.metrics, vessel=args.vessel))
-    print()
-    print(legs_table(first.metrics))
+    if base.mode == "dp":
+        print(metrics_table(first.metrics, vessel=base.vessel))
+        print()
+        print(legs_table(first.metrics))
+    else:
+        print(velocity_table(first.metrics))
+        print()
+        print(segments_table(first.metrics))
     if args.runs > 1:
         print()
         print(summary_table([r.metrics for r in results]))

@@ -36,6 +36,11 @@ class CasadiFunction:
         self._outputs = types.MappingProxyType({p.name: p.value for p in self._out})
 
     @property
+    def inputs(self) -> Mapping[str, np.ndarray]:
+        """The input buffers (dense row-major, by port name); write them, then `evaluate`."""
+        return types.MappingProxyType({p.name: p.value for p in self._in})
+
+    @property
     def outputs(self) -> Mapping[str, np.ndarray]:
         """The output buffers of the last call."""
         return self._outputs
@@ -49,9 +54,15 @@ class CasadiFunction:
         """Inputs in port order; same result as calling by name."""
         if len(args) != len(self._in):
             raise ArgumentError(f"{self.name} takes {len(self._in)} inputs, got {len(args)}")
-        dms = []
-        for port, sp, value in zip(self._in, self._sp_in, args, strict=True):
+        for port, value in zip(self._in, args, strict=True):
             port.set(value, self.name)
+        return self.evaluate()
+
+    def evaluate(self) -> Mapping[str, np.ndarray]:
+        """Evaluate on the current contents of the `inputs` buffers (written in place)."""
+        dms = []
+        for port, sp in zip(self._in, self._sp_in, strict=True):
+            port.pack()
             dms.append(ca.DM(sp, port.raw))
         try:
             res = self._f.call(dms)
