@@ -123,6 +123,11 @@ class _Observer:
         return ca.MX(0, 1)
 
 
+def _named_function(name: str, ins: dict, outs: dict) -> ca.Function:
+    """A Function from ordered ``{port name: expression}`` dicts of inputs and outputs."""
+    return ca.Function(name, list(ins.values()), list(outs.values()), list(ins), list(outs))
+
+
 def _allocate(functions: Mapping[str, ca.Function], prefix: str, tau_cmd: ca.MX):
     alloc = functions[f"{prefix}_alloc_dynamic"]
     z_alloc = ca.MX.sym("z_alloc", alloc.size1_in("state"))
@@ -203,13 +208,7 @@ def dp_tick_function(
         "accepted": accepted,
         "nis": nis,
     }
-    return ca.Function(
-        f"{prefix}_dp_tick_{observer}",
-        list(ins.values()),
-        list(outs.values()),
-        list(ins),
-        list(outs),
-    )
+    return _named_function(f"{prefix}_dp_tick_{observer}", ins, outs)
 
 
 def vel_tick_function(
@@ -258,13 +257,7 @@ def vel_tick_function(
         "accepted": accepted,
         "nis": nis,
     }
-    return ca.Function(
-        f"{prefix}_vel_tick_{observer}",
-        list(ins.values()),
-        list(outs.values()),
-        list(ins),
-        list(outs),
-    )
+    return _named_function(f"{prefix}_vel_tick_{observer}", ins, outs)
 
 
 def tick_layout(tick: ca.Function) -> dict:

@@ -78,6 +78,17 @@ def _trajectory(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> N
     plt.close(fig)
 
 
+def _finish_time_axes(plt, fig, axes, path: Path) -> None:
+    """Grid, legends and a time label on stacked time-series axes; save and close."""
+    axes[-1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
     t = np.asarray(log["t"])
     x = np.asarray(log["x"])
@@ -93,13 +104,7 @@ def _errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
     axes[1].set_ylabel("yaw error [deg]")
     axes[2].plot(t, np.hypot(*(x[:, 3:5] - nu_d[:, :2]).T), label="vs reference")
     axes[2].set_ylabel("velocity error [m/s]")
-    axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish_time_axes(plt, fig, axes, path)
 
 
 def _velocity_errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
@@ -113,13 +118,7 @@ def _velocity_errors(plt, log: Mapping[str, np.ndarray], path: Path) -> None:
         axes[i].plot(t, k * x[:, 3 + i], label="vessel")
         axes[i].plot(t, k * nu_d[:, i], "--", label="reference nu_d")
         axes[i].set_ylabel(label)
-    axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.grid(True)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish_time_axes(plt, fig, axes, path)
 
 
 def _thrusters(plt, log: Mapping[str, np.ndarray], meta: dict, path: Path) -> None:
