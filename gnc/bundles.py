@@ -2,7 +2,7 @@
 
 One place gathers what the simulation harness and the hardware loop load: the plant RK4 steps
 (6 and 3 DOF), the observers, the control laws and the allocators, the fused control ticks
-(DP and velocity, per observer) and the simulation periods built on them (`gnc.tick`), with
+(per observer) and the simulation periods built on them (`gnc.tick`), with
 the data their NumPy wrappers need (thruster layout, EKF noise, rates, gains, tick layouts) in
 the manifest's ``meta``, so that a consumer needs neither CasADi nor the fleet files.
 """
@@ -16,16 +16,16 @@ from gnc import allocation, control, observers
 from gnc.allocation.config import DynamicConfig
 from gnc.allocation.layout import configuration_matrix, layout_meta
 from gnc.codegen import Bundle
+from gnc.control.mux import MODES
 from gnc.design.gains import ControllerGains, default_gains, dumps_gains
 from gnc.errors import ArgumentError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
 from gnc.tick import (
     OBSERVER_STATE_SIZE,
-    dp_tick_function,
+    control_tick_function,
     sim_period_function,
     tick_layout,
-    vel_tick_function,
 )
 
 __all__ = ["DEFAULT_DYNAMIC_ALLOCATOR", "vessel_bundle"]
@@ -68,8 +68,8 @@ def vessel_bundle(
         ``meta`` holds ``vessel``, ``display_name``, ``plant_dt``, ``control_dt``,
         ``layout`` (3 DOF, `gnc.allocation.layout_meta`), ``B6`` (6 DOF configuration matrix),
         ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``), ``ticks`` (per control
-        tick `gnc.tick.tick_layout` and its simulation periods ``period``: plant DOF -> name)
-        and ``gains_toml``.
+        tick `gnc.tick.tick_layout` and its simulation periods ``period``: plant DOF -> name),
+        ``modes`` (multiplexer mode codes, `gnc.control.mux.MODES`) and ``gains_toml``.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     control_dt = check_positive("control_dt", control_dt)
@@ -96,8 +96,9 @@ def vessel_bundle(
     by_name = {f.name(): f for f in functions}
     prefix = f"{params.name}_3dof"
     ticks = [
-        build_tick(by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate)
-        for build_tick in (dp_tick_function, vel_tick_function)
+        control_tick_function(
+            by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate
+        )
         for obs in OBSERVER_STATE_SIZE
     ]
     steps = round(ratio)
@@ -123,6 +124,7 @@ def vessel_bundle(
         "layout": layout_meta(params, 3),
         "B6": B6.tolist(),
         "ticks": tick_meta,
+        "modes": dict(MODES),
         "ekf": {
             "Q": np.asarray(noise.Q).tolist(),
             "R_pose": np.asarray(noise.R_pose).tolist(),

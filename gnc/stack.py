@@ -25,18 +25,24 @@ from gnc.allocation.outputs import CommandMapper
 from gnc.errors import ArgumentError, check_choice, check_shape
 from gnc.observers.filters import MeasurementWarning
 
-__all__ = ["MODES", "OBSERVERS", "ControlStack", "TickOutput"]
+__all__ = ["OBSERVERS", "ControlStack", "TickOutput"]
 
 
 ObserverKind = Literal["ekf", "passive", "truth"]
 OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
-ControlMode = Literal["dp", "velocity"]
-#: Control modes and the tag of their fused tick ``<vessel>_3dof_<tag>_tick_<observer>``
-#: (`gnc.tick`).
-MODES: dict[str, str] = {"dp": "dp", "velocity": "vel"}
+ControlMode = Literal["dp", "velocity", "manual"]
 
-#: `TickOutput` arrays refreshed from the tick's outputs of the same name.
-_TICK_OUTPUTS = ("x_hat", "eta_d", "eta_d_dot", "eta_d_ddot", "nu_d", "tau_cmd", "f", "tau_ach")
+#: `TickOutput` arrays and the tick outputs that refresh them.
+_TICK_OUTPUTS = (
+    ("x_hat", "x_hat"),
+    ("eta_d", "eta_d"),
+    ("eta_d_dot", "eta_d_dot"),
+    ("eta_d_ddot", "eta_d_ddot"),
+    ("nu_d", "nu_ref"),
+    ("tau_cmd", "tau_cmd"),
+    ("f", "f"),
+    ("tau_ach", "tau_ach"),
+)
 
 
 @dataclass
@@ -70,13 +76,14 @@ class TickOutput:
 
 
 class ControlStack:
-    """observer -> controller -> dynamic allocation, one `tick` per period.
+    """observer -> controllers -> multiplexer -> dynamic allocation, one `tick` per period.
 
-    Each tick is one call of the bundle's fused ``<vessel>_3dof_<mode>_tick_<observer>``
-    (`gnc.tick`): ``dp`` composes the reference filter and the DP PID, ``vel`` the PI-RFF
-    velocity controller, each with the bundle's observer and allocator Functions. The stack
-    holds their states in one array, `state`, packed as the bundle's ``meta["ticks"]`` layout
-    says (the simulation periods of the harness take the same array).
+    Each tick is one call of the bundle's fused ``<vessel>_3dof_tick_<observer>``
+    (`gnc.tick`), which composes the bundle's observer, DP (reference filter and PID),
+    PI-RFF velocity controller, multiplexer and allocator Functions. The multiplexer passes
+    the active `mode`'s load and blends a mode change (bumpless). The stack holds the states
+    in one array, `state`, packed as the bundle's ``meta["ticks"]`` layout says (the
+    simulation periods of the harness take the same array).
 
     Parameters
     ----------
@@ -84,9 +91,9 @@ class ControlStack:
         A vessel bundle's runtime (compiled or CasADi), ``runtime[name].call(*inputs)``.
     observer : {'ekf', 'passive', 'truth'}
         'truth' feeds the true state given to `tick` (verification of the control laws).
-    mode : {'dp', 'velocity'}
-        Dynamic positioning (reference ``eta_r``) or velocity tracking (references ``nu_d``,
-        ``nu_d_dot``).
+    mode : {'dp', 'velocity', 'manual'}
+        Initial mode: dynamic positioning (reference ``eta_r``), velocity tracking
+        (``nu_d``, ``nu_d_dot``) or a manual load (``tau_manual``); see `set_mode`.
 
     Attributes
     ----------
@@ -109,7 +116,6 @@ class ControlStack:
         self, runtime: Any, *, observer: ObserverKind = "ekf", mode: ControlMode = "dp"
     ) -> None:
         check_choice("observer", observer, OBSERVERS)
-        check_choice("mode", mode, tuple(MODES))
         meta = runtime.meta
         try:
             self.vessel = str(meta["vessel"])
@@ -122,6 +128,7 @@ class ControlStack:
                 "gate": meta["ekf"].get("gate"),
             }
             ticks = meta["ticks"]
+            self._modes = {str(k): float(v) for k, v in meta["modes"].items()}
         except KeyError as exc:
             raise ArgumentError(
                 f"runtime meta lacks {exc.args[0]!r}: not a vessel bundle "
@@ -129,8 +136,9 @@ class ControlStack:
             ) from exc
         self.prefix = f"{self.vessel}_3dof"
         self.observer_kind = observer
+        check_choice("mode", mode, tuple(self._modes))
         self.mode = mode
-        name = f"{self.prefix}_{MODES[mode]}_tick_{observer}"
+        name = f"{self.prefix}_tick_{observer}"
         if name not in runtime or name not in ticks:
             raise ArgumentError(f"the runtime has no {name}: rebuild the vessel bundle")
         self.tick_name = name
@@ -151,6 +159,7 @@ class ControlStack:
             self._feeds.append((view, source))
             off += int(size)
         self._ref = {p: np.zeros(int(n)) for p, n in self.tick_meta["ref"]}
+        self._mode_in = self._ref.pop("mode")
         self.mask = np.ones(self.n_thrusters)
         self._x_true = np.zeros(6)
         self._zero3 = np.zeros(3)
@@ -164,7 +173,7 @@ class ControlStack:
             "pose_valid": self._pose_valid,
             "mask": self.mask,
         }
-        by_port = {**self._views, **self._ref, **loop_inputs}
+        by_port = {**self._views, **self._ref, "mode": self._mode_in, **loop_inputs}
         self._args = tuple(by_port[p] for p in self._tick.input_names)
         self.out = TickOutput(
             x_hat=np.zeros(6),
@@ -178,7 +187,7 @@ class ControlStack:
             alpha=np.zeros(len(self._azimuths)),
         )
         outs = set(self._tick.output_names)
-        self._copies = [(getattr(self.out, a), a) for a in _TICK_OUTPUTS if a in outs]
+        self._copies = [(getattr(self.out, a), port) for a, port in _TICK_OUTPUTS if port in outs]
         self.n_invalid = 0
         self.n_gated = 0
         self.reset(np.zeros(3))
@@ -199,8 +208,14 @@ class ControlStack:
 
     @property
     def reference_names(self) -> tuple[str, ...]:
-        """Reference inputs of `tick` (``eta_r``; or ``nu_d``, ``nu_d_dot``)."""
+        """Reference inputs of `tick`: ``eta_r``, ``nu_d``, ``nu_d_dot``, ``tau_manual``."""
         return tuple(self._ref)
+
+    def set_mode(self, mode: ControlMode) -> None:
+        """Switch the active controller from the next tick on (the multiplexer blends)."""
+        check_choice("mode", mode, tuple(self._modes))
+        self.mode = mode
+        self._mode_in[0] = self._modes[mode]
 
     def reset(self, eta0: object, nu0: object | None = None) -> None:
         """Start from pose ``eta0`` (3,) and velocity ``nu0`` (3,), zero controller states."""
@@ -209,8 +224,13 @@ class ControlStack:
         x0 = np.concatenate([eta0, nu0])
         self.state[:] = 0.0
         v = self._views
-        if "x_d" in v:
-            v["x_d"][:3] = eta0
+        v["x_d"][:3] = eta0
+        v["m_mux"][0] = self._modes[self.mode]  # no blend from a previous mode at start
+        self._mode_in[0] = self._modes[self.mode]
+        for buf in self._ref.values():
+            buf[:] = 0.0
+        self._ref["eta_r"][:] = eta0
+        self._ref["nu_d"][:] = nu0
         obs = v["obs"]
         if self.observer_kind == "ekf":
             obs[:6] = x0
@@ -248,20 +268,24 @@ class ControlStack:
             Also convert the forces into per-thruster hardware commands (`TickOutput.commands`,
             `TickOutput.alpha`).
         **reference : (3,) arrays
-            The mode's references (`reference_names`): ``eta_r`` (target pose, NED) for DP;
-            ``nu_d`` (body velocity) and ``nu_d_dot`` for velocity tracking.
+            References (`reference_names`) to update; the others keep their last values
+            (after `reset`: ``eta_r`` the initial pose, ``nu_d`` the initial velocity, zero
+            ``nu_d_dot`` and ``tau_manual``). ``eta_r`` target pose (NED) for DP; ``nu_d``
+            body velocity and ``nu_d_dot`` for velocity tracking; ``tau_manual`` the manual
+            body load [N, N, N m].
 
         Returns
         -------
         TickOutput
         """
-        if reference.keys() != self._ref.keys():
-            raise ArgumentError(
-                f"{self.tick_name} takes the reference(s) {', '.join(self._ref)}, "
-                f"got {', '.join(reference) or 'none'}"
-            )
-        for name, buf in self._ref.items():
-            buf[:] = reference[name]
+        for name, value in reference.items():
+            buf = self._ref.get(name)
+            if buf is None:
+                raise ArgumentError(
+                    f"{self.tick_name}: unknown reference {name!r}; the references are "
+                    f"{', '.join(self._ref)}"
+                )
+            buf[:] = value
         out = self.out
         pose, valid = self._pose_input(pose)
         self._pose[:] = pose
@@ -275,8 +299,6 @@ class ControlStack:
             view[:] = r[source]
         for buf, name in self._copies:
             buf[:] = r[name]
-        if "nu_d" in self._ref:
-            out.nu_d[:] = self._ref["nu_d"]
         out.pose_accepted = bool(r["accepted"] > 0.5)
         if valid is self._valid and not out.pose_accepted and self.observer_kind == "ekf":
             self.n_gated += 1

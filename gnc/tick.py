@@ -4,24 +4,22 @@ Every function here is an MX graph of calls to the bundle's Functions (nothing r
 the generated C calls the same compiled sub-functions that the bundle exports (no code is
 duplicated) and computes exactly what the separate calls compute, in one call.
 
-Control ticks (the vessel's hot path: `gnc.stack.ControlStack`, hardware loop and harness):
+Control tick (the vessel's hot path: `gnc.stack.ControlStack`, hardware loop and harness),
+``<prefix>_tick_<observer>`` for observer ``ekf``, ``passive`` or ``truth``: observer ->
+controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> multiplexer
+(``mode`` 0 DP, 1 velocity, 2 manual; bumpless) -> dynamic allocation::
 
-``<prefix>_dp_tick_<observer>`` (dynamic positioning) for observer ``ekf``, ``passive`` or
-``truth``::
+    (obs, x_true, x_d, z_pid, z_pi, m_mux, z_alloc, tau_prev, pose, pose_valid,
+     mode, eta_r, nu_d, nu_d_dot, tau_manual, mask)
+      -> (obs_next, x_d_next, z_pid_next, z_pi_next, m_mux_next, z_alloc_next, x_hat,
+          eta_d, eta_d_dot, eta_d_ddot, nu_ref, tau_cmd, f, tau_ach, accepted, nis)
 
-    (obs, x_true, x_d, z_pid, z_alloc, tau_prev, pose, pose_valid, eta_r, mask)
-      -> (obs_next, x_d_next, z_pid_next, z_alloc_next, x_hat, eta_d, eta_d_dot, eta_d_ddot,
-          nu_d, tau_cmd, f, tau_ach, accepted, nis)
-
-``<prefix>_vel_tick_<observer>`` (PI-RFF velocity tracking, `gnc.control.pi_rff`)::
-
-    (obs, x_true, z_pi, z_alloc, tau_prev, pose, pose_valid, nu_d, nu_d_dot, mask)
-      -> (obs_next, z_pi_next, z_alloc_next, x_hat, tau_cmd, f, tau_ach, accepted, nis)
-
+The output ``nu_ref`` is the active mode's body-velocity reference (DP: ``R(psi_d)^T
+eta_d_dot``; velocity: the input ``nu_d``; manual: zero); ``tau_cmd`` the multiplexer's load.
 ``obs`` is the observer state: EKF ``[x_hat (6); vec(P) (36, column-major)]``, passive
 observer (15), truth: empty (``x_true`` (6) is used instead). Order within a tick: pose update
-(if ``pose_valid``; gated), estimate, reference filter (DP) with target ``eta_r``, control law,
-dynamic allocation, EKF prediction with the achieved load ``tau_ach`` (for the next tick).
+(if ``pose_valid``; gated), estimate, controllers, multiplexer, dynamic allocation, EKF
+prediction with the achieved load ``tau_ach`` (for the next tick).
 
 Simulation period (the harness, `sim.loop`): ``<tick name>_period_<n>dof`` runs one control
 tick and then the ``k`` plant RK4 steps of that period (6 or 3 DOF plant) under the thruster
@@ -47,10 +45,9 @@ from gnc.errors import ArgumentError, check_choice
 
 __all__ = [
     "OBSERVER_STATE_SIZE",
-    "dp_tick_function",
+    "control_tick_function",
     "sim_period_function",
     "tick_layout",
-    "vel_tick_function",
 ]
 
 #: Length of the ``obs`` port per observer.
@@ -60,7 +57,7 @@ OBSERVER_STATE_SIZE = {"ekf": 42, "passive": 15, "truth": 0}
 _LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
 
 #: Tick outputs logged by the harness, in row order (those the tick has).
-_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_d", "tau_cmd", "tau_ach", "f", "accepted", "nis")
+_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_ref", "tau_cmd", "tau_ach", "f", "accepted", "nis")
 
 #: Indices of the 3 DOF state (x, y, psi, u, v, r) inside the 6 DOF one.
 IDX6 = (0, 1, 5, 6, 7, 11)
@@ -138,7 +135,7 @@ def _allocate(functions: Mapping[str, ca.Function], prefix: str, tau_cmd: ca.MX)
     return z_alloc, mask, z_alloc_next, f, tau_ach
 
 
-def dp_tick_function(
+def control_tick_function(
     functions: Mapping[str, ca.Function],
     prefix: str,
     *,
@@ -147,13 +144,14 @@ def dp_tick_function(
     R_pose: np.ndarray,
     gate: float,
 ) -> ca.Function:
-    """Build ``<prefix>_dp_tick_<observer>`` from the bundle's Functions.
+    """Build ``<prefix>_tick_<observer>`` from the bundle's Functions.
 
     Parameters
     ----------
     functions : mapping of name -> casadi.Function
-        Must hold ``<prefix>_ref_filter``, ``_dp_pid``, ``_alloc_dynamic`` and the observer's
-        (``_ekf_predict`` and ``_ekf_update_pose``, or ``_passive_observer``).
+        Must hold ``<prefix>_ref_filter``, ``_dp_pid``, ``_pi_rff``, ``_mux``,
+        ``_alloc_dynamic`` and the observer's (``_ekf_predict`` and ``_ekf_update_pose``, or
+        ``_passive_observer``).
     prefix : str
         ``<vessel>_3dof``.
     observer : {'ekf', 'passive', 'truth'}
@@ -163,21 +161,49 @@ def dp_tick_function(
         Motion-capture noise covariance [m^2, rad^2].
     gate : float
         NIS gate threshold (chi-square quantile); ``inf`` disables gating.
+
+    Notes
+    -----
+    Every controller is evaluated each tick; the multiplexer passes the active one's load
+    (bumpless: `gnc.control.mux`). An inactive controller holds its integrator, and while DP
+    is inactive its reference filter follows the estimate (pose, NED velocity, zero
+    acceleration), so that DP takes over from where the vessel is.
     """
     ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
     ref = functions[f"{prefix}_ref_filter"]
     pid = functions[f"{prefix}_dp_pid"]
+    pi = functions[f"{prefix}_pi_rff"]
+    mux = functions[f"{prefix}_mux"]
     x_d = ca.MX.sym("x_d", 9)
-    z_pid = ca.MX.sym("z_pid", 6)
+    z_pid = ca.MX.sym("z_pid", pid.size1_in("z"))
+    z_pi = ca.MX.sym("z_pi", pi.size1_in("z"))
+    m_mux = ca.MX.sym("m_mux", mux.size1_in("m"))
+    mode = ca.MX.sym("mode", 1)
     eta_r = ca.MX.sym("eta_r", 3)
+    nu_r = ca.MX.sym("nu_d", 3)
+    nu_r_dot = ca.MX.sym("nu_d_dot", 3)
+    tau_manual = ca.MX.sym("tau_manual", 3)
     x_hat, accepted, nis = ob.update()
-    x_d_next, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
-    z_pid_next, tau_cmd = pid(
-        z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev
+    sel = ca.floor(mode + 0.5)
+    dp_on = sel < 0.5
+    vel_on = ca.logic_and(sel > 0.5, sel < 1.5)
+    # DP: reference filter and PID
+    x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
+    z_pid_dp, tau_dp = pid(z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev)
+    c_hat, s_hat = ca.cos(x_hat[2]), ca.sin(x_hat[2])
+    follow = ca.vertcat(
+        x_hat[0:3],
+        c_hat * x_hat[3] - s_hat * x_hat[4],
+        s_hat * x_hat[3] + c_hat * x_hat[4],
+        x_hat[5],
+        ca.DM.zeros(3),
     )
+    # velocity tracking: PI-RFF
+    z_pi_vel, tau_vel = pi(z_pi, x_hat[3:6], nu_r, nu_r_dot, ob.tau_prev)
+    m_mux_next, tau_cmd = mux(m_mux, mode, tau_dp, tau_vel, tau_manual)
     z_alloc, mask, z_alloc_next, f, tau_ach = _allocate(functions, prefix, tau_cmd)
     c, s = ca.cos(eta_d[2]), ca.sin(eta_d[2])
-    nu_d = ca.vertcat(
+    nu_dp = ca.vertcat(
         c * eta_d_dot[0] + s * eta_d_dot[1], -s * eta_d_dot[0] + c * eta_d_dot[1], eta_d_dot[2]
     )
     ins = {
@@ -185,79 +211,38 @@ def dp_tick_function(
         "x_true": ob.x_true,
         "x_d": x_d,
         "z_pid": z_pid,
+        "z_pi": z_pi,
+        "m_mux": m_mux,
         "z_alloc": z_alloc,
         "tau_prev": ob.tau_prev,
         "pose": ob.pose,
         "pose_valid": ob.pose_valid,
+        "mode": mode,
         "eta_r": eta_r,
+        "nu_d": nu_r,
+        "nu_d_dot": nu_r_dot,
+        "tau_manual": tau_manual,
         "mask": mask,
     }
     outs = {
         "obs_next": ob.next_state(tau_ach),
-        "x_d_next": x_d_next,
-        "z_pid_next": z_pid_next,
+        "x_d_next": ca.if_else(dp_on, x_d_dp, follow),
+        "z_pid_next": ca.if_else(dp_on, z_pid_dp, z_pid),
+        "z_pi_next": ca.if_else(vel_on, z_pi_vel, z_pi),
+        "m_mux_next": m_mux_next,
         "z_alloc_next": z_alloc_next,
         "x_hat": x_hat,
         "eta_d": eta_d,
         "eta_d_dot": eta_d_dot,
         "eta_d_ddot": eta_d_ddot,
-        "nu_d": nu_d,
+        "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(vel_on, nu_r, ca.DM.zeros(3))),
         "tau_cmd": tau_cmd,
         "f": f,
         "tau_ach": tau_ach,
         "accepted": accepted,
         "nis": nis,
     }
-    return _named_function(f"{prefix}_dp_tick_{observer}", ins, outs)
-
-
-def vel_tick_function(
-    functions: Mapping[str, ca.Function],
-    prefix: str,
-    *,
-    observer: str,
-    Q: np.ndarray,
-    R_pose: np.ndarray,
-    gate: float,
-) -> ca.Function:
-    """Build ``<prefix>_vel_tick_<observer>``: observer -> PI-RFF -> dynamic allocation.
-
-    Parameters are those of `dp_tick_function`; ``functions`` must hold ``<prefix>_pi_rff``
-    instead of the reference filter and DP PID. The references ``nu_d`` (body velocity
-    [m/s, m/s, rad/s]) and ``nu_d_dot`` (its time derivative) are inputs.
-    """
-    ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
-    pi = functions[f"{prefix}_pi_rff"]
-    z_pi = ca.MX.sym("z_pi", pi.size1_in("z"))
-    nu_d = ca.MX.sym("nu_d", 3)
-    nu_d_dot = ca.MX.sym("nu_d_dot", 3)
-    x_hat, accepted, nis = ob.update()
-    z_pi_next, tau_cmd = pi(z_pi, x_hat[3:6], nu_d, nu_d_dot, ob.tau_prev)
-    z_alloc, mask, z_alloc_next, f, tau_ach = _allocate(functions, prefix, tau_cmd)
-    ins = {
-        "obs": ob.obs,
-        "x_true": ob.x_true,
-        "z_pi": z_pi,
-        "z_alloc": z_alloc,
-        "tau_prev": ob.tau_prev,
-        "pose": ob.pose,
-        "pose_valid": ob.pose_valid,
-        "nu_d": nu_d,
-        "nu_d_dot": nu_d_dot,
-        "mask": mask,
-    }
-    outs = {
-        "obs_next": ob.next_state(tau_ach),
-        "z_pi_next": z_pi_next,
-        "z_alloc_next": z_alloc_next,
-        "x_hat": x_hat,
-        "tau_cmd": tau_cmd,
-        "f": f,
-        "tau_ach": tau_ach,
-        "accepted": accepted,
-        "nis": nis,
-    }
-    return _named_function(f"{prefix}_vel_tick_{observer}", ins, outs)
+    return _named_function(f"{prefix}_tick_{observer}", ins, outs)
 
 
 def tick_layout(tick: ca.Function) -> dict:
@@ -296,7 +281,7 @@ def sim_period_function(
     Parameters
     ----------
     tick : casadi.Function
-        A control tick of this module (`dp_tick_function`, `vel_tick_function`).
+        A control tick of this module (`control_tick_function`).
     plant : casadi.Function
         The plant RK4 step ``(x, tau, nu_c) -> x_next`` (6 DOF: 12 states, 3 DOF: 6).
     B : (n_tau, n_f)

@@ -1,9 +1,9 @@
-"""The closed loop: plant -> sensors -> observer -> controller -> allocation -> plant.
+"""The closed loop: plant -> sensors -> observer -> controllers -> mux -> allocation -> plant.
 
 Everything that runs on the vessel runs here as the vessel bundle's compiled functions (or
 its CasADi Functions, for comparison): each control period is one call of the bundle's
-simulation period ``<vessel>_3dof_<mode>_tick_<observer>_period_<n>dof`` (`gnc.tick`), i.e.
-the fused control tick that `gnc.stack.ControlStack` calls on the vessel, followed by the
+simulation period ``<vessel>_3dof_tick_<observer>_period_<n>dof`` (`gnc.tick`), i.e. the
+fused control tick that `gnc.stack.ControlStack` calls on the vessel, followed by the
 period's plant RK4 steps (6 or 3 DOF) under the allocated thruster load plus the scenario's
 disturbances. The tick state is the stack's own packed `ControlStack.state`, so the harness
 and the hardware loop run one control law on one state layout.
@@ -221,6 +221,15 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         x[:] = x0
     s[:] = stack.state
     ins["mask"][:] = stack.mask
+    part, off = {}, 0
+    for name, size in stack.tick_meta["ref"]:
+        part[name] = ref[off : off + int(size)]
+        off += int(size)
+    ref[:] = 0.0
+    part["mode"][0] = meta["modes"][scenario.mode]
+    part["eta_r"][:] = x0[:3]
+    part["nu_d"][:] = x0[3:]
+    eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
     row_layout = stack.tick_meta["row"]
     width = sum(int(n) for _name, n in row_layout)
     rows = np.full((n_ticks, width), np.nan)
@@ -244,11 +253,12 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     for n in range(n_ticks):
         if seq is not None:
             goal = seq.update(n * k * scenario.plant_dt, x_hat)
-            ref[:] = goal
+            eta_r[:] = goal
             goals[n] = goal
             legs[n] = n_goals if seq.done else seq.leg
         else:
-            ref[:] = ref_series[n]
+            nu_d[:] = ref_series[n, 0:3]
+            nu_d_dot[:] = ref_series[n, 3:6]
         st = sample_step[n]
         if st >= 0:
             pose[:] = poses[3 * st : 3 * st + 3]
@@ -285,7 +295,6 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         arrays["goal"] = goals[:n_used]
         arrays["leg"] = legs[:n_used]
     else:
-        arrays["nu_d"] = ref_series[:n_used, 0:3]
         arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
         arrays["leg"] = scenario.segment_index(n_used)
     chans = _channels(row_layout, stack.n_f, len(stack.azimuth_names))
@@ -329,7 +338,7 @@ def _log_arrays(
     off = 0
     for name, size in row_layout:
         block = rows[:, off : off + int(size)]
-        arrays[{"accepted": "pose_accepted"}.get(name, name)] = (
+        arrays[{"accepted": "pose_accepted", "nu_ref": "nu_d"}.get(name, name)] = (
             block[:, 0] if int(size) == 1 else block
         )
         off += int(size)

@@ -163,22 +163,25 @@ def _random_state(rng, stack: ControlStack) -> None:
         stack.state_part("obs")[6:] = (0.01 * (A @ A.T) + 1e-3 * np.eye(6)).ravel(order="F")
 
 
-@pytest.mark.parametrize("mode", ["dp", "velocity"])
+@pytest.mark.parametrize("mode", ["dp", "velocity", "manual"])
 def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
-    """EKF update -> (reference filter, DP PID | PI-RFF) -> allocation -> EKF predict."""
+    """EKF update -> DP (reference filter, PID) and PI-RFF -> mux -> allocation -> EKF predict."""
     rng = np.random.default_rng(11)
     stack = ControlStack(rt, observer="ekf", mode=mode)
     p = "voyager_3dof"
     e = rt.meta["ekf"]
+    code = rt.meta["modes"][mode]
     for _ in range(5):
         _random_state(rng, stack)
+        stack.state_part("m_mux")[0] = rng.integers(0, 3)  # sometimes a mode change
         st = {name: stack.state_part(name).copy() for name, _n, _s in stack.tick_meta["state"]}
         pose = st["obs"][:3] + 0.01 * rng.standard_normal(3)
-        ref = (
-            {"eta_r": rng.standard_normal(3)}
-            if mode == "dp"
-            else {"nu_d": 0.1 * rng.standard_normal(3), "nu_d_dot": 0.05 * rng.standard_normal(3)}
-        )
+        ref = {
+            "eta_r": rng.standard_normal(3),
+            "nu_d": 0.1 * rng.standard_normal(3),
+            "nu_d_dot": 0.05 * rng.standard_normal(3),
+            "tau_manual": rng.standard_normal(3),
+        }
         out = stack.tick(pose=pose, commands=False, **ref)
         x = st["obs"][:6]
         P = st["obs"][6:].reshape(6, 6, order="F")
@@ -186,28 +189,30 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
         u = rt[f"{p}_ekf_update_pose"](x=x, P=P, z=pose, R=np.array(e["R_pose"]), gate=gate)
         assert u["accepted"] > 0.5
         x_hat, P_hat = u["x_next"].copy(), u["P_next"].copy()
-        if mode == "dp":
-            rf = rt[f"{p}_ref_filter"](x_d=st["x_d"], eta_r=ref["eta_r"])
-            c = rt[f"{p}_dp_pid"](
-                z=st["z_pid"],
-                eta=x_hat[:3],
-                nu=x_hat[3:],
-                eta_d=rf["eta_d"],
-                eta_d_dot=rf["eta_d_dot"],
-                eta_d_ddot=rf["eta_d_ddot"],
-                tau_ach=st["tau_prev"],
-            )
-            ctl_next = ("z_pid", c["z_next"].copy())
-        else:
-            c = rt[f"{p}_pi_rff"](
-                z=st["z_pi"],
-                nu=x_hat[3:],
-                nu_d=ref["nu_d"],
-                nu_d_dot=ref["nu_d_dot"],
-                tau_ach=st["tau_prev"],
-            )
-            ctl_next = ("z_pi", c["z_next"].copy())
-        tau_cmd = c["tau_cmd"].copy()
+        rf = rt[f"{p}_ref_filter"](x_d=st["x_d"], eta_r=ref["eta_r"])
+        x_d_next = rf["x_d_next"].copy()
+        dp = rt[f"{p}_dp_pid"](
+            z=st["z_pid"],
+            eta=x_hat[:3],
+            nu=x_hat[3:],
+            eta_d=rf["eta_d"],
+            eta_d_dot=rf["eta_d_dot"],
+            eta_d_ddot=rf["eta_d_ddot"],
+            tau_ach=st["tau_prev"],
+        )
+        z_pid_next, tau_dp = dp["z_next"].copy(), dp["tau_cmd"].copy()
+        vel = rt[f"{p}_pi_rff"](
+            z=st["z_pi"],
+            nu=x_hat[3:],
+            nu_d=ref["nu_d"],
+            nu_d_dot=ref["nu_d_dot"],
+            tau_ach=st["tau_prev"],
+        )
+        z_pi_next, tau_vel = vel["z_next"].copy(), vel["tau_cmd"].copy()
+        mx = rt[f"{p}_mux"](
+            m=st["m_mux"], mode=code, tau_dp=tau_dp, tau_vel=tau_vel, tau_manual=ref["tau_manual"]
+        )
+        m_next, tau_cmd = mx["m_next"].copy(), mx["tau"].copy()
         a = rt[f"{p}_alloc_dynamic"](
             state=st["z_alloc"],
             tau_cmd=tau_cmd,
@@ -218,27 +223,56 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
         pr = rt[f"{p}_ekf_predict"](
             x=x_hat, P=P_hat, tau=a["tau_ach"], nu_c=np.zeros(2), Q=np.array(e["Q"])
         )
+        if mode != "dp":  # inactive DP: integrator held, reference follows the estimate
+            c, s = np.cos(x_hat[2]), np.sin(x_hat[2])
+            R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+            x_d_next = np.concatenate([x_hat[:3], R @ x_hat[3:], np.zeros(3)])
+            z_pid_next = st["z_pid"]
+        if mode != "velocity":
+            z_pi_next = st["z_pi"]
         tol = dict(rtol=0, atol=1e-12)
         np.testing.assert_allclose(out.x_hat, x_hat, **tol)
         np.testing.assert_allclose(out.tau_cmd, tau_cmd, **tol)
         np.testing.assert_allclose(out.f, a["f"], **tol)
-        np.testing.assert_allclose(stack.state_part("z_alloc"), a["state_next"], **tol)
-        np.testing.assert_allclose(stack.state_part(ctl_next[0]), ctl_next[1], **tol)
-        np.testing.assert_allclose(stack.state_part("tau_prev"), a["tau_ach"], **tol)
-        np.testing.assert_allclose(stack.state_part("obs")[:6], pr["x_next"], **tol)
-        np.testing.assert_allclose(
-            stack.state_part("obs")[6:], pr["P_next"].ravel(order="F"), **tol
-        )
+        for name, want in (
+            ("x_d", x_d_next),
+            ("z_pid", z_pid_next),
+            ("z_pi", z_pi_next),
+            ("m_mux", m_next),
+            ("z_alloc", a["state_next"]),
+            ("tau_prev", a["tau_ach"]),
+            ("obs", np.concatenate([pr["x_next"], pr["P_next"].ravel(order="F")])),
+        ):
+            np.testing.assert_allclose(stack.state_part(name), want, err_msg=name, **tol)
 
 
-def test_stack_refuses_the_wrong_references(rt) -> None:
-    from gnc.errors import ArgumentError
-
-    stack = ControlStack(rt, mode="velocity")
-    with pytest.raises(ArgumentError, match="nu_d, nu_d_dot"):
-        stack.tick(eta_r=np.zeros(3))
-    with pytest.raises(ArgumentError, match="has no state 'x_d'"):
-        stack.state_part("x_d")
+def test_mode_change_is_bumpless(rt) -> None:
+    """DP hold, then velocity tracking, then DP again: the commanded load has no jump."""
+    stack = ControlStack(rt, observer="truth", mode="dp")
+    plant = rt["voyager_3dof_rk4_step"]
+    B = np.asarray(rt.meta["layout"]["B"])
+    x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    stack.reset(x[:3])
+    taus, eta_ds, xs = [], [], []
+    for n in range(600):
+        if n == 200:
+            stack.set_mode("velocity")
+        if n == 400:
+            stack.set_mode("dp")
+        out = stack.tick(x_true=x, eta_r=np.array([0.3, 0.0, 0.0]), nu_d=np.array([0.1, 0, 0]))
+        taus.append(out.tau_cmd.copy())
+        eta_ds.append(out.eta_d.copy())
+        xs.append(x.copy())
+        for _ in range(2):
+            x = np.array(plant(x=x, tau=B @ out.f, nu_c=np.zeros(2))["x_next"])
+    taus = np.array(taus)
+    jumps = np.abs(np.diff(taus, axis=0)).max(axis=1)
+    # the controllers' own loads differ a lot at the switches; the output moves smoothly
+    assert jumps[199] < 0.05 and jumps[399] < 0.05
+    assert np.abs(taus[200:400, 0]).max() > 0.2  # velocity tracking actually took over
+    # back in DP the reference filter starts from where the vessel is (not from the old goal)
+    assert xs[400][0] > xs[199][0] + 0.1  # the vessel moved on under velocity control
+    assert np.abs(eta_ds[400][:2] - xs[400][:2]).max() < 0.01
 
 
 @pytest.mark.parametrize("allow_reverse", [False, True])
