@@ -146,7 +146,12 @@ class _MocapFeed:
         self.step = np.where(has, taken[np.maximum(self.sample, 0)], -1)
         self.noise = np.zeros((n_ticks, 3))
         self.noise[has] = plan.noise[self.sample[has], :3]
-        self.n_dropped = int(plan.dropped.sum())
+        self._dropped_step = taken[plan.dropped]
+        self._k = k
+
+    def n_dropped(self, n_ticks: int) -> int:
+        """Samples lost in dropouts whose instants fall at or before tick ``n_ticks - 1``."""
+        return int(np.sum(self._dropped_step <= (n_ticks - 1) * self._k))
 
 
 def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
@@ -315,7 +320,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         ],
         "pose_gated": gated if scenario.observer == "ekf" else 0,
         "pose_invalid": 0,
-        "mocap_dropped": feed.n_dropped,
+        "mocap_dropped": feed.n_dropped(n_used),
     }
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
     metrics = scenario_metrics(log, scenario.to_dict())

@@ -31,7 +31,10 @@ def rt(voyager_library):
 
 
 def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
-    """The closed loop from separate calls: stack tick, k plant steps, streaming mocap."""
+    """The closed loop from separate calls: stack tick, k plant steps, streaming mocap.
+
+    Returns the logged channels and the mocap-dropout and EKF-gate counts.
+    """
     meta = rt.meta
     k = scenario.steps_per_control
     dt = scenario.plant_dt
@@ -74,6 +77,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
     pose = samples[-1].z if samples else None
     step = 0
     for n in range(n_ticks):
+        counts = {"mocap_dropped": mocap.n_dropped, "pose_gated": stack.n_gated}
         x3 = x[IDX6].copy()
         if scenario.mode == "dp":
             ref = {"eta_r": seq.update(n * k * dt, stack.out.x_hat)}
@@ -110,7 +114,8 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
             got = mocap(step * dt, x[[0, 1, 5]])
             if got:
                 pose = got[-1].z
-    return {name: np.array(v) for name, v in log.items()}
+    counts["pose_gated"] = stack.n_gated
+    return {name: np.array(v) for name, v in log.items()}, counts
 
 
 DISTURBED = Disturbance(
@@ -134,8 +139,11 @@ def test_period_loop_equals_the_stack_and_plant_calls(rt, observer: str) -> None
         mocap=MOCAP,
     )
     got = run(s, rt).log
-    want = _reference_loop(s, rt, len(got["t"]))
+    want, counts = _reference_loop(s, rt, len(got["t"]))
     assert np.isnan(want["pose_meas"][:, 0]).sum() > 20  # latency + dropouts exercised
+    assert counts["mocap_dropped"] > 0
+    for name, count in counts.items():
+        assert got.meta[name] == count, name
     for name, a in want.items():
         np.testing.assert_allclose(got[name], a, rtol=0, atol=1e-12, err_msg=name)
 
@@ -149,7 +157,7 @@ def test_velocity_period_loop_equals_the_stack_and_plant_calls(rt) -> None:
         name="vel", goals=(), segments=segs, x0=(-2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     )
     got = run(s, rt).log
-    want = _reference_loop(s, rt, len(got["t"]))
+    want, _ = _reference_loop(s, rt, len(got["t"]))
     for name, a in want.items():
         np.testing.assert_allclose(got[name], a, rtol=0, atol=1e-12, err_msg=name)
 
