@@ -3,10 +3,12 @@
 
 Modes: ``"dp"`` tracks the goal, which is the command's ``eta_ref`` or, with a
 `gnc.sequencer.GoalSequencer`, the sequencer's current goal (updated from the estimate as in
-`sim.loop`). Any other mode (``"safe"``, ``"idle"``) keeps the observer running with the
-reference held at the estimated pose and zero thrust; every entry into ``"dp"`` restarts the
-controller (reference filter, integrators, allocation state) from the current estimate, so a
-re-arm never releases wound-up integrators.
+`sim.loop`); ``"velocity"`` tracks the command's body velocity ``nu_ref`` (PI-RFF). Any other
+mode (``"safe"``, ``"idle"``) keeps the observer running with the reference held at the
+estimated pose and zero thrust; every entry into control restarts the controllers (reference
+filter, integrators, allocation state) from the current estimate, so a re-arm never releases
+wound-up integrators. A change between ``"dp"`` and ``"velocity"`` while controlling goes
+through the stack's multiplexer (`gnc.stack.ControlStack.set_mode`): bumpless, no restart.
 
 The sim log's channels ``eta_d``, ``nu_d``, ``goal``, ``leg``, ``alpha`` are returned as
 `TickOutput.extras`, so a HIL run's log (`hardware.hil.merge_hil_logs`) feeds
@@ -22,6 +24,10 @@ import numpy as np
 from hardware.interfaces import Command, ImuSample, ThrusterSetpoint, TickOutput
 
 __all__ = ["GncStackAdapter"]
+
+#: Command modes that run the controllers (the others only the observer).
+_CONTROL_MODES = ("dp", "velocity")
+_ZERO3 = np.zeros(3)
 
 
 class GncStackAdapter:
@@ -70,12 +76,18 @@ class GncStackAdapter:
         if not self._initialised and pose is not None:
             st.reset(np.asarray(pose, dtype=float))
             self._initialised = True
-        control = command.mode == "dp" and self._initialised
+        control = command.mode in _CONTROL_MODES and self._initialised
         if control and not self._controlling:
             x = st.out.x_hat.copy()
+            st.set_mode(command.mode)  # before the reset: the multiplexer starts in it
             st.reset(x[:3], x[3:])
+        elif control and command.mode != st.mode:
+            st.set_mode(command.mode)
         self._controlling = control
-        if control:
+        if control and command.mode == "velocity":
+            goal = st.out.x_hat[:3].copy()
+            out = st.tick(nu_d=np.asarray(command.nu_ref, dtype=float), nu_d_dot=_ZERO3, pose=pose)
+        elif control:
             if self.sequencer is not None:
                 goal = np.asarray(self.sequencer.update(t, st.out.x_hat), dtype=float)
                 self.done = bool(self.sequencer.done)

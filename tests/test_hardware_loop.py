@@ -280,6 +280,11 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
                 self.out.x_hat[:3] = pose
             return self.out.x_hat
 
+        mode = "dp"
+
+        def set_mode(self, mode):
+            self.mode = mode
+
         def tick(self, *, eta_r, pose=None):
             self.goals.append(np.array(eta_r))
             if pose is not None:
@@ -314,3 +319,33 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
     assert len(stub.resets) == 3  # re-arm restarts again
     ad.tick(0.10, np.array([1.0, 0.0, 0.0]), None, dp)  # at goal 0 (hold 0 s) -> next leg
     assert ad.tick(0.12, np.array([1.0, 0.0, 0.0]), None, dp).extras["leg"] == 1
+
+
+def test_gnc_stack_adapter_velocity_mode_and_bumpless_switch(voyager_library):
+    """Operator velocity commands on the real stack; dp <-> velocity while armed is bumpless."""
+    from gnc import runtime
+    from gnc.stack import ControlStack
+    from hardware.gnc_stack import GncStackAdapter
+
+    rt = runtime.load(voyager_library)
+    plant = rt["voyager_3dof_rk4_step"]
+    B = np.asarray(rt.meta["layout"]["B"])
+    stack = ControlStack(rt, observer="ekf")
+    ad = GncStackAdapter(stack)
+    x = np.zeros(6)
+    vel = Command(mode="velocity", nu_ref=np.array([0.1, 0.0, 0.0]))
+    dp = Command(mode="dp", eta_ref=np.zeros(3))
+    taus = []
+    for n in range(750):
+        cmd = vel if n < 500 else dp
+        out = ad.tick(0.02 * n, x[:3].copy(), None, cmd)
+        taus.append(out.tau_cmd)
+        for _ in range(2):
+            x = np.array(plant(x=x, tau=B @ out.f, nu_c=np.zeros(2))["x_next"])
+        if n == 499:
+            u_cruise = x[3]
+    assert stack.mode == "dp"
+    assert abs(u_cruise - 0.1) < 0.01  # the velocity command was tracked
+    jumps = np.abs(np.diff(np.array(taus), axis=0)).max(axis=1)
+    assert jumps[499] < 0.05  # the switch to dp did not step the commanded load
+    assert abs(x[3]) < 0.05  # and DP brakes the vessel towards its goal
