@@ -520,10 +520,13 @@ VELOCITY_PROFILE = (
 )
 
 
-def velocity_profile(vessel: str = "voyager", **kwargs: object) -> Scenario:
+def velocity_profile(vessel: str = "voyager", *, ramp_s: float = 2.0, **kwargs: object) -> Scenario:
     """A PI-RFF velocity-tracking test: surge at 0.2 m/s, turn at 0.1 rad/s with 0.15 m/s,
-    crab sideways at 0.05 m/s, stop; each segment ramps in 2 s and is judged after 3 s more
-    (0.02 m/s and 0.02 rad/s tolerances). Starts at rest at (-8, -1) m heading north.
+    crab sideways at 0.05 m/s, stop; each segment ramps in ``ramp_s`` and is judged after 3 s
+    more (0.02 m/s and 0.02 rad/s tolerances). Starts at rest at (-8, -1) m heading north.
+
+    The 2 s default ramp asks the C/S Drillship (111 kg with added mass, 6 x 1 N thrusters)
+    for more surge force than it has; give it ``ramp_s = 6``.
 
     Examples
     --------
@@ -531,7 +534,9 @@ def velocity_profile(vessel: str = "voyager", **kwargs: object) -> Scenario:
     >>> s.mode, len(s.segments), s.duration_s
     ('velocity', 4, 60.0)
     """
-    segments = tuple(VelocitySegment(nu=nu, duration_s=d) for nu, d in VELOCITY_PROFILE)
+    segments = tuple(
+        VelocitySegment(nu=nu, duration_s=d, ramp_s=ramp_s) for nu, d in VELOCITY_PROFILE
+    )
     opts = {"x0": (-8.0, -1.0, 0.0, 0.0, 0.0, 0.0), **kwargs}
     return Scenario(name="velocity_profile", vessel=vessel, segments=segments, **opts)  # type: ignore[arg-type]
 

@@ -116,3 +116,16 @@ def test_cli_verify_velocity_and_scenario_file(voyager_library, tmp_path, capsys
     assert "vs reference" in text and "seed 2" in text
     path.write_text('name = "bad"\nvessel = "voyager"\n')
     assert main(["verify", "scenario", str(path)]) == 2  # neither goals nor segments
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("vessel", "ramp_s"), [("enterprise", 2.0), ("drillship", 6.0), ("saucer", 2.0)]
+)
+def test_every_fleet_vessel_tracks_the_velocity_profile(vessel: str, ramp_s: float) -> None:
+    """Gains designed by gnc.design for each vessel; EKF and noisy motion capture."""
+    from sim.verify import build_vessel_library
+
+    lib = build_vessel_library(vessel, plant_dt=0.01, control_dt=0.02)
+    res = run(velocity_profile(vessel, ramp_s=ramp_s), runtime.load(lib))
+    assert [leg.passed for leg in res.metrics.legs] == [True] * 4, segments_table(res.metrics)

@@ -44,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _common(fc)
     fc.set_defaults(func=_four_corner)
     vel = vsub.add_parser("velocity", help="the PI-RFF velocity-profile test")
+    vel.add_argument("--ramp", type=float, default=2.0, help="transition time of each segment [s]")
     _common(vel)
     vel.set_defaults(func=_velocity)
     sc = vsub.add_parser("scenario", help="a scenario file (TOML, fields of sim.scenario.Scenario)")
@@ -73,7 +74,7 @@ def _four_corner(args: argparse.Namespace) -> int:
 def _velocity(args: argparse.Namespace) -> int:
     from sim.scenario import velocity_profile
 
-    return _verify(args, velocity_profile(args.vessel, **_options(args)))
+    return _verify(args, velocity_profile(args.vessel, ramp_s=args.ramp, **_options(args)))
 
 
 def _scenario_file(args: argparse.Namespace) -> int:
