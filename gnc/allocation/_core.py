@@ -162,8 +162,8 @@ def masked_pinv(layout: Layout, m_f: ca.SX, reg: float, refinements: int) -> ca.
     return K
 
 
-def project_limits(layout: Layout, f: ca.SX, m_f: ca.SX, *, shrink: float = 1.0) -> ca.SX:
-    """Project ``f`` onto the actuator limits (clip; azimuth radially onto ``shrink * R``)."""
+def project_limits(layout: Layout, f: ca.SX, m_f: ca.SX) -> ca.SX:
+    """Project ``f`` onto the actuator limits (clip; azimuth radially onto its disc)."""
     out = []
     for t, sl in zip(layout.thrusters, layout.slices, strict=True):
         fi = f[sl.start : sl.stop]
@@ -172,7 +172,7 @@ def project_limits(layout: Layout, f: ca.SX, m_f: ca.SX, *, shrink: float = 1.0)
         elif t.kind == "vectored":
             out.append(ca.fmin(ca.fmax(fi, -t.force_max_N), t.force_max_N))
         else:
-            R = shrink * t.force_max_N
+            R = t.force_max_N
             n = ca.sqrt(ca.sumsqr(fi))
             out.append(fi * ca.if_else(n > R, R / (n + 1e-300), 1.0))
     return ca.vertcat(*out) * m_f

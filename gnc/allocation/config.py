@@ -85,8 +85,8 @@ class QpConfig:
         Enforce each thruster's ``rate_limit_N_s`` per step from the previous forces.
     max_iter : int
         Iterations of the dual semismooth Newton solver (each ends at the maximiser of the
-        current piece of the piecewise quadratic dual or just past its first kink; the limits
-        hold exactly whatever the count).
+        piecewise quadratic dual along its direction or a few kinks along it), plus
+        one last step if still moving; the limits hold exactly whatever the count.
     """
 
     dof: int = 3

@@ -13,16 +13,27 @@ when a failure mask changes the null space)::
     xi+   = argmin 1/2 |v - (xi + dt u_nom)|_W^2 + c/2 |B v - tau|_Q^2      (CLF-CBF QP)
             s.t. |v_k - xi_k| <= U_i dt                   (hard rate limit, every component)
                  h(v) >= (1 - dt/rho) h(xi)               (discrete CBF, every limit)
+                 angle(v_i) in [lo_i, hi_i]               (azimuths with a slew limit and/or
+                                                           forbidden sectors, see below)
                  v_i = 0 for failed thrusters
 
 Barriers: fixed / vectored ``h = f_max - f`` and ``f - f_min`` (an interval for ``v``);
 azimuth ``h = R - |F|``, for which the discrete condition is the disc
 ``|v| <= (dt/rho) R + (1 - dt/rho) |F|``. Both are exact for the update ``xi+ = v`` (no
 Euler/O(dt^2) error), and ``h(xi+) >= 0`` follows from ``h(xi) >= 0`` for ``dt <= rho``.
-The feasible set is a product of per-actuator sets (interval; disc ∩ rate box) with exact
-closed-form projections, so the QP is solved through its dual in the ``nt`` tracking
-multipliers: ``v(lambda) = Proj_C(v_nom - W^-1 B^T lambda)``, damped semismooth Newton with a
-monotone line search, warm-started from the multiplier kept in the state. Every iterate is a
+Azimuths that declare ``slew_rate_rad_s`` and/or ``forbidden_sectors_rad`` keep ``v_i`` in
+the same exact per-step convex cone as the QP (`gnc.allocation._cone`, two half-planes
+through the origin): the convex piece (<= 180 deg) of the allowed angles that holds the
+current force ``xi_i`` (at zero force: the one holding ``xi_d``'s angle), cut by the slew arc
+``angle(xi_i) +- min(slew dt, pi / 2)``; so ``|angle(v_i) - angle(xi_i)| <= slew dt`` and
+``angle(v_i)`` is never in a forbidden sector, and a sector is crossed only through zero
+force. Other thrusters (the shipped fleet) build exactly the graph they built before.
+
+The feasible set is a product of per-actuator sets (interval; disc ∩ rate box, ∩ cone where
+declared: `gnc.allocation._cone.project_cone`) with exact closed-form projections, so the QP
+is solved through its dual in the ``nt`` tracking multipliers:
+``v(lambda) = Proj_C(v_nom - W^-1 B^T lambda)``, damped semismooth Newton with a monotone
+line search, warm-started from the multiplier kept in the state. Every iterate is a
 projection onto ``C``: the limits and rates hold exactly at every sample whatever the
 iteration count. In the generated code an iteration (and the trial steps of its line search)
 only runs while needed: a short-circuit switch skips it once the multiplier stopped moving,
@@ -42,7 +53,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._core import NEWTON_STEPS, Layout, clip, masked_pinv, project_box_disc
+from gnc.allocation._cone import azimuth_cone, project_cone, ray_interval, slew_half_width
+from gnc.allocation._core import (
+    NEWTON_STEPS,
+    Layout,
+    allowed_pieces,
+    clip,
+    masked_pinv,
+    project_box_disc,
+)
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
 
@@ -138,8 +157,23 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         u_nom.append(ff[sl.start : sl.stop] - U[i] * ei / (ca.sqrt(ca.sumsqr(ei)) + cfg.zeta))
     v_nom = xi + h * ca.vertcat(*u_nom)
 
+    # per-step angle cones of the azimuths with a slew limit and/or forbidden sectors (the
+    # QP's, `gnc.allocation._cone`), from the current force xi (reference xi_d when it is 0):
+    # [active, empty, u_lo (2), u_hi (2)] per such azimuth
+    slew = [slew_half_width(t, h) for t in lay.thrusters]
+    sectors = [allowed_pieces(t.forbidden_sectors_rad) for t in lay.thrusters]
+    coned = [
+        i
+        for i, (w, sp) in enumerate(zip(slew, sectors, strict=True))
+        if w is not None or sp is not None
+    ]
+    cone_data = [
+        ca.vertcat(*azimuth_cone(xi[lay.slices[i]], xi_d[lay.slices[i]], sectors[i], slew[i]))
+        for i in coned
+    ]
+
     # per-actuator feasible sets of v = xi_next: hard rate box and exact discrete CBF
-    def project(p, xi, m_t):
+    def project(p, xi, m_t, cone=None):
         """Projection of p onto C and the (generalised) Jacobian blocks."""
         vs, Js = [], []
         for i, (t, sl) in enumerate(zip(lay.thrusters, lay.slices, strict=True)):
@@ -149,6 +183,14 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
             if t.kind == "azimuth":
                 R_k = lam_h * t.force_max_N + (1.0 - lam_h) * ca.sqrt(ca.sumsqr(F))
                 vi, Ji = project_box_disc(pi, F, step, R_k)
+                if i in coned:  # ∩ cone (empty: only v = 0; no cone: active = 0)
+                    c = cone[6 * coned.index(i) : 6 * coned.index(i) + 6]
+                    u_lo, u_hi = c[2:4], c[4:6]
+                    rays = [ray_interval(u, R_k, F, step) for u in (u_lo, u_hi)]
+                    zero = (ca.DM.zeros(2), ca.DM.zeros(2, 2))
+                    vc, Jc = project_cone(pi, vi, Ji, u_lo, u_hi, rays, zero)
+                    vi = ca.if_else(c[1], zero[0], ca.if_else(c[0], vc, vi))
+                    Ji = ca.if_else(c[1], zero[1], ca.if_else(c[0], Jc, Ji))
             else:
                 f_lo = t.force_min_N if t.kind == "fixed" else -t.force_max_N
                 f_hi = t.force_max_N
@@ -168,8 +210,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     Winv = ca.DM(1.0 / lay.w_f)
     Qinv_c = ca.DM(np.diag(1.0 / (cfg.tracking_weight * prio)))
 
-    def primal(lmb, v_nom, xi, m_t, tau):
-        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t)
+    def primal(lmb, v_nom, xi, m_t, tau, *cone):
+        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t, *cone)
         dv = v - v_nom
         val = 0.5 * ca.dot(dv, W @ dv) + ca.dot(lmb, B @ v - tau) - 0.5 * ca.dot(lmb, Qinv_c @ lmb)
         grad = B @ v - tau - Qinv_c @ lmb
@@ -180,12 +222,14 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     pre = ca.Function(
         "dyn_pre",
         [state, tau, tau_dot_in, use, mask],
-        [v_nom, m_t, lmb0, zeta_next, est, xi_d],
+        [v_nom, m_t, lmb0, zeta_next, est, xi_d, *([ca.vertcat(*cone_data)] if coned else [])],
         {"cse": True},
     )
     l_s, vn_s = ca.SX.sym("lambda", nt), ca.SX.sym("v_nom", nf)
     xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
     ctx = [vn_s, xi_s, m_s, tau_s]
+    if coned:  # only then: the graph of a layout without cones is unchanged
+        ctx.append(ca.SX.sym("cone", 6 * len(coned)))
     _, val, grad, curv = primal(l_s, *ctx)
     d = ca.solve(curv, grad)
     _, val1, _, _ = primal(l_s + d, *ctx)
@@ -207,8 +251,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
     state_m, tau_m = args[0], args[1]
-    vn_m, m_m, lm, zeta_m, est_m, xi_d_m = pre(*args)
-    ctx_m = [vn_m, state_m[:nf], m_m, tau_m]
+    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, *cone_m = pre(*args)
+    ctx_m = [vn_m, state_m[:nf], m_m, tau_m, *cone_m]
     li = ca.MX.sym("lambda", nt)
     ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
     ok, l1, d_i, val_i = newton(li, *ctx_i)

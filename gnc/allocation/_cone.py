@@ -1,0 +1,177 @@
+"""Per-step azimuth angle cone: slew-rate limit and forbidden sectors as two half-planes
+(CasADi SX), shared by the QP (`gnc.allocation.qp`) and the dynamic allocator
+(`gnc.allocation.dynamic`).
+
+Angles are ``atan2(Fy, Fx)`` in the body frame (from x toward starboard). Forbidden sectors
+``(start, end)`` are counter-clockwise arcs; the allowed angles are split into convex pieces
+of at most 180 deg (`gnc.allocation._core.allowed_pieces`: each free arc into
+``ceil(width / pi)`` equal pieces). One step keeps the force ``v`` in the cone
+``C = {v : angle(v) in [lo, hi]}`` (``hi - lo <= pi``, so ``C`` is the intersection of the two
+half-planes ``cross(u_lo, v) >= 0`` and ``cross(v, u_hi) >= 0``, ``u = (cos, sin)``):
+
+- the piece containing the reference angle, the nearest piece if that angle is forbidden;
+  the reference is the previous force ``F``, or ``p_ref`` (the allocator's unconstrained
+  force, its goal) when ``|F| <= 1e-9 N``, or angle 0. On the common boundary of two pieces
+  of one free arc (to 1e-9 rad) the piece nearer to the goal's angle is taken, so a force
+  pushed onto that ray continues into the next piece;
+- with a slew limit, cut to ``[alpha_prev - w, alpha_prev + w]``, ``w = min(slew dt, pi / 2)``
+  (a wider arc is not convex; the half-plane is its conservative convex part). A zero previous
+  force gives no slew constraint, so an azimuth crosses a forbidden sector only through zero
+  force. If the slew arc misses the piece (previous force forbidden) only ``v = 0`` is
+  allowed.
+
+`project_cone` projects onto ``S ∩ C`` for a convex ``S`` with a known projection (the
+dynamic allocator's disc ∩ rate box); the QP adds the two half-planes to its polygon
+(`cone_lines`, `gnc.allocation._halfplanes`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from gnc.allocation._core import clip
+from gnc.allocation._halfplanes import Line
+from gnc.allocation.outputs import ZERO_FORCE_N
+
+__all__ = ["azimuth_cone", "cone_lines", "project_cone", "ray_interval", "slew_half_width"]
+
+#: Angle [rad] within which a force counts as inside a piece (on its boundary ray).
+_ANGLE_TOL = 1e-9
+
+
+def slew_half_width(thruster: Any, dt: float) -> float | None:
+    """Half-width ``min(slew dt, pi / 2)`` [rad] of the per-step angle arc, or ``None``."""
+    if thruster.slew_rate_rad_s is None:
+        return None
+    return min(float(thruster.slew_rate_rad_s) * dt, np.pi / 2.0)
+
+
+def _offset(a, start: float, width: float):
+    """Angle ``a`` [rad] counter-clockwise from ``start``, in ``[0, 2 pi)``, and its distance
+    to the arc ``[start, start + width]`` (0 inside)."""
+    d = a - start - 2.0 * np.pi * ca.floor((a - start) / (2.0 * np.pi))
+    return d, ca.if_else(d <= width, 0.0, ca.fmin(d - width, 2.0 * np.pi - d))
+
+
+def _cross(a, b):
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def azimuth_cone(F, p_ref, pieces: list[tuple[float, float]] | None, half_width: float | None):
+    """Per-step cone ``[lo, hi]`` (width <= pi) of an azimuth (see the module docstring).
+
+    Parameters
+    ----------
+    F : casadi.SX, shape (2,)
+        Previous force [N] (body frame).
+    p_ref : casadi.SX, shape (2,)
+        The allocator's unconstrained force [N]: the reference when ``F`` is zero and the
+        tie-break on a boundary between two pieces.
+    pieces : list of (float, float) or None
+        Convex pieces ``(start, width)`` [rad] of the allowed angles
+        (`gnc.allocation._core.allowed_pieces`), None without forbidden sectors.
+    half_width : float or None
+        Half-width [rad] of the slew arc (`slew_half_width`), None without a slew limit.
+
+    Returns
+    -------
+    active, empty : casadi.SX
+        ``active`` false: no cone this step (slew only and a zero previous force); ``empty``:
+        only ``v = 0`` is allowed (the slew arc misses the chosen piece: the previous force
+        pointed into a forbidden sector).
+    u_lo, u_hi : casadi.SX, shape (2,)
+        Unit vectors of ``lo`` and ``hi``.
+    """
+    has = ca.norm_2(F) > ZERO_FORCE_N
+    unit = ca.DM([1.0, 0.0])
+    goal = ca.if_else(ca.norm_2(p_ref) > ZERO_FORCE_N, p_ref, unit)
+    ref = ca.if_else(has, F, goal)
+    a, a_goal = ca.atan2(ref[1], ref[0]), ca.atan2(goal[1], goal[0])
+    false = ca.SX(0.0)
+    if pieces is None:  # slew limit only
+        lo, hi, active, empty = a - half_width, a + half_width, has, false
+    else:
+        # the piece containing a (to _ANGLE_TOL; on the boundary of two adjacent pieces,
+        # the one nearer to the goal, so that a wide free arc is crossed without stopping),
+        # else the nearest piece
+        best = None
+        for start, width in pieces:
+            d, dist = _offset(a, start, width)
+            dist_goal = _offset(a_goal, start, width)[1]
+            key = ca.if_else(dist <= _ANGLE_TOL, 0.0, dist)
+            cand = (key, dist_goal, d, ca.SX(start), ca.SX(width))
+            if best is None:
+                best = cand
+            else:
+                take = ca.logic_or(key < best[0], ca.logic_and(key == best[0], dist_goal < best[1]))
+                best = tuple(ca.if_else(take, x, y) for x, y in zip(cand, best, strict=True))
+        _, _, d, start, width = best
+        lo_r, hi_r, empty = ca.SX(0.0), width, false
+        if half_width is not None:
+            w = half_width
+            l1, h1 = ca.fmax(0.0, d - w), ca.fmin(width, d + w)
+            l2, h2 = ca.fmax(0.0, d - 2.0 * np.pi - w), ca.fmin(width, d - 2.0 * np.pi + w)
+            ok1 = l1 <= h1
+            lo_r = ca.if_else(has, ca.if_else(ok1, l1, l2), 0.0)
+            hi_r = ca.if_else(has, ca.if_else(ok1, h1, h2), width)
+            empty = ca.logic_and(has, ca.logic_not(ca.logic_or(ok1, l2 <= h2)))
+        lo, hi, active = start + lo_r, start + hi_r, ca.SX(1.0)
+    u_lo = ca.vertcat(ca.cos(lo), ca.sin(lo))
+    u_hi = ca.vertcat(ca.cos(hi), ca.sin(hi))
+    return active, empty, u_lo, u_hi
+
+
+def cone_lines(u_lo, u_hi, active) -> list[Line]:
+    """The cone's two half-planes through the origin, switched on by ``active``."""
+    return [Line(u_lo[1], -u_lo[0], 0.0, active), Line(-u_hi[1], u_hi[0], 0.0, active)]
+
+
+def ray_interval(u, t_max, F=None, r=None):
+    """Parameter interval ``[t0, t1]`` of the ray ``t u`` (``t >= 0``, ``u`` a unit vector)
+    inside ``{t <= t_max}`` (a disc of radius ``t_max``) and, when given, inside the box
+    ``|v - F|_inf <= r``; empty if ``t0 > t1``."""
+    t0, t1 = ca.SX(0.0), t_max
+    if F is not None:
+        for k in range(2):
+            uk = u[k]
+            safe = ca.if_else(uk == 0, 1.0, uk)
+            ta, tb = (F[k] - r) / safe, (F[k] + r) / safe
+            inside = ca.fabs(F[k]) <= r
+            t0 = ca.if_else(uk == 0, ca.if_else(inside, t0, ca.inf), ca.fmax(t0, ca.fmin(ta, tb)))
+            t1 = ca.if_else(uk == 0, ca.if_else(inside, t1, -ca.inf), ca.fmin(t1, ca.fmax(ta, tb)))
+    return t0, t1
+
+
+def project_cone(p, v_base, J_base, u_lo, u_hi, intervals, fallback=None):
+    """Exact projection of ``p`` onto ``K = S ∩ C`` and its generalised Jacobian, where ``S``
+    is convex with projection ``(v_base, J_base)`` of ``p`` and ``C`` the cone from ``u_lo``
+    counter-clockwise to ``u_hi`` (width <= pi).
+
+    If ``v_base`` lies in ``C`` it is the answer; otherwise the nearest point of ``K`` lies on
+    a boundary ray of ``C`` (were it interior to ``C``, it would locally, hence globally, be
+    ``Proj_S(p)``), i.e. it is the nearer of the clips of ``p`` onto the two segments
+    ``S ∩ ray`` (``intervals``: their ``[t0, t1]``, `ray_interval`). ``fallback``
+    (``(v, J)``) is returned when ``K`` is empty."""
+
+    def in_cone(q):
+        return ca.logic_and(_cross(u_lo, q) >= 0.0, _cross(q, u_hi) >= 0.0)
+
+    best, best_J, best_d = v_base, J_base, ca.inf
+    for u, (t0, t1) in zip((u_lo, u_hi), intervals, strict=True):
+        tp = ca.dot(p, u)
+        q = clip(tp, t0, t1) * u
+        Jq = ca.if_else(ca.logic_and(tp > t0, tp < t1), u @ u.T, ca.DM.zeros(2, 2))
+        dist = ca.sumsqr(q - p)
+        take = ca.logic_and(t0 <= t1, dist < best_d)
+        best = ca.if_else(take, q, best)
+        best_J = ca.if_else(take, Jq, best_J)
+        best_d = ca.if_else(take, dist, best_d)
+    ok = in_cone(v_base)
+    if fallback is not None:
+        none = ca.logic_and(ca.logic_not(ok), best_d == ca.inf)
+        best = ca.if_else(none, fallback[0], best)
+        best_J = ca.if_else(none, fallback[1], best_J)
+    return ca.if_else(ok, v_base, best), ca.if_else(ok, J_base, best_J)
