@@ -2,7 +2,9 @@
 
 Run as ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_allocation.py``. Prints, in
 one run, the µs per call of each compiled allocator (C Voyager 3 DOF bundle) through
-`gnc.runtime` and in the C driver loop, of skadipy's MinimumMagnitude reference filter, and of
+`gnc.runtime` (called by keyword, and with its inputs written in place before ``evaluate()``,
+the form of the simulation and hardware loops) and in the C driver loop, of skadipy's
+MinimumMagnitude reference filter, and of
 the same QP (same polygon) in cvxpy + clarabel (a parametrised problem, re-solved), and the
 ratios against the targets (dynamic >= 20x faster than skadipy, QP >= 100x faster than cvxpy).
 """
@@ -146,6 +148,36 @@ def main() -> None:
         ].copy()
     res["voyager_3dof_alloc_dynamic (moving demand)"] = (time.perf_counter() - t0) / 5000 * 1e6
 
+    # the onboard form: inputs written in place into the function's own buffers, evaluate()
+    for name, args in states.items():
+        g = rt[name]
+        for k, v in args.items():
+            g.inputs[k][...] = v
+        res[name + " (in place)"] = _per_call(g.evaluate, 5000)
+    ins, out = g_qp.inputs, g_qp.outputs
+    ins["state"][:] = 0.0
+    ins["mask"][:] = ones
+    t0 = time.perf_counter()
+    for t in taus:
+        ins["tau_cmd"][:] = t
+        g_qp.evaluate()
+        ins["state"][:] = out["state_next"]
+    res["voyager_3dof_alloc_qp (random, in place)"] = (time.perf_counter() - t0) / len(taus) * 1e6
+    ins, out = g_dyn.inputs, g_dyn.outputs
+    ins["state"][:] = 0.0
+    ins["mask"][:] = ones
+    ins["tau_dot"][:] = 0.0
+    ins["use_tau_dot"][:] = 0.0
+    demand = np.array(
+        [[np.sin(0.01 * k), 0.5 * np.cos(0.013 * k), 0.1 * np.sin(0.007 * k)] for k in range(5000)]
+    )
+    t0 = time.perf_counter()
+    for tk in demand:
+        ins["tau_cmd"][:] = tk
+        g_dyn.evaluate()
+        ins["state"][:] = out["state_next"]
+    res["voyager_3dof_alloc_dynamic (moving, in place)"] = (time.perf_counter() - t0) / 5000 * 1e6
+
     mapper = CommandMapper(layout_meta(p))
     f_cmd = np.array([0.2, 0.3, -0.4, -0.1, 0.5])
     res["CommandMapper (NumPy-only outputs)"] = _per_call(lambda: mapper(f_cmd), 5000)
@@ -158,6 +190,11 @@ def main() -> None:
     prob, tau_par = _cvxpy_problem(p, QpConfig(dt=dt))
     tau_par.value = tau
     res["cvxpy + clarabel QP"] = _per_call(lambda: prob.solve(solver=cp.CLARABEL), 50)
+    t0 = time.perf_counter()
+    for t in taus[:200]:  # the same random (often infeasible) demands as the compiled QP
+        tau_par.value = t
+        prob.solve(solver=cp.CLARABEL)
+    res["cvxpy + clarabel QP (random demands)"] = (time.perf_counter() - t0) / 200 * 1e6
 
     print("µs per call (Voyager, 3 DOF, best of 3 runs)")
     for k, v in res.items():
@@ -172,12 +209,23 @@ def main() -> None:
     print(
         f"  cvxpy / compiled QP          {res['cvxpy + clarabel QP'] / qp:8.1f}x  (target >= 100)"
     )
-    print(
-        f"  cvxpy / compiled QP, random  "
-        f"{res['cvxpy + clarabel QP'] / res['voyager_3dof_alloc_qp (random demands)']:8.1f}x"
+    random_ratio = (
+        res["cvxpy + clarabel QP (random demands)"] / res["voyager_3dof_alloc_qp (random demands)"]
     )
+    print(f"  cvxpy / compiled QP, random  {random_ratio:8.1f}x")
     moving = res["voyager_3dof_alloc_dynamic (moving demand)"]
     print(f"  skadipy / dynamic, moving    {res['skadipy MinimumMagnitude'] / moving:8.1f}x")
+    sk, cv = res["skadipy MinimumMagnitude"], res["cvxpy + clarabel QP"]
+    cv_random = res["cvxpy + clarabel QP (random demands)"]
+    print("ratios (runtime, inputs written in place + evaluate: the onboard loop's form)")
+    print(
+        f"  skadipy / compiled dynamic   {sk / res['voyager_3dof_alloc_dynamic (in place)']:8.1f}x"
+    )
+    print(f"  cvxpy / compiled QP          {cv / res['voyager_3dof_alloc_qp (in place)']:8.1f}x")
+    qp_random = res["voyager_3dof_alloc_qp (random, in place)"]
+    print(f"  cvxpy / compiled QP, random  {cv_random / qp_random:8.1f}x")
+    moving_ip = res["voyager_3dof_alloc_dynamic (moving, in place)"]
+    print(f"  skadipy / dynamic, moving    {sk / moving_ip:8.1f}x")
     for k in ("voyager_3dof_alloc_dynamic (C loop)", "voyager_3dof_alloc_qp (C loop)"):
         if k in res:
             ref = res["skadipy MinimumMagnitude"] if "dynamic" in k else res["cvxpy + clarabel QP"]
