@@ -242,6 +242,15 @@ def test_cli_refuses_bad_settings(bad, capsys):
     assert "error" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("bad", [["--nu-ref", "0.1,0"], ["--eta-ref", "a,b,c"]])
+def test_cli_refuses_bad_set_points(bad, capsys):
+    from gnc.cli import main
+
+    args = ["hardware", "run", "--vessel", "voyager", "--stack", "fake", "--mode", "velocity"]
+    assert main([*args, *bad]) == 2
+    assert bad[0] in capsys.readouterr().err
+
+
 def test_realtime_vessel_and_loop_in_threads(tmp_path):
     """Real-time mode: both sides on the monotonic clock (50 Hz loop, 100 Hz plant, mocap
     every 2nd step); the loop keeps receiving fresh poses and drives the vessel."""

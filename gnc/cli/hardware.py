@@ -150,8 +150,11 @@ def _run(args: argparse.Namespace) -> int:
                 publish_every=int(cfg["dds"]["publish_every"]),
             )
         )
-    eta_ref = np.array([float(v) for v in args.eta_ref.split(",")]) if args.eta_ref else np.zeros(3)
-    initial = Command(mode=args.mode, eta_ref=eta_ref)
+    from gnc.cli.simulate import parse_floats
+
+    eta_ref = parse_floats("--eta-ref", args.eta_ref, 3) if args.eta_ref else np.zeros(3)
+    nu_ref = parse_floats("--nu-ref", args.nu_ref, 3) if args.nu_ref else np.zeros(3)
+    initial = Command(mode=args.mode, eta_ref=eta_ref, nu_ref=nu_ref)
     with contextlib.ExitStack() as opened:  # closes what was opened if a later part fails
         sink = build_actuator_sink(cfg)
         opened.callback(sink.close)
@@ -270,8 +273,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="goal sequence of a sim.scenario factory, e.g. four_corner")  # fmt: skip
     r.add_argument("--clock", choices=("real", "stepped"), default="real",
                    help="stepped: faster than real time (HIL lock-step)")  # fmt: skip
-    r.add_argument("--mode", default="idle", help="initial controller mode")
+    r.add_argument("--mode", default="idle", help="initial controller mode (dp, velocity, idle)")
     r.add_argument("--eta-ref", default=None, help="initial set-point x,y,psi [m, m, rad]")
+    r.add_argument("--nu-ref", default=None, help="initial body velocity u,v,r [m/s, rad/s]")
     r.add_argument("--dds-loopback", action="store_true", help="Cyclone DDS on lo only")
     r.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
