@@ -138,7 +138,7 @@ def timing(p) -> None:
         for fn, args in ((f.predict, pin), (f.update_pose, uin)):
             cf = rt[fn.name()]
             t_py = per_call(lambda cf=cf, args=args: cf(**args), 2000)
-            t_c = bench_with_driver(lib.directory, fn.name(), args, n=20000)
+            t_c = bench_with_driver(lib.directory, fn.name(), args, n=20000).best
             t_ca = per_call(lambda fn=fn, args=args: fn.call(args), 500)
             print(
                 f"  {fn.name():40s} {t_py * 1e6:7.2f} us | {t_c * 1e6:7.2f} us"
@@ -148,7 +148,7 @@ def timing(p) -> None:
     cf = rt[po.name()]
     print(
         f"  {po.name():40s} {per_call(lambda: cf(**xo), 2000) * 1e6:7.2f} us | "
-        f"{bench_with_driver(lib.directory, po.name(), xo, n=20000) * 1e6:7.2f} us"
+        f"{bench_with_driver(lib.directory, po.name(), xo, n=20000).best * 1e6:7.2f} us"
     )
     rt.close()
 

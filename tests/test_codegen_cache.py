@@ -195,3 +195,23 @@ def test_missing_cross_compiler_fails_with_a_hint(
             build(toy_bundle(), target="aarch64", cache_dir=tmp_path / "c")
     finally:
         build_module._compiler_version.cache_clear()
+
+
+def test_driver_is_cached_by_its_source(tmp_path: Path) -> None:
+    """A library directory from an older driver template (stale .c, stale executable) gets
+    the current driver, never the stale one."""
+    from gnc.codegen import bench_with_driver, build_driver, driver_source
+
+    lib = build(toy_bundle(3.0), cache_dir=tmp_path)
+    d = lib.directory
+    prefix = lib.manifest["c_prefix"]
+    stale = d / f"{prefix}_driver"  # the old, unversioned name: prints a foreign format
+    stale.write_text("#!/bin/sh\necho ns_per_call 1\n")
+    stale.chmod(0o755)
+    (d / f"{prefix}_driver.c").write_text("/* an older template */\n")
+    exe = build_driver(d)
+    assert exe != stale and exe.is_file()
+    assert (d / f"{prefix}_driver.c").read_text() == driver_source(lib.manifest)
+    assert build_driver(d) == exe  # cached
+    timing = bench_with_driver(d, "tiny_f", {"x": np.ones(3)}, n=1000)
+    assert 0 < timing.best <= timing.mean * 1.5

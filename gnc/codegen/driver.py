@@ -15,6 +15,7 @@ subnormal range) and prints ``ns_per_call <mean> best <best of 10 chunks> calls 
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
@@ -226,9 +227,19 @@ def build_driver(directory: str | Path) -> Path:
     directory = Path(directory)
     manifest = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
     prefix = manifest["c_prefix"]
-    exe = directory / f"{prefix}_driver"
+    # The driver is cached by the hash of its source: a library built by an older driver
+    # template gets the current driver (its source rewritten), never a stale executable.
+    source = driver_source(manifest)
+    digest = hashlib.sha256(source.encode("utf-8")).hexdigest()[:16]
+    exe = directory / f"{prefix}_driver_{digest}"
     if exe.is_file():
         return exe
+    src = directory / f"{prefix}_driver.c"
+    if not src.is_file() or src.read_text(encoding="utf-8") != source:
+        fd, tmp_src = tempfile.mkstemp(prefix=f".{prefix}_driver-", suffix=".c", dir=directory)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(source)
+        os.replace(tmp_src, src)
     tc = toolchain(manifest["target"])
     cpu = [f for f in tc.flags if f.startswith("-mcpu")]
     fd, tmp = tempfile.mkstemp(prefix=f".{prefix}_driver-", dir=directory)
