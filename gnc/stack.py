@@ -53,7 +53,8 @@ class TickOutput:
     ----------
     x_hat : (6,)   state estimate ``[eta; nu]`` fed to the controller
     eta_d, eta_d_dot, eta_d_ddot : (3,)   reference-filter pose, rate, acceleration (NED)
-    nu_d : (3,)    reference body velocity ``R(psi_d)^T eta_d_dot``
+    nu_d : (3,)    the active mode's body-velocity reference (DP: ``R(psi_d)^T eta_d_dot``;
+                   velocity: the commanded ``nu_d``; manual: zero)
     tau_cmd : (3,) commanded load (controller output)
     tau_ach : (3,) load achieved by the allocated forces, ``B f``
     f : (n_f,)     allocated forces [N] (layout order, `gnc.allocation.layout`)
@@ -218,13 +219,18 @@ class ControlStack:
         self._mode_in[0] = self._modes[mode]
 
     def reset(self, eta0: object, nu0: object | None = None) -> None:
-        """Start from pose ``eta0`` (3,) and velocity ``nu0`` (3,), zero controller states."""
+        """Start from pose ``eta0`` (3,) and velocity ``nu0`` (3,), zero controller states.
+
+        The DP reference filter starts at the pose, moving with the vessel (NED velocity
+        ``R(psi0) nu0``, zero acceleration), as it follows the estimate while DP is inactive.
+        """
         eta0 = check_shape("eta0", eta0, (3,))
         nu0 = np.zeros(3) if nu0 is None else check_shape("nu0", nu0, (3,))
         x0 = np.concatenate([eta0, nu0])
         self.state[:] = 0.0
         v = self._views
-        v["x_d"][:3] = eta0
+        c, s = math.cos(eta0[2]), math.sin(eta0[2])
+        v["x_d"][:6] = [*eta0, c * nu0[0] - s * nu0[1], s * nu0[0] + c * nu0[1], nu0[2]]
         v["m_mux"][0] = self._modes[self.mode]  # no blend from a previous mode at start
         self._mode_in[0] = self._modes[self.mode]
         for buf in self._ref.values():

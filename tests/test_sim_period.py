@@ -294,3 +294,18 @@ def test_azimuth_angle_series_equals_the_command_mapper(rt, allow_reverse: bool)
     want = np.array([[mapper(row)[n]["angle"] for n in names] for row in f])
     got = azimuth_angle_series(f, layout, allow_reverse=allow_reverse)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_reset_starts_the_reference_with_the_vessel(rt) -> None:
+    """A moving start (e.g. a re-arm under way): the DP reference moves with the vessel."""
+    stack = ControlStack(rt, observer="truth")
+    psi, nu = 0.7, np.array([0.2, -0.05, 0.03])
+    stack.reset(np.array([1.0, 2.0, psi]), nu)
+    c, s = np.cos(psi), np.sin(psi)
+    np.testing.assert_allclose(
+        stack.state_part("x_d"),
+        [1.0, 2.0, psi, c * 0.2 + s * 0.05, s * 0.2 - c * 0.05, 0.03, 0, 0, 0],
+    )
+    x = np.array([1.0, 2.0, psi, *nu])
+    out = stack.tick(x_true=x, eta_r=x[:3])
+    np.testing.assert_allclose(out.nu_d, nu, atol=1e-3)  # no velocity error at the start
