@@ -103,7 +103,8 @@ def disturbance_series(
     return env
 
 
-def _channels(layout: dict, n_f: int, n_az: int) -> dict[str, tuple[tuple[int, ...], str]]:
+def _channels(n_f: int, n_az: int, n_thr: int) -> dict[str, tuple[tuple[int, ...], str]]:
+    """Shape per sample and unit of every log channel."""
     units = {
         "t": ((), "s"),
         "x": ((6,), "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)"),
@@ -120,6 +121,7 @@ def _channels(layout: dict, n_f: int, n_az: int) -> dict[str, tuple[tuple[int, .
         "tau_ach": ((3,), "N, N, N m"),
         "f": ((n_f,), "N"),
         "alpha": ((n_az,), "rad"),
+        "health": ((n_thr,), "1 healthy, 0 failed (per thruster, layout order)"),
     }
     return units
 
@@ -225,7 +227,11 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     else:
         x[:] = x0
     s[:] = stack.state
-    ins["mask"][:] = stack.mask
+    thruster_names = [t["name"] for t in meta["layout"]["thrusters"]]
+    health = scenario.health_mask(n_ticks, thruster_names)
+    mask = ins["mask"]
+    mask[:] = health[0]
+    changes = set(np.flatnonzero(np.any(np.diff(health, axis=0) != 0, axis=1)) + 1)
     part, off = {}, 0
     for name, size in stack.tick_meta["ref"]:
         part[name] = ref[off : off + int(size)]
@@ -273,6 +279,8 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         else:
             pose_valid[0] = 0.0
         env_in[:] = env[n * w8 : (n + 1) * w8]
+        if n in changes:
+            mask[:] = health[n]
         r = period.evaluate()
         rows[n] = r["row"]
         poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
@@ -302,7 +310,8 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     else:
         arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
         arrays["leg"] = scenario.segment_index(n_used)
-    chans = _channels(row_layout, stack.n_f, len(stack.azimuth_names))
+    arrays["health"] = health[:n_used]
+    chans = _channels(stack.n_f, len(stack.azimuth_names), stack.n_thrusters)
     units = {name: chans[name][1] for name in arrays}
     pose_valid = feed.sample[:n_used] >= 0
     gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
@@ -311,6 +320,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         "bundle_hash": getattr(rt, "hash", None),
         "vessel_display_name": meta.get("display_name", scenario.vessel),
         "force_labels": list(meta["layout"]["labels"]),
+        "thruster_names": thruster_names,
         "azimuth_names": stack.azimuth_names,
         "sequencer_legs": []
         if seq is None

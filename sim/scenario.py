@@ -258,6 +258,10 @@ class Scenario:
     basin : Basin
     seed : int
         Seed of every random stream of the run.
+    thruster_failures : tuple of (float, str)
+        ``(t [s], thruster name)``: the thruster fails at ``t`` and stays failed (its force is
+        zero from the first control tick at or after ``t``; the allocator is told through its
+        health mask, as on the vessel).
     max_duration_s : float or None
         Hard stop [s]; default: the sum of the legs' timeouts.
     """
@@ -275,6 +279,7 @@ class Scenario:
     mocap: MocapConfig = field(default_factory=MocapConfig)
     basin: Basin = field(default_factory=Basin)
     seed: int = 0
+    thruster_failures: tuple[tuple[float, str], ...] = ()
     max_duration_s: float | None = None
 
     def __post_init__(self) -> None:
@@ -341,6 +346,44 @@ class Scenario:
             raise ArgumentError(f"seed must be a non-negative integer, got {self.seed!r}")
         if segments:
             self._check_velocity_path()
+        self._check_failures()
+
+    def _check_failures(self) -> None:
+        names = [t.name for t in fleet.load(self.vessel).thrusters]
+        failures = []
+        for item in self.thruster_failures:
+            try:
+                t, name = float(item[0]), str(item[1])
+            except (TypeError, ValueError, IndexError) as exc:
+                raise ArgumentError(
+                    f"thruster_failures entries are (time_s, thruster name), got {item!r}"
+                ) from exc
+            if name not in names:
+                raise ArgumentError(
+                    f"thruster_failures: {self.vessel} has no thruster {name!r}; it has "
+                    f"{', '.join(names)}"
+                )
+            if not (math.isfinite(t) and 0.0 <= t <= self.duration_s):
+                raise ArgumentError(
+                    f"thruster_failures: time {t!r} s of {name!r} is outside the run "
+                    f"[0, {self.duration_s}] s"
+                )
+            failures.append((t, name))
+        object.__setattr__(self, "thruster_failures", tuple(failures))
+
+    def health_mask(self, n_ticks: int, thruster_names: list[str]) -> np.ndarray:
+        """Thruster health (1 healthy, 0 failed) at each of the first ``n_ticks`` ticks.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_ticks, n_thrusters)
+            Columns in the order of ``thruster_names`` (the bundle's layout).
+        """
+        t = np.arange(n_ticks) * self.control_dt
+        mask = np.ones((n_ticks, len(thruster_names)))
+        for t_fail, name in self.thruster_failures:
+            mask[t >= t_fail - 1e-9, thruster_names.index(name)] = 0.0
+        return mask
 
     @property
     def mode(self) -> Literal["dp", "velocity"]:
@@ -442,6 +485,8 @@ class Scenario:
         try:
             data["goals"] = tuple(Goal(**g) for g in data.get("goals", ()))
             data["segments"] = tuple(VelocitySegment(**g) for g in data.get("segments", ()))
+            if "thruster_failures" in data:
+                data["thruster_failures"] = tuple(tuple(f) for f in data["thruster_failures"])
             if "disturbance" in data:
                 data["disturbance"] = Disturbance(**data["disturbance"])
             if "mocap" in data:

@@ -73,6 +73,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
     else:
         vref = scenario.velocity_reference(n_ticks)
     log = {name: [] for name in ("x", "x_hat", "f", "tau_cmd", "pose_meas", "alpha")}
+    health = scenario.health_mask(n_ticks, [t["name"] for t in meta["layout"]["thrusters"]])
     samples = mocap(0.0, x[[0, 1, 5]])
     pose = samples[-1].z if samples else None
     step = 0
@@ -83,6 +84,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
             ref = {"eta_r": seq.update(n * k * dt, stack.out.x_hat)}
         else:
             ref = {"nu_d": vref[n, :3], "nu_d_dot": vref[n, 3:]}
+        stack.set_failed(health[n])
         out = stack.tick(pose=pose, x_true=x3, **ref)
         for name, value in (
             ("x", x3),
@@ -137,6 +139,7 @@ def test_period_loop_equals_the_stack_and_plant_calls(rt, observer: str) -> None
         max_duration_s=8.0,
         disturbance=DISTURBED,
         mocap=MOCAP,
+        thruster_failures=((5.0, "port"),),
     )
     got = run(s, rt).log
     want, counts = _reference_loop(s, rt, len(got["t"]))
@@ -309,3 +312,25 @@ def test_reset_starts_the_reference_with_the_vessel(rt) -> None:
     x = np.array([1.0, 2.0, psi, *nu])
     out = stack.tick(x_true=x, eta_r=x[:3])
     np.testing.assert_allclose(out.nu_d, nu, atol=1e-3)  # no velocity error at the start
+
+
+def test_thruster_failure_mid_run_is_allocated_around(rt) -> None:
+    """The tunnel thruster fails at 10 s: zero force from that tick on, and the 4-corner
+    test still completes on the two azimuths. The stack-and-plant loop agrees."""
+    from gnc.errors import ArgumentError
+
+    s = four_corner("voyager", seed=6, thruster_failures=((10.0, "tunnel"),))
+    res = run(s, rt)
+    log = res.log
+    t, f = log["t"], log["f"]
+    after = t >= 10.0 - 1e-9
+    assert np.all(f[after, 0] == 0.0) and np.abs(f[~after, 0]).max() > 0.05
+    np.testing.assert_array_equal(log["health"][after], [[0.0, 1.0, 1.0]] * int(after.sum()))
+    assert res.passed
+    from sim.scenario import Scenario
+
+    assert Scenario.from_dict(log.meta["scenario"]) == s  # the log reproduces the scenario
+    with pytest.raises(ArgumentError, match="no thruster 'bow'"):
+        s.with_(thruster_failures=((1.0, "bow"),))
+    with pytest.raises(ArgumentError, match="outside the run"):
+        s.with_(thruster_failures=((-1.0, "tunnel"),))
