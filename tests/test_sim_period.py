@@ -334,3 +334,12 @@ def test_thruster_failure_mid_run_is_allocated_around(rt) -> None:
         s.with_(thruster_failures=((1.0, "bow"),))
     with pytest.raises(ArgumentError, match="outside the run"):
         s.with_(thruster_failures=((-1.0, "tunnel"),))
+
+
+def test_cli_fail_option(capsys) -> None:
+    from gnc.cli import main
+
+    assert main(["verify", "four-corner", "--fail", "tunnel10"]) == 2
+    assert "NAME@SECONDS" in capsys.readouterr().err
+    assert main(["verify", "four-corner", "--fail", "rudder@3"]) == 2
+    assert "no thruster 'rudder'" in capsys.readouterr().err

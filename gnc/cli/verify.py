@@ -18,6 +18,13 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
         p.add_argument("--vessel", default="voyager")
         p.add_argument("--observer", choices=("ekf", "passive", "truth"), default="ekf")
         p.add_argument("--current", help="SPEED,DIRECTION_DEG of a constant current")
+        p.add_argument(
+            "--fail",
+            action="append",
+            default=[],
+            metavar="NAME@T",
+            help="thruster NAME fails at T seconds (repeatable)",
+        )
     p.add_argument("--seed", type=int, help="seed of the run's random streams")
     p.add_argument(
         "--runs", type=int, default=1, help="seeded variants seed, seed+1, ... (process pool)"
@@ -55,9 +62,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _options(args: argparse.Namespace) -> dict:
     from gnc.cli.simulate import current_ned, parse_floats
+    from gnc.errors import ArgumentError
     from sim.scenario import Disturbance
 
     opts: dict = {"observer": args.observer, "seed": args.seed or 0}
+    failures = []
+    for item in args.fail:
+        name, sep, when = item.partition("@")
+        try:
+            failures.append((float(when), name))
+        except ValueError:
+            sep = ""
+        if not sep or not name:
+            raise ArgumentError(f"--fail takes NAME@SECONDS, got {item!r}")
+    opts["thruster_failures"] = tuple(failures)
     if args.current:
         speed, direction = parse_floats("--current", args.current, 2)
         opts["disturbance"] = Disturbance(current_ned=tuple(current_ned(speed, direction, 3)))
