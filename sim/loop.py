@@ -222,10 +222,12 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     ins = period.inputs
     x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
     ref, env_in = ins["ref"], ins["env"]
+    x[:] = 0.0  # the buffers outlive a run: nothing of the previous one may leak in
     if scenario.plant_dof == 6:
         x[_IDX6] = x0
     else:
         x[:] = x0
+    pose[:] = 0.0
     s[:] = stack.state
     thruster_names = [t["name"] for t in meta["layout"]["thrusters"]]
     health = scenario.health_mask(n_ticks, thruster_names)

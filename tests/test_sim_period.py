@@ -343,3 +343,15 @@ def test_cli_fail_option(capsys) -> None:
     assert "NAME@SECONDS" in capsys.readouterr().err
     assert main(["verify", "four-corner", "--fail", "rudder@3"]) == 2
     assert "no thruster 'rudder'" in capsys.readouterr().err
+
+
+def test_a_run_repeated_on_one_runtime_is_identical(rt) -> None:
+    """The period's input buffers outlive a run; a second run must not see the first."""
+    s = four_corner("voyager", seed=8, max_duration_s=6.0, disturbance=DISTURBED)
+    a = run(s, rt).log
+    run(s.with_(seed=9, x0=(1.0, 1.0, 0.5, 0.1, 0.0, 0.0)), rt)
+    for buf in rt["voyager_3dof_tick_ekf_period_6dof"].inputs.values():
+        buf[...] = 0.123  # whatever a previous user left in the buffers
+    b = run(s, rt).log
+    for name in a.data:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
