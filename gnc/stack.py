@@ -15,7 +15,6 @@ Frames and units: 3 DOF, NED pose ``eta = [x, y, psi]`` [m, m, rad], body veloci
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -23,7 +22,7 @@ import numpy as np
 
 from gnc.allocation.outputs import CommandMapper
 from gnc.errors import ArgumentError, check_choice, check_shape
-from gnc.observers.filters import MeasurementWarning
+from gnc.observers.filters import warn_rejected
 
 __all__ = ["OBSERVERS", "ControlStack", "TickOutput"]
 
@@ -159,6 +158,7 @@ class ControlStack:
             self._views[port] = view
             self._feeds.append((view, source))
             off += int(size)
+        self._obs = self._views["obs"]
         self._ref = {p: np.zeros(int(n)) for p, n in self.tick_meta["ref"]}
         self._mode_in = self._ref.pop("mode")
         self.mask = np.ones(self.n_thrusters)
@@ -237,14 +237,13 @@ class ControlStack:
             buf[:] = 0.0
         self._ref["eta_r"][:] = eta0
         self._ref["nu_d"][:] = nu0
-        obs = v["obs"]
+        obs = self._obs
         if self.observer_kind == "ekf":
             obs[:6] = x0
             obs[6:] = self._P0.ravel(order="F")
         elif self.observer_kind == "passive":
             obs[6:9] = eta0
             obs[9:12] = nu0
-        self._obs = obs
         self._x_true[:] = x0
         self._mapper = CommandMapper(self.layout)
         self.out.x_hat[:] = x0
@@ -320,11 +319,7 @@ class ControlStack:
             return self._zero3, self._invalid
         if not (math.isfinite(pose[0]) and math.isfinite(pose[1]) and math.isfinite(pose[2])):
             self.n_invalid += 1
-            warnings.warn(
-                f"pose measurement with NaN/inf rejected ({self.n_invalid} so far)",
-                MeasurementWarning,
-                stacklevel=3,
-            )
+            warn_rejected("pose", self.n_invalid, stacklevel=3)
             return self._zero3, self._invalid
         return pose, self._valid
 

@@ -44,6 +44,7 @@ import numpy as np
 from gnc.errors import ArgumentError, check_choice
 
 __all__ = [
+    "IDX6",
     "OBSERVER_STATE_SIZE",
     "control_tick_function",
     "sim_period_function",

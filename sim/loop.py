@@ -32,6 +32,7 @@ from gnc.errors import ArgumentError
 from gnc.runlog import RunLog
 from gnc.sequencer import GoalSequencer
 from gnc.stack import ControlStack
+from gnc.tick import IDX6
 from sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
 from sim.scenario import Disturbance, Scenario
 from sim.sensors import Mocap
@@ -40,13 +41,8 @@ __all__ = ["RunResult", "disturbance_series", "run"]
 
 _log = logging.getLogger(__name__)
 
-#: Indices of the 3 DOF state inside the 6 DOF one (x, y, psi, u, v, r).
-_IDX6 = np.array([0, 1, 5, 6, 7, 11])
-
 #: Ticks between checks that the plant state is finite.
 _CHECK_EVERY = 25
-
-_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -103,27 +99,28 @@ def disturbance_series(
     return env
 
 
-def _channels(n_f: int, n_az: int, n_thr: int) -> dict[str, tuple[tuple[int, ...], str]]:
-    """Shape per sample and unit of every log channel."""
-    units = {
-        "t": ((), "s"),
-        "x": ((6,), "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)"),
-        "x_hat": ((6,), "m, m, rad, m/s, m/s, rad/s (estimate)"),
-        "eta_d": ((3,), "m, m, rad (reference filter)"),
-        "nu_d": ((3,), "m/s, m/s, rad/s (reference, body)"),
-        "nu_d_dot": ((3,), "m/s^2, m/s^2, rad/s^2 (reference, body)"),
-        "goal": ((3,), "m, m, rad"),
-        "leg": ((), "-"),
-        "pose_meas": ((3,), "m, m, rad (NaN: no sample)"),
-        "pose_accepted": ((), "1 if the pose entered the estimate"),
-        "nis": ((), "- (normalised innovation squared; 0: no sample)"),
-        "tau_cmd": ((3,), "N, N, N m"),
-        "tau_ach": ((3,), "N, N, N m"),
-        "f": ((n_f,), "N"),
-        "alpha": ((n_az,), "rad"),
-        "health": ((n_thr,), "1 healthy, 0 failed (per thruster, layout order)"),
-    }
-    return units
+#: Unit of every log channel.
+_UNITS = {
+    "t": "s",
+    "x": "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)",
+    "x_hat": "m, m, rad, m/s, m/s, rad/s (estimate)",
+    "eta_d": "m, m, rad (reference filter)",
+    "nu_d": "m/s, m/s, rad/s (reference, body)",
+    "nu_d_dot": "m/s^2, m/s^2, rad/s^2 (reference, body)",
+    "goal": "m, m, rad",
+    "leg": "-",
+    "pose_meas": "m, m, rad (NaN: no sample)",
+    "pose_accepted": "1 if the pose entered the estimate",
+    "nis": "- (normalised innovation squared; 0: no sample)",
+    "tau_cmd": "N, N, N m",
+    "tau_ach": "N, N, N m",
+    "f": "N",
+    "alpha": "rad",
+    "health": "1 healthy, 0 failed (per thruster, layout order)",
+}
+
+#: Log channel of a period-row output whose name differs.
+_ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d"}
 
 
 class _MocapFeed:
@@ -224,7 +221,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     ref, env_in = ins["ref"], ins["env"]
     x[:] = 0.0  # the buffers outlive a run: nothing of the previous one may leak in
     if scenario.plant_dof == 6:
-        x[_IDX6] = x0
+        x[list(IDX6)] = x0
     else:
         x[:] = x0
     pose[:] = 0.0
@@ -276,7 +273,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         if st >= 0:
             pose[:] = poses[3 * st : 3 * st + 3]
             pose += noise[n]
-            pose[2] = (pose[2] + math.pi) % _TWO_PI - math.pi
+            pose[2] = wrap_angle(float(pose[2]))
             pose_valid[0] = 1.0
         else:
             pose_valid[0] = 0.0
@@ -313,12 +310,12 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
         arrays["leg"] = scenario.segment_index(n_used)
     arrays["health"] = health[:n_used]
-    chans = _channels(stack.n_f, len(stack.azimuth_names), stack.n_thrusters)
-    units = {name: chans[name][1] for name in arrays}
+    units = {name: _UNITS[name] for name in arrays}
     pose_valid = feed.sample[:n_used] >= 0
     gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
+    scenario_dict = scenario.to_dict()
     meta_out = {
-        "scenario": scenario.to_dict(),
+        "scenario": scenario_dict,
         "bundle_hash": getattr(rt, "hash", None),
         "vessel_display_name": meta.get("display_name", scenario.vessel),
         "force_labels": list(meta["layout"]["labels"]),
@@ -335,7 +332,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         "mocap_dropped": feed.n_dropped(n_used),
     }
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
-    metrics = scenario_metrics(log, scenario.to_dict())
+    metrics = scenario_metrics(log, scenario_dict)
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
     return RunResult(log=log, metrics=metrics)
 
@@ -355,9 +352,7 @@ def _log_arrays(
     off = 0
     for name, size in row_layout:
         block = rows[:, off : off + int(size)]
-        arrays[{"accepted": "pose_accepted", "nu_ref": "nu_d"}.get(name, name)] = (
-            block[:, 0] if int(size) == 1 else block
-        )
+        arrays[_ROW_CHANNEL.get(name, name)] = block[:, 0] if int(size) == 1 else block
         off += int(size)
     step = feed.step[:n_used]
     meas = np.full((n_used, 3), np.nan)

@@ -76,10 +76,15 @@ class RunMetrics:
         return bool(self.legs) and all(leg.passed for leg in self.legs)
 
 
+def _sample_widths(t: np.ndarray) -> np.ndarray:
+    """Time [s] each log sample stands for (the last one: the previous step), for IAE sums."""
+    return np.diff(t, append=t[-1] + (t[-1] - t[-2] if t.size > 1 else 0.0))
+
+
 def _errors(
     t: np.ndarray, e_pos: np.ndarray, e_yaw_deg: np.ndarray, e_vel: np.ndarray
 ) -> ErrorMetrics:
-    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if t.size > 1 else 0.0))
+    dt = _sample_widths(t)
 
     def rms(e: np.ndarray) -> float:
         return float(np.sqrt(np.mean(e**2)))
@@ -238,7 +243,7 @@ def velocity_metrics(log: Mapping[str, np.ndarray], segments: list[dict]) -> Vel
     nu_d = np.asarray(log["nu_d"])
     e_speed = np.hypot(x[:, 3] - nu_d[:, 0], x[:, 4] - nu_d[:, 1])
     e_r = x[:, 5] - nu_d[:, 2]
-    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if t.size > 1 else 0.0))
+    dt = _sample_widths(t)
     legs = []
     t0 = float(t[0]) if t.size else 0.0
     for k, seg in enumerate(segments):

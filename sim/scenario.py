@@ -349,6 +349,8 @@ class Scenario:
         self._check_failures()
 
     def _check_failures(self) -> None:
+        if not self.thruster_failures:
+            return
         names = [t.name for t in fleet.load(self.vessel).thrusters]
         failures = []
         for item in self.thruster_failures:

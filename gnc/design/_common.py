@@ -11,6 +11,7 @@ __all__ = [
     "check_hurwitz",
     "check_mass_damping",
     "check_schur",
+    "freeze_gains",
     "natural_frequency",
     "per_dof",
     "zoh",
@@ -26,6 +27,18 @@ def check_mass_damping(M: object, D: object) -> tuple[np.ndarray, np.ndarray]:
         eig = np.linalg.eigvalsh(Ms)
         raise ParameterError(f"M must be positive definite, got eigenvalues {eig}")
     return M, D
+
+
+def freeze_gains(obj: object, names: tuple[str, ...]) -> None:
+    """Validate and freeze the (3, 3) gain matrices ``names`` and the ``poles`` of a frozen
+    gains dataclass (read-only copies, so a design result cannot be altered in place)."""
+    for name in names:
+        arr = check_finite(name, check_shape(name, getattr(obj, name), (3, 3))).copy()
+        arr.setflags(write=False)
+        object.__setattr__(obj, name, arr)
+    poles = np.asarray(obj.poles, dtype=complex).copy()  # type: ignore[attr-defined]
+    poles.setflags(write=False)
+    object.__setattr__(obj, "poles", poles)
 
 
 def per_dof(name: str, value: object, *, positive: bool = True) -> np.ndarray:

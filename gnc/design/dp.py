@@ -20,6 +20,7 @@ from gnc.design._common import (
     check_hurwitz,
     check_mass_damping,
     check_schur,
+    freeze_gains,
     natural_frequency,
     per_dof,
     zoh,
@@ -65,13 +66,7 @@ class DpGains:
     dt: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("K_p", "K_d", "K_i"):
-            arr = check_finite(name, check_shape(name, getattr(self, name), (3, 3))).copy()
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        poles = np.asarray(self.poles, dtype=complex).copy()
-        poles.setflags(write=False)
-        object.__setattr__(self, "poles", poles)
+        freeze_gains(self, ("K_p", "K_d", "K_i"))
 
     @property
     def K(self) -> np.ndarray:

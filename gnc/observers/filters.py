@@ -18,11 +18,20 @@ import numpy as np
 
 from gnc.errors import ArgumentError, check_finite, check_positive, check_shape
 
-__all__ = ["Ekf", "MeasurementWarning", "PassiveObserver"]
+__all__ = ["Ekf", "MeasurementWarning", "PassiveObserver", "warn_rejected"]
 
 
 class MeasurementWarning(UserWarning):
     """A measurement was rejected before reaching the filter (NaN or inf entries)."""
+
+
+def warn_rejected(kind: str, count: int, *, stacklevel: int) -> None:
+    """Warn that a ``kind`` measurement with NaN/inf was rejected (``count`` so far)."""
+    warnings.warn(
+        f"{kind} measurement with NaN/inf rejected ({count} so far)",
+        MeasurementWarning,
+        stacklevel=stacklevel + 1,
+    )
 
 
 def _chi2_ppf(p: float, m: int) -> float:
@@ -176,11 +185,7 @@ class Ekf:
             raise ArgumentError(f"z must be ({R.shape[0]},) for update_{kind}, got {z.shape}")
         if not np.all(np.isfinite(z)):
             self.n_invalid += 1
-            warnings.warn(
-                f"{kind} measurement with NaN/inf rejected ({self.n_invalid} so far)",
-                MeasurementWarning,
-                stacklevel=3,
-            )
+            warn_rejected(kind, self.n_invalid, stacklevel=3)
             return False
         f = self._rt[self._names[f"update_{kind}"]]
         out = f(x=self._x, P=self._P, z=z, R=R, gate=self._gate[kind], **extra)
@@ -254,11 +259,7 @@ class PassiveObserver:
             y = check_shape("y", y, (3,))
             if not np.all(np.isfinite(y)):
                 self.n_invalid += 1
-                warnings.warn(
-                    f"pose measurement with NaN/inf rejected ({self.n_invalid} so far)",
-                    MeasurementWarning,
-                    stacklevel=2,
-                )
+                warn_rejected("pose", self.n_invalid, stacklevel=2)
                 y, valid = np.zeros(3), 0.0
         out = self._rt[self._name](x=self._x, y=y, tau=tau, valid=valid)
         self._x = np.array(out["x_next"], dtype=float).reshape(15)
