@@ -14,6 +14,7 @@ Frames and units: 3 DOF, NED pose ``eta = [x, y, psi]`` [m, m, rad], body veloci
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -21,10 +22,13 @@ from typing import Any, Literal
 import numpy as np
 
 from gnc.allocation.outputs import CommandMapper
-from gnc.errors import ArgumentError, check_choice, check_shape
+from gnc.errors import ArgumentError, DimensionError, check_choice, check_shape
 from gnc.observers.filters import warn_rejected
+from gnc.reference_guard import ReferenceEnvelope
 
 __all__ = ["OBSERVERS", "ControlStack", "TickOutput"]
+
+log = logging.getLogger(__name__)
 
 
 ObserverKind = Literal["ekf", "passive", "truth"]
@@ -94,6 +98,10 @@ class ControlStack:
     mode : {'dp', 'velocity', 'manual'}
         Initial mode: dynamic positioning (reference ``eta_r``), velocity tracking
         (``nu_d``, ``nu_d_dot``) or a manual load (``tau_manual``); see `set_mode`.
+    envelope : gnc.reference_guard.ReferenceEnvelope, optional
+        Admissible references; default: the basin and the layout's attainable load
+        (`ReferenceEnvelope.for_layout`). A reference outside it is rejected (counted in
+        `n_rejected`) and the previous value kept.
 
     Attributes
     ----------
@@ -105,6 +113,9 @@ class ControlStack:
         Pose measurements rejected at the boundary for NaN/inf entries (each also warns).
     n_gated : int
         Valid pose measurements rejected by the EKF's NIS gate.
+    n_rejected : dict of str to int
+        References rejected at the entry of `tick`, by ``"<name>:<reason>"`` (reasons
+        ``non_finite``, ``envelope``, ``type``).
 
     Examples
     --------
@@ -113,7 +124,12 @@ class ControlStack:
     """
 
     def __init__(
-        self, runtime: Any, *, observer: ObserverKind = "ekf", mode: ControlMode = "dp"
+        self,
+        runtime: Any,
+        *,
+        observer: ObserverKind = "ekf",
+        mode: ControlMode = "dp",
+        envelope: ReferenceEnvelope | None = None,
     ) -> None:
         check_choice("observer", observer, OBSERVERS)
         meta = runtime.meta
@@ -191,6 +207,8 @@ class ControlStack:
         self._copies = [(getattr(self.out, a), port) for a, port in _TICK_OUTPUTS if port in outs]
         self.n_invalid = 0
         self.n_gated = 0
+        self.envelope = envelope or ReferenceEnvelope.for_layout(self.layout)
+        self.n_rejected: dict[str, int] = {}
         self.reset(np.zeros(3))
 
     @property
@@ -249,8 +267,21 @@ class ControlStack:
         self.out.x_hat[:] = x0
 
     def set_failed(self, mask: object) -> None:
-        """Thruster health mask (1 healthy, 0 failed), one entry per thruster."""
-        self.mask[:] = check_shape("mask", mask, (self.n_thrusters,))
+        """Thruster health mask (1 healthy, 0 failed), one entry per thruster.
+
+        Raises
+        ------
+        ArgumentError
+            An entry is neither 0 nor 1 (a NaN or 0.5 would scale the thruster's limits).
+        """
+        m = check_shape("mask", mask, (self.n_thrusters,))
+        bad = np.flatnonzero((m != 0.0) & (m != 1.0))
+        if bad.size:
+            raise ArgumentError(
+                f"mask entries must be 0 (failed) or 1 (healthy), got {m[bad[0]]} at index "
+                f"{int(bad[0])}"
+            )
+        self.mask[:] = m
 
     def tick(
         self,
@@ -277,7 +308,8 @@ class ControlStack:
             (after `reset`: ``eta_r`` the initial pose, ``nu_d`` the initial velocity, zero
             ``nu_d_dot`` and ``tau_manual``). ``eta_r`` target pose (NED) for DP; ``nu_d``
             body velocity and ``nu_d_dot`` for velocity tracking; ``tau_manual`` the manual
-            body load [N, N, N m].
+            body load [N, N, N m]. A value that is not finite or lies outside `envelope` is
+            rejected (counted in `n_rejected`, logged) and the previous one kept.
 
         Returns
         -------
@@ -290,7 +322,7 @@ class ControlStack:
                     f"{self.tick_name}: unknown reference {name!r}; the references are "
                     f"{', '.join(self._ref)}"
                 )
-            buf[:] = value
+            self._set_reference(name, buf, value)
         out = self.out
         pose, valid = self._pose_input(pose)
         self._pose[:] = pose
@@ -312,6 +344,25 @@ class ControlStack:
             for i, name in enumerate(self._azimuths):
                 out.alpha[i] = out.commands[name]["angle"]
         return out
+
+    def _set_reference(self, name: str, buf: np.ndarray, value: object) -> None:
+        """Copy an admissible reference into its buffer; count and log a rejected one."""
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            reason = "type"
+        else:
+            if arr.shape != buf.shape:
+                raise DimensionError(f"{name} must be (3,), got {arr.shape}")
+            reason = self.envelope.violation(name, arr)
+            if reason is None:
+                buf[:] = arr
+                return
+        key = f"{name}:{reason}"
+        n = self.n_rejected[key] = self.n_rejected.get(key, 0) + 1
+        if n & (n - 1) == 0:  # 1, 2, 4, 8, ...: a flood does not flood the log
+            log.warning("%s: %s rejected (%s), previous value kept (%d so far)",
+                        self.tick_name, name, reason, n)  # fmt: skip
 
     def _pose_input(self, pose: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """``(pose, valid flag)`` for the compiled functions; NaN/inf samples are rejected."""
