@@ -12,7 +12,10 @@ import numpy as np
 
 __all__ = [
     "ArgumentError",
+    "BudgetError",
     "CodegenError",
+    "ConcurrencyError",
+    "ConfigError",
     "DimensionError",
     "GncError",
     "ParameterError",
@@ -41,6 +44,10 @@ class ParameterError(ArgumentError):
     """A vessel or design parameter is physically inadmissible (names the field)."""
 
 
+class ConfigError(ParameterError):
+    """A configuration file is unreadable or breaks its schema (names the file and the key)."""
+
+
 class SingularityError(ArgumentError):
     """A state lies at (or too close to) a singularity of the representation."""
 
@@ -51,6 +58,14 @@ class CodegenError(GncError, RuntimeError):
 
 class SafetyError(GncError, RuntimeError):
     """A safety condition of the hardware loop was violated."""
+
+
+class ConcurrencyError(GncError, RuntimeError):
+    """A compiled function was called from a thread other than the one that owns it."""
+
+
+class BudgetError(ArgumentError):
+    """A request would exceed a stated resource budget (memory of a run log, run length)."""
 
 
 def _fmt_shape(shape: Sequence[int | None]) -> str:

@@ -66,7 +66,7 @@ def test_user_vessel_file(tmp_path) -> None:
     p = fleet.load(str(f))
     assert p.m == pytest.approx(30.0) and p.D[0, 0] == pytest.approx(15.0)
     f.write_text('name = "mine"\n[hull]\nL = 1.0\nB = 0.3\nT = 0.1\n[shoebox]\ndampign = 1\n')
-    with pytest.raises(ParameterError, match="unknown \\[shoebox\\] keys \\['dampign'\\]"):
+    with pytest.raises(ParameterError, match="unknown key \\[shoebox\\] dampign"):
         fleet.load(str(f))
 
 

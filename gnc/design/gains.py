@@ -33,12 +33,14 @@ vessel is given, else refuses.
 from __future__ import annotations
 
 import math
-import tomllib
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from gnc import configfile as cf
 from gnc.design._common import check_hurwitz, check_schur, per_dof
 from gnc.design.capacity import load_capacity
 from gnc.design.dp import DpGains, design_dp_pid, dp_plant
@@ -51,6 +53,7 @@ from gnc.errors import ArgumentError, ParameterError, check_finite, check_positi
 from gnc.models.params import VesselParams
 
 __all__ = [
+    "SCHEMA",
     "ControllerGains",
     "LosGains",
     "RefFilterGains",
@@ -252,13 +255,65 @@ def dumps_gains(gains: ControllerGains) -> str:
 
 
 def save_gains(gains: ControllerGains, path: str | Path) -> Path:
-    """Write a gains file; returns its path."""
+    """Write a gains file (creating its folder) through a unique temporary name, then rename.
+
+    Concurrent writers of one path never leave a half-written file; returns the path.
+
+    Raises
+    ------
+    ArgumentError
+        The path is a directory or cannot be written (one line naming it).
+    """
     path = Path(path)
-    path.write_text(dumps_gains(gains))
+    text = dumps_gains(gains)
+    if path.is_dir():
+        raise ArgumentError(f"gains file {path} is a directory")
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise ArgumentError(f"cannot write gains file {path}: {exc.strerror or exc}") from None
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
     return path
 
 
 # ----------------------------------------------------------------------------- reader
+_M33 = cf.FloatArray((3, 3))
+_V3_OR_1 = cf.FloatArray((3,), scalar_ok=True)
+_V3_OR_1_INF = cf.FloatArray((3,), scalar_ok=True, finite=False)
+#: Schema of a gains file (module docstring); sections optional, keys strict.
+SCHEMA = cf.Table(
+    {
+        "vessel": cf.Str(),
+        "controller_rate_hz": cf.Float(min=0.0, exclusive_min=True),
+        "source": cf.Str(),
+        "velocity": cf.Table(
+            {"method": cf.Str(), "K_p": _M33, "K_i": _M33}, required=("K_p", "K_i")
+        ),
+        "dp": cf.Table(
+            {"method": cf.Str(), "K_p": _M33, "K_d": _M33, "K_i": _M33},
+            required=("K_p", "K_d", "K_i"),
+        ),
+        "ref_filter": cf.Table(
+            {"omega": _V3_OR_1, "delta": _V3_OR_1, "v_max": _V3_OR_1_INF, "a_max": _V3_OR_1_INF},
+            required=("omega",),
+        ),
+        "los": cf.Table(
+            {k: cf.Float(min=0.0) for k in ("lookahead", "sigma", "k_psi", "r_max")},
+            required=("lookahead",),
+        ),
+    },
+    required=("vessel",),
+)
+
+
 def _matrix(section: str, data: dict, key: str) -> np.ndarray:
     if key not in data:
         raise ParameterError(f"gains file: [{section}] lacks {key}")
@@ -282,13 +337,8 @@ def load_gains(path: str | Path, *, params: VesselParams | None = None) -> Contr
         ``params``) gains whose closed loop on the vessel's 3 DOF model is unstable.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError(f"cannot read gains file {path}: {exc}") from exc
-    vessel = data.get("vessel")
-    if not isinstance(vessel, str):
-        raise ParameterError(f"gains file {path} lacks the string key 'vessel'")
+    data = cf.load(path, SCHEMA, what="gains file")
+    vessel = data["vessel"]
     if params is not None and params.name != vessel:
         raise ParameterError(f"gains file {path} is for {vessel!r}, not {params.name!r}")
     rate = float(data.get("controller_rate_hz", 50.0))

@@ -19,29 +19,79 @@ holds the principal particulars, optional shoebox overrides and the thruster lay
 
 from __future__ import annotations
 
-import tomllib
+import logging
+from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 
-from gnc.errors import ParameterError
+from gnc import configfile as cf
+from gnc.errors import ConfigError, ParameterError
 from gnc.models.params import Thruster, VesselParams
 from gnc.models.shoebox import shoebox
 
-__all__ = ["load", "load_file", "names"]
+__all__ = ["SCHEMA", "actuator_hook", "load", "load_file", "names"]
 
-_SHOEBOX_KEYS = {
-    "added_mass_fractions",
-    "damping_rates",
-    "r_g",
-    "KG",
-    "Z_z",
-    "GM_T",
-    "GM_L",
-    "D_quad",
-    "rho",
-    "g",
-}
-_THRUSTER_KEYS = set(Thruster.__dataclass_fields__)
+_log = logging.getLogger(__name__)
+
+_POS = cf.Float(min=0.0, exclusive_min=True)
+_HULL = cf.Table({"L": _POS, "B": _POS, "T": _POS, "mass": _POS}, required=("L", "B", "T"))
+_SHOEBOX = cf.Table(
+    {
+        "added_mass_fractions": cf.FloatArray((6,), min=0.0),
+        "damping_rates": cf.FloatArray((6,), min=0.0),
+        "r_g": cf.FloatArray((3,)),
+        "KG": cf.Float(),
+        "Z_z": cf.Float(min=0.0),
+        "GM_T": cf.Float(min=0.0),
+        "GM_L": cf.Float(min=0.0),
+        "D_quad": cf.FloatArray((6,), min=0.0),
+        "rho": _POS,
+        "g": _POS,
+    }
+)
+#: One ``[[thrusters]]`` entry: every field of `Thruster` (derived from the dataclass, so a
+#: new field is accepted without touching this module), plus an optional ``actuator``
+#: sub-table handed untouched to `actuator_hook`.
+_THRUSTER = cf.schema_from_dataclass(
+    Thruster,
+    overrides={
+        "position": cf.FloatArray((3,)),
+        "direction": cf.FloatArray((3,)),
+        "forbidden_sectors_rad": cf.FloatArray((None, 2)),
+        "actuator": cf.Table(extra=True),
+    },
+)
+#: Schema of a vessel file (see the module docstring).
+SCHEMA = cf.Table(
+    {
+        "name": cf.Str(),
+        "display_name": cf.Str(),
+        "source": cf.Str(),
+        "hull": _HULL,
+        "shoebox": _SHOEBOX,
+        "thrusters": cf.ArrayOf(_THRUSTER, max_len=64),
+    },
+    required=("name", "hull"),
+)
+
+
+def _default_actuator_hook(vessel: str, thruster: str, table: dict) -> Mapping[str, object]:
+    """Map ``[thrusters.actuator]`` to extra `Thruster` keyword arguments.
+
+    Default: if `Thruster` has a field ``actuator``, the table is passed as that field;
+    otherwise it is ignored (logged).
+    """
+    if "actuator" in Thruster.__dataclass_fields__:
+        return {"actuator": table}
+    _log.debug("%s: thruster %s: [actuator] table ignored (no Thruster.actuator)", vessel, thruster)
+    return {}
+
+
+#: The hook that turns a thruster's ``actuator`` sub-table (a plain dict, exactly as in the
+#: file) into extra keyword arguments of `Thruster`: ``hook(vessel, thruster_name, table)
+#: -> mapping``. Replace it (``fleet.actuator_hook = my_hook``) or edit
+#: `_default_actuator_hook`; a `ParameterError` it raises is reported with the file's name.
+actuator_hook: Callable[[str, str, dict], Mapping[str, object]] = _default_actuator_hook
 
 
 def _fleet_dir() -> Path:
@@ -54,19 +104,17 @@ def names() -> list[str]:
 
 
 def _thruster(vessel: str, spec: dict) -> Thruster:
-    unknown = set(spec) - _THRUSTER_KEYS
-    if unknown:
-        raise ParameterError(
-            f"{vessel}: unknown thruster keys {sorted(unknown)}; allowed: {sorted(_THRUSTER_KEYS)}"
-        )
     spec = dict(spec)
+    actuator = spec.pop("actuator", None)
     if "forbidden_sectors_rad" in spec:
         spec["forbidden_sectors_rad"] = tuple(tuple(s) for s in spec["forbidden_sectors_rad"])
+    if actuator is not None:
+        spec.update(actuator_hook(vessel, str(spec.get("name")), actuator))
     return Thruster(**spec)
 
 
 def load_file(path: str | Path) -> VesselParams:
-    """Read one vessel file.
+    """Read one vessel file, strictly (`SCHEMA`: unknown keys and wrong types are errors).
 
     Parameters
     ----------
@@ -76,36 +124,34 @@ def load_file(path: str | Path) -> VesselParams:
     Returns
     -------
     VesselParams
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, unknown key (with the nearest valid one), wrong type, NaN or inf.
+    ParameterError
+        Physically inadmissible values (from the dataclasses' own validation).
     """
-    path = Path(path)
+    data = cf.load(path, SCHEMA, what="vessel file")
+    name = data["name"]
+    hull = data["hull"]
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError(f"cannot read vessel file {path}: {exc}") from exc
-    try:
-        name = data["name"]
-        hull = data["hull"]
-        L, B, T = hull["L"], hull["B"], hull["T"]
-    except KeyError as exc:
-        raise ParameterError(f"vessel file {path} lacks the key {exc.args[0]!r}") from exc
-    overrides = data.get("shoebox", {})
-    unknown = set(overrides) - _SHOEBOX_KEYS
-    if unknown:
-        raise ParameterError(
-            f"{path}: unknown [shoebox] keys {sorted(unknown)}; allowed: {sorted(_SHOEBOX_KEYS)}"
+        thrusters = tuple(_thruster(name, t) for t in data.get("thrusters", []))
+        return shoebox(
+            name,
+            hull["L"],
+            hull["B"],
+            hull["T"],
+            mass=hull.get("mass"),
+            display_name=data.get("display_name", name),
+            thrusters=thrusters,
+            source=data.get("source", ""),
+            **data.get("shoebox", {}),
         )
-    thrusters = tuple(_thruster(name, t) for t in data.get("thrusters", []))
-    return shoebox(
-        name,
-        L,
-        B,
-        T,
-        mass=hull.get("mass"),
-        display_name=data.get("display_name", name),
-        thrusters=thrusters,
-        source=data.get("source", ""),
-        **overrides,
-    )
+    except ConfigError:
+        raise
+    except ParameterError as exc:
+        raise ParameterError(f"vessel file {path}: {exc}") from None
 
 
 def load(name: str) -> VesselParams:
@@ -117,8 +163,10 @@ def load(name: str) -> VesselParams:
     >>> p.display_name, p.m
     ('C/S Voyager', 13.7)
     """
+    if not isinstance(name, (str, Path)):
+        raise ParameterError(f"vessel must be a name or a path, got {name!r}")
     candidate = Path(name)
-    if candidate.suffix == ".toml" and candidate.exists():
+    if candidate.suffix == ".toml" or "/" in str(name):
         return load_file(candidate)
     path = _fleet_dir() / f"{name}.toml"
     if not path.exists():

@@ -6,17 +6,48 @@ file passed as ``path`` overrides both. See ``default.toml`` for the keys and th
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from gnc import configfile as cf
 from gnc.errors import ParameterError, check_choice
 from gnc.models.params import DOF3_INDEX, VesselParams
 
-__all__ = ["EkfNoise", "load_config", "load_ekf_noise"]
+__all__ = ["SCHEMA", "EkfNoise", "load_config", "load_ekf_noise"]
+
+_SIGMA = cf.FloatArray((None,), min=0.0, scalar_ok=True)  # standard deviations, >= 0
+_RATIO = cf.Float(min=0.0, exclusive_min=True)
+#: Schema of every observer file (``default.toml``, ``<vessel>.toml``, a user file): each key
+#: optional here; `load_config` checks that the merged result is complete.
+SCHEMA = cf.Table(
+    {
+        "ekf": cf.Table(
+            {
+                "gate_probability": cf.Float(min=0.0, max=1.0),
+                "process": cf.Table(
+                    {k: _SIGMA for k in ("eta", "tau", "bias", "eta6", "tau6", "bias6")}
+                ),
+                "measurement": cf.Table(
+                    {k: _SIGMA for k in ("pose", "pose6", "gyro", "accel", "velocity")}
+                ),
+            }
+        ),
+        "passive": cf.Table(
+            {
+                "omega_0": cf.FloatArray((3,), min=0.0),
+                "lambda": cf.FloatArray((3,), min=0.0),
+                "zeta_n": cf.FloatArray((3,), min=0.0),
+                "omega_c_ratio": _RATIO,
+                "velocity_ratio": _RATIO,
+                "bias_ratio": _RATIO,
+                "T_bias": _RATIO,
+            }
+        ),
+    }
+)
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -28,16 +59,14 @@ def _merge(base: dict, over: dict) -> dict:
 
 def load_config(vessel: str, *, path: str | Path | None = None) -> dict:
     """Observer configuration of a vessel: defaults, then ``<vessel>.toml``, then ``path``."""
-    data = resources.files("gnc.observers") / "data"
-    cfg = tomllib.loads((data / "default.toml").read_text())
+    data = Path(str(resources.files("gnc.observers") / "data"))
+    what = "observer file"
+    cfg = cf.load(data / "default.toml", SCHEMA, what=what)
     vf = data / f"{vessel}.toml"
     if vf.is_file():
-        cfg = _merge(cfg, tomllib.loads(vf.read_text()))
+        cfg = _merge(cfg, cf.load(vf, SCHEMA, what=what))
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise ParameterError(f"observer config file {str(p)!r} does not exist")
-        cfg = _merge(cfg, tomllib.loads(p.read_text()))
+        cfg = _merge(cfg, cf.load(path, SCHEMA, what=what))
     return cfg
 
 
