@@ -350,7 +350,7 @@ class FloatArray(Spec):
                 f"{_where(path)} must be {want}, got {len(value)} entries on axis {axis}"
             )
         items = [self._nested(v, axis + 1, path, want) for v in value]
-        if self.shape is None and items:  # rectangular: every entry alike
+        if items:  # rectangular: every entry alike
             kinds = {isinstance(i, list) and len(i) for i in items}
             if len(kinds) != 1:
                 raise ConfigError(f"{_where(path)} must be a rectangular array of numbers")
