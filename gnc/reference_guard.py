@@ -134,9 +134,13 @@ class ReferenceEnvelope:
         if self.tau_lo is not None:
             lo = tuple(float(v) for v in self.tau_lo)
             hi = tuple(float(v) for v in self.tau_hi)
-            if len(lo) != 3 or len(hi) != 3 or not all(
-                math.isfinite(a) and math.isfinite(b) and a <= 0.0 <= b
-                for a, b in zip(lo, hi, strict=True)
+            if (
+                len(lo) != 3
+                or len(hi) != 3
+                or not all(
+                    math.isfinite(a) and math.isfinite(b) and a <= 0.0 <= b
+                    for a, b in zip(lo, hi, strict=True)
+                )
             ):
                 raise ArgumentError(
                     f"tau_lo <= 0 <= tau_hi must be 3 finite numbers each, got {lo}, {hi}"
