@@ -84,6 +84,7 @@ class GncStackAdapter:
         elif control and command.mode != st.mode:
             st.set_mode(command.mode)
         self._controlling = control
+        gated = getattr(st, "n_gated", 0)
         if control and command.mode == "velocity":
             goal = st.out.x_hat[:3].copy()
             out = st.tick(nu_d=np.asarray(command.nu_ref, dtype=float), nu_d_dot=_ZERO3, pose=pose)
@@ -100,6 +101,13 @@ class GncStackAdapter:
             st.observe(pose, tau_applied=np.zeros(3))
             goal = st.out.x_hat[:3].copy()
             out = st.out
+        # the pose entered the estimate unless the observer's gate rejected it
+        if pose is None or not np.all(np.isfinite(pose)):
+            accepted = False
+        elif control:
+            accepted = bool(getattr(out, "pose_accepted", True))
+        else:
+            accepted = getattr(st, "n_gated", 0) == gated
         commands = {n: _setpoint(c) for n, c in out.commands.items()} if control else None
         f = out.f.copy() if control else np.zeros_like(out.f)
         tau_cmd = out.tau_cmd.copy() if control else np.zeros(3)
@@ -118,6 +126,7 @@ class GncStackAdapter:
             x_hat=out.x_hat.copy(),
             actuator_commands=commands or None,
             extras=extras,
+            pose_accepted=bool(accepted),
         )
 
 

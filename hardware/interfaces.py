@@ -231,6 +231,10 @@ class TickOutput:
         More channels to log every tick under these names (fixed shapes from the first tick),
         e.g. the sim log's ``eta_d``, ``nu_d``, ``goal``, ``leg``, ``alpha``; units from the
         stack's optional ``log_units`` mapping.
+    pose_accepted : bool, optional
+        Whether this tick's pose entered the estimate (False: rejected by the observer's
+        gate). Only accepted poses keep the loop's pose watchdog fresh; None (a stack that
+        does not say): every delivered pose counts as accepted.
     """
 
     tau_cmd: np.ndarray
@@ -239,6 +243,7 @@ class TickOutput:
     x_hat: np.ndarray
     actuator_commands: Mapping[str, ThrusterSetpoint] | None = None
     extras: Mapping[str, object] | None = None
+    pose_accepted: bool | None = None
 
 
 @runtime_checkable

@@ -5,15 +5,20 @@ Tick ``k`` is due at ``t0 + k dt`` on the loop's `hardware.clock.Clock`. Each ti
 
 1. waits for its deadline and records the wake-up jitter (actual - due) [s];
 2. reads the pose source (new samples only; waits up to ``pose_wait_s`` real seconds, which
-   makes a lock-step hardware-in-the-loop run deterministic), the IMU and the command source;
+   makes a lock-step hardware-in-the-loop run deterministic; a stop request ends the wait),
+   the IMU and the command source, each inside the safety net (a source that raises counts
+   as ``INPUT_ERROR``, never a crash);
 3. calls ``stack.tick(t, pose, imu, command)`` (``pose`` None unless a new valid, finite pose
    arrived; ``command.mode`` is ``"safe"`` while in SAFE);
-4. runs the `hardware.watchdog.Watchdog` (stale pose, NaN/inf, missed deadlines, stack
-   error, operator disarm); an ``arm`` command re-arms only if every check passes;
+4. runs the `hardware.watchdog.Watchdog` (stale pose: only poses the stack *accepted*
+   (`TickOutput.pose_accepted`) are fresh; a run of rejected poses; NaN/inf, missed
+   deadlines, stack or input error, operator disarm, a stall); an ``arm`` command re-arms
+   only if every check passes;
 5. armed: set-points from the stack -> `hardware.calibration.Calibration.apply` (the one place
    limits are applied, counted); SAFE: the neutral frame (zero thrust);
-6. writes the pulses to the `ActuatorSink`, calls the hooks (e.g. the DDS bridge), appends
-   one sample to the `gnc.runlog.LogWriter`.
+6. writes the pulses to the `ActuatorSink` through the `hardware.stall_guard.StallGuard`
+   (whose timer thread zeroes the outputs if a tick stalls), calls the hooks (e.g. the DDS
+   bridge), appends one sample to the `gnc.runlog.LogWriter`.
 
 A tick that ends after the next deadline is an overrun; if the loop falls more than a whole
 period behind, the missed ticks are skipped (counted) instead of being run back to back.
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -46,6 +52,7 @@ from hardware.interfaces import (
     PoseSource,
     TickOutput,
 )
+from hardware.stall_guard import StallGuard
 from hardware.watchdog import SafetyReason, Watchdog, WatchdogConfig, all_finite
 
 __all__ = ["HardwareLoop", "LoopConfig", "LoopStats", "TickHook", "TickRecord", "percentiles"]
@@ -62,9 +69,16 @@ class LoopConfig:
     rate_hz : float
         Tick rate, 10-100 Hz typical [Hz].
     stale_pose_s : float
-        A pose older than this [s] trips SAFE.
+        SAFE when the newest pose the stack accepted was received longer ago than this [s].
     max_missed : int
         Consecutive overruns that trip SAFE.
+    max_rejected_poses : int
+        Consecutive poses rejected by the stack's observer (gate) that trip SAFE.
+    stall_timeout_s : float
+        Real seconds without an output frame after an armed one at which the stall guard
+        zeroes the outputs from its own thread; 0 (default): ``1.75 dt + pose_wait_s``.
+    stall_guard : bool
+        Run the stall guard in `HardwareLoop.run`.
     pose_wait_s : float
         Real seconds a tick may wait for a pose packet (0 on the basin; > 0 for lock-step HIL).
     lockstep : bool
@@ -86,10 +100,14 @@ class LoopConfig:
     flush_every: int = 500
     lockstep: bool = False
     modes: tuple[str, ...] = ("safe", "idle", "dp", "velocity", "manual")
+    max_rejected_poses: int = 10
+    stall_timeout_s: float = 0.0
+    stall_guard: bool = True
 
     def __post_init__(self) -> None:
         check_positive("rate_hz", self.rate_hz)
         check_positive("pose_wait_s", self.pose_wait_s, strict=False)
+        check_positive("stall_timeout_s", self.stall_timeout_s, strict=False)
         if not 1.0 <= self.rate_hz <= 1000.0:
             raise ArgumentError(f"rate_hz must be in 1..1000, got {self.rate_hz}")
 
@@ -97,6 +115,11 @@ class LoopConfig:
     def dt(self) -> float:
         """Tick period [s]."""
         return 1.0 / self.rate_hz
+
+    @property
+    def stall_s(self) -> float:
+        """The stall guard's timeout [s] (``stall_timeout_s`` or its automatic value)."""
+        return self.stall_timeout_s or 1.75 * self.dt + self.pose_wait_s
 
 
 @dataclass(frozen=True)
@@ -113,6 +136,7 @@ class TickRecord:
     command: Command
     jitter_s: float
     compute_s: float
+    pose_accepted: bool = False
 
 
 class TickHook(Protocol):
@@ -139,6 +163,10 @@ class LoopStats:
     n_overruns: int = 0
     n_skipped: int = 0
     n_trips: int = 0
+    n_input_errors: int = 0
+    n_stalls: int = 0
+    n_poses_rejected: int = 0
+    ports: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -146,6 +174,10 @@ class LoopStats:
             "n_overruns": self.n_overruns,
             "n_skipped": self.n_skipped,
             "n_trips": self.n_trips,
+            "n_input_errors": self.n_input_errors,
+            "n_stalls": self.n_stalls,
+            "n_poses_rejected": self.n_poses_rejected,
+            "ports": self.ports,
             "jitter_s": percentiles(self.jitter_s),
             "compute_s": percentiles(self.compute_s),
         }
@@ -233,8 +265,15 @@ class HardwareLoop:
         self.command = initial_command or Command()
         self.hooks = tuple(hooks)
         self.watchdog = Watchdog(
-            WatchdogConfig(config.stale_pose_s, config.max_missed), armed=config.arm_on_start
+            WatchdogConfig(config.stale_pose_s, config.max_missed, config.max_rejected_poses),
+            armed=config.arm_on_start,
         )
+        self.guard = StallGuard(
+            actuator_sink, calibration.neutral().pulses_us, timeout_s=config.stall_s
+        )
+        self._stop_event = threading.Event()
+        self._stop_fn: Callable[[], bool] | None = None
+        self._rejected_streak = 0
         self.writer: LogWriter | None = None
         self.k = 0
         self.t0: float | None = None
@@ -264,14 +303,18 @@ class HardwareLoop:
         wall0 = time.perf_counter()
         t = self.k * dt
 
-        pose = self._read_pose(now, t)
+        input_error = 0
+        try:
+            pose = self._read_pose(now, t)
+        except Exception:  # the safety net: a failing source -> SAFE, never a crash
+            log.exception("pose source failed at t=%.3f s", t)
+            pose, input_error = None, SafetyReason.INPUT_ERROR
         pose_finite = True
         pose_in: np.ndarray | None = None
         if pose is not None:
             self.last_pose = pose
             pose_finite = all_finite(pose.eta) or not pose.valid
             if pose.valid and pose_finite:
-                self._last_valid_t = now
                 pose_in = pose.eta3
         imu: ImuSample | None = None
         if self.imu is not None:
@@ -280,10 +323,18 @@ class HardwareLoop:
             except OSError as exc:  # I2C NACK / bus error: that tick has no IMU sample
                 self._imu_errors += 1
                 log.warning("IMU read failed: %s", exc)
+            except Exception:
+                log.exception("IMU source failed at t=%.3f s", t)
+                input_error = SafetyReason.INPUT_ERROR
 
         arm_request = False
+        cmd = None
         if self.commands is not None:
-            cmd = self.commands.read(now)
+            try:
+                cmd = self.commands.read(now)
+            except Exception:
+                log.exception("command source failed at t=%.3f s", t)
+                input_error = SafetyReason.INPUT_ERROR
             if cmd is not None:
                 if cmd.disarm:
                     self.watchdog.trip(SafetyReason.OPERATOR)
@@ -308,6 +359,18 @@ class HardwareLoop:
         except Exception:  # the safety net: any stack failure -> SAFE, never a crash
             log.exception("control stack failed at t=%.3f s", t)
             out, stack_error, finite_out = None, True, True
+        accepted = False
+        if pose_in is not None:  # only a pose the stack accepted is a fresh pose
+            said = None if out is None else getattr(out, "pose_accepted", None)
+            if out is not None and (said is None or said):
+                accepted = True
+                self._last_valid_t = now
+                self._rejected_streak = 0
+            else:
+                self._rejected_streak += 1
+                self.stats.n_poses_rejected += 1
+        if input_error:
+            self.stats.n_input_errors += 1
         finite = (
             pose_finite
             and (imu is None or all_finite(imu.euler, imu.gyro, imu.accel))
@@ -319,6 +382,8 @@ class HardwareLoop:
             finite=finite,
             overrun=self._overrun,
             stack_error=stack_error,
+            rejected_streak=self._rejected_streak,
+            extra=input_error | (SafetyReason.STALL if self.guard.consume() else 0),
         )
         if arm_request and not self.watchdog.rearm():
             log.warning("re-arm refused: %s", SafetyReason.describe(mask))
@@ -327,7 +392,12 @@ class HardwareLoop:
             frame = self.cal.apply(setpoints)
         else:
             frame = self.cal.neutral()
-        self.sink.write(t, frame.pulses_us, armed=self.watchdog.armed)
+        if not self.guard.write(t, frame.pulses_us, armed=self.watchdog.armed):
+            # the guard declared this tick stalled while it ran: its frame was not sent
+            self.guard.consume()
+            self.watchdog.trip(SafetyReason.STALL)
+            mask |= SafetyReason.STALL
+            frame = self.cal.neutral()
 
         record = TickRecord(
             k=self.k,
@@ -340,6 +410,7 @@ class HardwareLoop:
             command=self.command,
             jitter_s=jitter,
             compute_s=0.0,
+            pose_accepted=accepted,
         )
         for hook in self.hooks:
             hook.on_tick(record)
@@ -355,17 +426,26 @@ class HardwareLoop:
         self.k += 1
         return record
 
+    def request_stop(self) -> None:
+        """Ask `run` to stop after the current tick (safe from a signal handler or another
+        thread); a tick waiting for a pose stops waiting within 50 ms."""
+        self._stop_event.set()
+
+    def _stopping(self) -> bool:
+        return self._stop_event.is_set() or (self._stop_fn is not None and self._stop_fn())
+
     def _read_pose(self, now: float, t: float) -> PoseSample | None:
         wait = self.config.pose_wait_s
-        if not self.config.lockstep:
-            return self.pose_source.read(now, timeout=wait)
+        if wait <= 0.0:
+            return self.pose_source.read(now, timeout=0.0)
         half = 0.5 * self.config.dt
         deadline = time.monotonic() + wait
-        while True:
-            pose = self.pose_source.read(now, timeout=max(0.0, deadline - time.monotonic()))
-            if pose is not None and pose.t_source > t - half:
+        while True:  # wait in slices, so that a stop request ends a long wait
+            left = deadline - time.monotonic()
+            pose = self.pose_source.read(now, timeout=max(0.0, min(left, 0.05)))
+            if pose is not None and (not self.config.lockstep or pose.t_source > t - half):
                 return pose
-            if time.monotonic() >= deadline:
+            if time.monotonic() >= deadline or self._stopping():
                 return None
 
     # -- logging ----------------------------------------------------------------------------
@@ -382,6 +462,7 @@ class HardwareLoop:
             "mode_id": ((), "index into meta.modes", "int8"),
             "pose": ((6,), "m, m, m, rad, rad, rad (NED)"),
             "pose_new": ((), "-", "bool"),
+            "pose_accepted": ((), "- (a new pose the stack accepted)", "bool"),
             "pose_age_s": ((), "s"),
             "imu_gyro": ((3,), "rad/s (body)"),
             "imu_euler": ((3,), "rad"),
@@ -448,6 +529,7 @@ class HardwareLoop:
             mode_id=self.config.modes.index(mode) if mode in self.config.modes else -1,
             pose=pose.eta if pose is not None else np.full(6, np.nan),
             pose_new=r.pose is not None,
+            pose_accepted=r.pose_accepted,
             pose_age_s=math.nan if self._last_valid_t is None else now - self._last_valid_t,
             imu_gyro=imu.gyro if imu is not None else nan3,
             imu_euler=imu.euler if imu is not None else nan3,
@@ -472,18 +554,24 @@ class HardwareLoop:
         duration_s: float | None = None,
         stop: Callable[[], bool] | None = None,
     ) -> LoopStats:
-        """Tick until ``n_ticks`` ticks, ``duration_s`` of loop time, or ``stop()`` is true;
-        then send the neutral frame, close the log and return the statistics."""
+        """Tick until ``n_ticks`` ticks, ``duration_s`` of loop time, or ``stop()`` is true
+        (or `request_stop` was called); then send the neutral frame, close the log and return
+        the statistics. The stall guard's thread runs meanwhile (``config.stall_guard``)."""
+        self._stop_fn = stop
+        if self.config.stall_guard:
+            self.guard.start()
         try:
             while True:
                 if n_ticks is not None and self.stats.n_ticks >= n_ticks:
                     break
                 if duration_s is not None and self.k * self.config.dt >= duration_s:
                     break
-                if stop is not None and stop():
+                if self._stopping():
                     break
                 self.step()
         finally:
+            self.guard.stop()
+            self._stop_fn = None
             self.shutdown()
         return self.stats
 
@@ -491,10 +579,16 @@ class HardwareLoop:
         """Neutral outputs, flush and close the log (idempotent)."""
         try:
             t = self.k * self.config.dt
-            self.sink.write(t, self.cal.neutral().pulses_us, armed=False)
+            with self.guard.lock:
+                self.sink.write(t, self.cal.neutral().pulses_us, armed=False)
         finally:
             if self.writer is not None:
                 self.writer.close()
             self.stats.jitter_s = self._jitter.array()
             self.stats.compute_s = self._compute.array()
             self.stats.n_trips = self.watchdog.n_trips
+            self.stats.n_stalls = self.guard.n_stalls
+            for src in (self.pose_source, self.commands):
+                port = getattr(src, "stats", None)
+                if port is not None and hasattr(port, "summary"):
+                    self.stats.ports[port.port] = port.summary()

@@ -2,12 +2,17 @@
 
 Checked every tick; any of
 
-- ``NO_POSE``: no valid pose received yet, or the newest one is older than ``stale_pose_s``,
+- ``NO_POSE``: no pose accepted by the observer yet, or the newest accepted one was received
+  more than ``stale_pose_s`` ago (poses rejected by the observer's gate do not count as fresh),
+- ``POSE_REJECTED``: ``max_rejected_poses`` consecutive poses rejected by the observer,
 - ``NON_FINITE``: NaN or inf in the pose, the IMU sample or the stack's outputs,
 - ``DEADLINES``: ``max_missed`` consecutive ticks overran their deadline,
 - ``STACK_ERROR``: the control stack raised,
 - ``OPERATOR``: the operator disarmed,
 - ``NOT_ARMED``: never armed since start,
+- ``INPUT_ERROR``: reading the pose, IMU or command source raised,
+- ``STALL``: a tick stalled and the outputs were zeroed from outside it
+  (`hardware.stall_guard.StallGuard`),
 
 latches SAFE: the loop sends zero thrust (ESC neutral) from that tick on, and the stack sees
 ``mode == "safe"``. Leaving SAFE needs an explicit `Watchdog.rearm` (an ``arm`` command),
@@ -35,6 +40,9 @@ class SafetyReason:
     STACK_ERROR = 8
     OPERATOR = 16
     NOT_ARMED = 32
+    INPUT_ERROR = 64
+    POSE_REJECTED = 128
+    STALL = 256
 
     NAMES: ClassVar[dict[int, str]] = {
         1: "no_pose",
@@ -43,6 +51,9 @@ class SafetyReason:
         8: "stack_error",
         16: "operator",
         32: "not_armed",
+        64: "input_error",
+        128: "pose_rejected",
+        256: "stall",
     }
 
     @classmethod
@@ -54,14 +65,18 @@ class SafetyReason:
 
 @dataclass(frozen=True)
 class WatchdogConfig:
-    """Thresholds: ``stale_pose_s`` [s] pose age limit, ``max_missed`` consecutive overruns."""
+    """Thresholds: ``stale_pose_s`` [s] age limit of the newest accepted pose,
+    ``max_missed`` consecutive overruns, ``max_rejected_poses`` consecutive poses rejected by
+    the observer."""
 
     stale_pose_s: float = 0.1
     max_missed: int = 5
+    max_rejected_poses: int = 10
 
     def __post_init__(self) -> None:
         check_positive("stale_pose_s", self.stale_pose_s)
         check_positive("max_missed", self.max_missed)
+        check_positive("max_rejected_poses", self.max_rejected_poses)
 
 
 class Watchdog:
@@ -88,8 +103,14 @@ class Watchdog:
         finite: bool,
         overrun: bool,
         stack_error: bool = False,
+        rejected_streak: int = 0,
+        extra: int = 0,
     ) -> int:
-        """Evaluate this tick's conditions; returns the violated mask (0 if all fine)."""
+        """Evaluate this tick's conditions; returns the violated mask (0 if all fine).
+
+        ``pose_t_rx`` is the receive time of the newest *accepted* pose, ``rejected_streak``
+        the number of consecutive poses the observer rejected, ``extra`` further reasons
+        found by the caller (e.g. ``INPUT_ERROR``)."""
         self.missed_streak = self.missed_streak + 1 if overrun else 0
         mask = 0
         if pose_t_rx is None or now - pose_t_rx > self.config.stale_pose_s:
@@ -100,6 +121,9 @@ class Watchdog:
             mask |= SafetyReason.DEADLINES
         if stack_error:
             mask |= SafetyReason.STACK_ERROR
+        if rejected_streak >= self.config.max_rejected_poses:
+            mask |= SafetyReason.POSE_REJECTED
+        mask |= int(extra)
         self.current = mask
         if mask:
             self.trip(mask)
