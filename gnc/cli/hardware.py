@@ -2,15 +2,19 @@
 
 ``gnc hardware run --vessel voyager --config hardware/configs/voyager.toml`` runs the loop
 (pose source, command source, stack, PCA9685 or network sink, run log) until SIGINT/SIGTERM
-or ``--duration``; ``gnc hardware virtual-vessel --vessel voyager --config FILE`` runs the
-plant of the compiled bundle behind the same network protocols. ``--set section.key=VALUE``
-(TOML value) overrides single settings, e.g. ``--set loop.pose_wait_s=0.5``.
+(which also ends a tick's wait for a pose) or ``--duration``; ``gnc hardware virtual-vessel
+--vessel voyager --config FILE`` runs the plant of the compiled bundle behind the same network
+protocols; ``gnc hardware command --arm --mode dp --eta-ref 1,0.5,0`` sends one operator
+command (signed when ``--key-env`` names a variable holding the shared key).
+``--set section.key=VALUE`` (TOML value) overrides single settings, e.g.
+``--set loop.pose_wait_s=0.5``.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import ipaddress
 import logging
 import signal
 import time
@@ -83,6 +87,35 @@ def _stop_flag() -> list[bool]:
     return flag
 
 
+def _check_exposure(cfg) -> None:
+    """Warn about a port bound beyond the loopback without a sender allow-list (or key)."""
+    from hardware.netproto import parse_address
+
+    for sec, keyed in (("pose", False), ("commands", True)):
+        host = parse_address(cfg[sec]["bind"])[0]
+        try:
+            local = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            local = host == "localhost"
+        open_to_all = not cfg[sec]["allow"]
+        if keyed:
+            open_to_all = open_to_all and not (cfg[sec]["hmac_key"] or cfg[sec]["hmac_key_env"])
+        if not local and open_to_all:
+            log.warning(
+                "[%s] bind %s accepts datagrams from any host: set %s.allow%s",
+                sec, cfg[sec]["bind"], sec, " or a key" if keyed else "",
+            )  # fmt: skip
+
+
+def _reference(name: str, text: str | None, ref: str, envelope) -> np.ndarray:
+    from gnc.cli.simulate import parse_floats
+
+    value = parse_floats(name, text, 3) if text else np.zeros(3)
+    if envelope.violation(ref, value) is not None:
+        raise ArgumentError(f"{name} {text} lies outside the [commands] set-point envelope")
+    return value
+
+
 def _make_stack(args: argparse.Namespace, specs, dt: float, rt=None):
     if args.stack == "fake":
         from hardware.fake import FakeStack
@@ -124,10 +157,15 @@ def _log_dir(base: str, explicit: str | None, kind: str, vessel: str) -> Path:
 
 def _run(args: argparse.Namespace) -> int:
     from hardware.clock import MonotonicClock, SteppedClock, set_realtime_priority
-    from hardware.config import build_actuator_sink, build_calibration, build_imu, build_pose_source
+    from hardware.config import (
+        build_actuator_sink,
+        build_calibration,
+        build_command_source,
+        build_imu,
+        build_pose_source,
+    )
     from hardware.interfaces import Command
     from hardware.loop import HardwareLoop
-    from hardware.netproto import UdpCommandSource
 
     cfg = _load(args)
     lc = cfg.loop
@@ -150,17 +188,18 @@ def _run(args: argparse.Namespace) -> int:
                 publish_every=int(cfg["dds"]["publish_every"]),
             )
         )
-    from gnc.cli.simulate import parse_floats
-
-    eta_ref = parse_floats("--eta-ref", args.eta_ref, 3) if args.eta_ref else np.zeros(3)
-    nu_ref = parse_floats("--nu-ref", args.nu_ref, 3) if args.nu_ref else np.zeros(3)
+    eta_ref = _reference("--eta-ref", args.eta_ref, "eta_r", cfg.envelope)
+    nu_ref = _reference("--nu-ref", args.nu_ref, "nu_d", cfg.envelope)
+    if args.mode not in lc.modes:
+        raise ArgumentError(f"--mode must be one of {', '.join(lc.modes)}, got {args.mode!r}")
     initial = Command(mode=args.mode, eta_ref=eta_ref, nu_ref=nu_ref)
+    _check_exposure(cfg)
     with contextlib.ExitStack() as opened:  # closes what was opened if a later part fails
         sink = build_actuator_sink(cfg)
         opened.callback(sink.close)
         pose_source = build_pose_source(cfg)
         opened.callback(pose_source.close)
-        commands = UdpCommandSource(cfg["commands"]["bind"], initial=initial)
+        commands = build_command_source(cfg, initial=initial)
         opened.callback(commands.close)
         imu = build_imu(cfg)
         loop = HardwareLoop(
@@ -189,9 +228,44 @@ def _run(args: argparse.Namespace) -> int:
         print(
             f"ticks {s['n_ticks']}, overruns {s['n_overruns']}, skipped {s['n_skipped']}, "
             f"trips {s['n_trips']}, jitter p99 {s['jitter_s']['p99'] * 1e3:.3f} ms, "
-            f"compute p99 {s['compute_s']['p99'] * 1e3:.3f} ms"
+            f"compute p99 {s['compute_s']['p99'] * 1e3:.3f} ms, stalls {s['n_stalls']}, "
+            f"input errors {s['n_input_errors']}, rejected poses {s['n_poses_rejected']}"
         )
+        for port, p in s["ports"].items():
+            print(f"{port} port: {p['datagrams']} datagrams, {p['valid']} valid, dropped "
+                  f"{p['dropped'] or 0}")  # fmt: skip
         return 0
+
+
+def _command(args: argparse.Namespace) -> int:
+    from hardware.netproto import UdpCommandSender
+    from hardware.portguard import command_key
+
+    fields: dict[str, Any] = {}
+    if args.mode:
+        fields["mode"] = args.mode
+    from gnc.cli.simulate import parse_floats
+
+    if args.eta_ref:
+        fields["eta_ref"] = parse_floats("--eta-ref", args.eta_ref, 3)
+    if args.nu_ref:
+        fields["nu_ref"] = parse_floats("--nu-ref", args.nu_ref, 3)
+    if args.arm and args.disarm:
+        raise ArgumentError("--arm and --disarm exclude each other")
+    if args.arm:
+        fields["arm"] = True
+    if args.disarm:
+        fields["disarm"] = True
+    key = command_key("", args.key_env) if args.key_env else None
+    sender = UdpCommandSender(args.to, key=key)
+    try:
+        data = sender.send(**fields)
+    except OSError as exc:
+        raise ArgumentError(f"cannot send to {args.to}: {exc.strerror or exc}") from None
+    finally:
+        sender.close()
+    print(data.decode(errors="replace").splitlines()[0])
+    return 0
 
 
 def _plant_function(vessel: str, dt: float, kind: str):
@@ -252,7 +326,7 @@ def _virtual_vessel(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``gnc hardware {run, virtual-vessel}``."""
+    """Add ``gnc hardware {run, command, virtual-vessel}``."""
     p = subparsers.add_parser("hardware", help="hardware loop, virtual vessel (HIL)")
     sub = p.add_subparsers(dest="hardware_command", required=True, metavar="ACTION")
 
@@ -280,6 +354,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
     r.set_defaults(func=_run)
+
+    c = sub.add_parser("command", help="send one operator command to the loop")
+    c.add_argument("--to", default="127.0.0.1:25002", help="the loop's command port host:port")
+    c.add_argument("--mode", default=None, help="controller mode (dp, velocity, idle)")
+    c.add_argument("--eta-ref", default=None, help="set-point x,y,psi [m, m, rad]")
+    c.add_argument("--nu-ref", default=None, help="body velocity u,v,r [m/s, rad/s]")
+    c.add_argument("--arm", action="store_true", help="request leaving SAFE")
+    c.add_argument("--disarm", action="store_true", help="force SAFE")
+    c.add_argument("--key-env", default=None,
+                   help="environment variable holding the shared HMAC key")  # fmt: skip
+    c.set_defaults(func=_command)
 
     v = sub.add_parser("virtual-vessel", help="plant behind the network protocols (HIL)")
     common(v)
