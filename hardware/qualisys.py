@@ -37,6 +37,7 @@ import numpy as np
 from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError
 from hardware.interfaces import PoseSample
+from hardware.portguard import PortStats
 
 __all__ = [
     "COMPONENT_6DEULER",
@@ -200,6 +201,7 @@ class QualisysPoseSource:
         self.reader = PacketReader()
         self.z_up = z_up
         self.n_frames = 0
+        self.stats = PortStats("qualisys")  # data packets: valid or dropped by reason
         self._pending: list[tuple[int, bytes]] = []
         self._expect(PACKET_COMMAND, connect_timeout)  # greeting
         self._command(f"Version {version}")
@@ -246,13 +248,23 @@ class QualisysPoseSource:
             if not data:
                 log.warning("QTM closed the connection")
                 break
-            packets += self.reader.feed(data)
+            try:
+                packets += self.reader.feed(data)
+            except ArgumentError as exc:  # stream out of step: drop the buffer, resync
+                self.stats.drop("size", str(exc))
+                self.reader = PacketReader()
         newest: PoseSample | None = None
         for kind, payload in packets:
             if kind == PACKET_DATA:
-                comp = parse_data_packet(payload)
-                if comp is None or self.body_index >= comp.bodies.shape[0]:
+                try:
+                    comp = parse_data_packet(payload)
+                except ArgumentError as exc:
+                    self.stats.drop("size", str(exc))
                     continue
+                if comp is None or self.body_index >= comp.bodies.shape[0]:
+                    self.stats.drop("body", "no 6DEuler entry for the body")
+                    continue
+                self.stats.valid()
                 raw = comp.bodies[self.body_index]
                 valid = bool(np.all(np.isfinite(raw)))
                 self.n_frames += 1
