@@ -164,6 +164,7 @@ def test_refuses_edited_manifest_and_other_architecture(lib_copy) -> None:
         runtime.load(d)
     m["arch"] = m["hash_inputs"]["arch"] = "riscv64"  # consistent manifest, other architecture
     m["hash"] = runtime.composite_hash(m["hash_inputs"])
+    m.pop("signature")  # as if built and signed on another machine
     (d / "manifest.json").write_text(json.dumps(m), encoding="utf-8")
     with pytest.raises(
         CodegenError, match=rf"built for riscv64 .*this machine is {runtime.machine()}"

@@ -29,9 +29,17 @@ from typing import Literal
 import casadi as ca
 
 import gnc
+from gnc import cachetrust
 from gnc.codegen.bundle import Bundle, describe_function
 from gnc.errors import ArgumentError, CodegenError, check_choice
-from gnc.runtime import MANIFEST_FORMAT, MANIFEST_NAME, composite_hash, file_sha256, machine
+from gnc.runtime import (
+    MANIFEST_FORMAT,
+    MANIFEST_NAME,
+    composite_hash,
+    default_cache_dir,
+    file_sha256,
+    machine,
+)
 
 __all__ = ["TARGETS", "BuiltLibrary", "Toolchain", "build", "default_cache_dir", "toolchain"]
 
@@ -89,12 +97,6 @@ def toolchain(target: str) -> Toolchain:
         )
     version, triple = _compiler_version(cc)
     return Toolchain(target=target, cc=cc, flags=flags, arch=arch, version=version, triple=triple)
-
-
-def default_cache_dir() -> Path:
-    """``$GNC_CACHE_DIR`` if set, else ``~/.cache/gnc``."""
-    env = os.environ.get("GNC_CACHE_DIR")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "gnc"
 
 
 @dataclass(frozen=True)
@@ -172,19 +174,44 @@ def _needs_mem(source: str, name: str, symbols: list[str]) -> bool:
     return trivial is None
 
 
-def _valid_entry(directory: Path, h: str) -> dict | None:
+def _entry_problem(directory: Path, h: str, source_sha256: str | None = None) -> str | None:
+    """Why the cache entry ``directory`` is not a trustworthy build of hash ``h`` (or None).
+
+    Checks, without opening the library: ownership and permissions, the manifest's hash, the
+    digests of its meta, functions and parameters against its hash inputs, the library's
+    SHA-256, this user's signature over the manifest, and (when given) the cached C source
+    against the source just generated from the bundle.
+    """
     try:
+        for p, what in ((directory, "cache entry"), (directory / MANIFEST_NAME, "manifest")):
+            cachetrust.check_private(p, what)
         manifest = json.loads((directory / MANIFEST_NAME).read_text(encoding="utf-8"))
         lib = directory / manifest["library"]
-        if (
-            manifest.get("hash") == h
-            and lib.is_file()
-            and file_sha256(lib) == manifest["library_sha256"]
-        ):
-            return manifest
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+        cachetrust.check_private(lib, "library")
+        hash_inputs = manifest["hash_inputs"]
+        if manifest.get("hash") != h or composite_hash(hash_inputs) != h:
+            return "hash mismatch"
+        for key, value in cachetrust.manifest_digests(manifest).items():
+            if hash_inputs.get(key) != value:
+                return f"manifest {key.removesuffix('_sha256')} edited"
+        if file_sha256(lib) != manifest["library_sha256"]:
+            return "library checksum mismatch"
+        src = directory / manifest["source"]
+        if source_sha256 is not None and file_sha256(src) != source_sha256:
+            return "cached C source differs from the bundle's"
+        if cachetrust.verify_signature(manifest) != "valid":
+            return "not signed by this user"
+    except CodegenError as exc:
+        return str(exc)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return f"unreadable ({type(exc).__name__})"
     return None
+
+
+def _valid_entry(directory: Path, h: str, source_sha256: str | None = None) -> dict | None:
+    if _entry_problem(directory, h, source_sha256) is not None:
+        return None
+    return json.loads((directory / MANIFEST_NAME).read_text(encoding="utf-8"))
 
 
 def _compile(tc: Toolchain, src: Path, out: Path) -> None:
@@ -225,7 +252,13 @@ def build(
         raise ArgumentError(f"bundle must be a gnc.codegen.Bundle, got {type(bundle).__name__}")
     tc = toolchain(target)
     root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
+    try:
+        root.mkdir(parents=True, exist_ok=True, mode=0o755)
+    except OSError as exc:
+        raise CodegenError(
+            f"cannot create the cache folder {root}: {exc.strerror or exc}"
+        ) from None
+    cachetrust.check_private(root, "cache folder")
     t0 = time.perf_counter()
     prefix = f"gnc_{bundle.name}"
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{bundle.name}-", dir=root))
@@ -240,12 +273,28 @@ def build(
         source = c_path.read_text(encoding="utf-8")
         header = h_path.read_text(encoding="utf-8")
         fingerprint = bundle.params.fingerprint() if bundle.params is not None else None
+        entries = []
+        for f in funcs:
+            entry = describe_function(f)
+            symbols = _symbols(header, f.name())
+            entry["work"] = _work_sizes(source, f.name())
+            entry["symbols"] = symbols
+            entry["needs_mem"] = _needs_mem(source, f.name(), symbols)
+            entries.append(entry)
+        meta = dict(bundle.meta)
+        params_entry = (
+            None
+            if fingerprint is None
+            else {"name": bundle.params.name, "fingerprint": fingerprint}  # type: ignore[union-attr]
+        )
+        digests = cachetrust.manifest_digests(
+            {"meta": meta, "functions": entries, "params": params_entry}
+        )
         hash_inputs = {
             "bundle": bundle.name,
             "source_sha256": _sha_text(source),
             "header_sha256": _sha_text(header),
-            "params_sha256": None if fingerprint is None else _sha_text(_canonical(fingerprint)),
-            "meta_sha256": _sha_text(_canonical(bundle.meta)),
+            **digests,
             "casadi_version": ca.__version__,
             "gnc_version": gnc.__version__,
             "compiler": tc.cc,
@@ -258,20 +307,15 @@ def build(
         }
         h = composite_hash(hash_inputs)
         final = root / f"{bundle.name}-{h[:16]}"
-        cached = _valid_entry(final, h)
-        if cached is not None:
+        problem = _entry_problem(final, h, hash_inputs["source_sha256"])
+        if problem is None:
+            cached = json.loads((final / MANIFEST_NAME).read_text(encoding="utf-8"))
             _log.info("cache hit %s (%.3f s)", final, time.perf_counter() - t0)
             return BuiltLibrary(final / cached["library"], final, cached, h)
+        if final.exists():
+            _log.warning("refusing cache entry %s (%s); rebuilding it", final, problem)
         lib_name = f"lib{prefix}.so"
         _compile(tc, c_path, tmp / lib_name)
-        entries = []
-        for f in funcs:
-            entry = describe_function(f)
-            symbols = _symbols(header, f.name())
-            entry["work"] = _work_sizes(source, f.name())
-            entry["symbols"] = symbols
-            entry["needs_mem"] = _needs_mem(source, f.name(), symbols)
-            entries.append(entry)
         manifest = {
             "format": MANIFEST_FORMAT[0],
             "format_version": MANIFEST_FORMAT[1],
@@ -294,21 +338,21 @@ def build(
                 "compiler": f"{tc.cc} {tc.version}",
             },
             "flags": list(tc.flags),
-            "params": None
-            if fingerprint is None
-            else {"name": bundle.params.name, "fingerprint": fingerprint},
-            "meta": bundle.meta,
+            "params": params_entry,
+            "meta": meta,
             "functions": entries,
         }
+        manifest["signature"] = cachetrust.sign_manifest(manifest)
         from gnc.codegen.driver import driver_source  # local: driver imports this module
 
         (tmp / f"{prefix}_driver.c").write_text(driver_source(manifest), encoding="utf-8")
         (tmp / MANIFEST_NAME).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
         _install(tmp, final, h)
         tmp = None  # type: ignore[assignment]
-        manifest = _valid_entry(final, h)
-        if manifest is None:
-            raise CodegenError(f"cache entry {final} is invalid right after the build")
+        problem = _entry_problem(final, h, hash_inputs["source_sha256"])
+        if problem is not None:
+            raise CodegenError(f"cache entry {final} is invalid right after the build: {problem}")
+        manifest = json.loads((final / MANIFEST_NAME).read_text(encoding="utf-8"))
         _log.info("built %s in %.2f s", final / lib_name, time.perf_counter() - t0)
         return BuiltLibrary(final / lib_name, final, manifest, h)
     finally:
