@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 _ndarray = np.ndarray
+_get_ident = threading.get_ident
 
 
 class Port:
@@ -394,7 +395,9 @@ class CompiledFunction:
         self._fn = fn
         self._closed = False
         self._threads = threads
-        self._lock = threading.RLock()
+        self._exclusive = threads == "exclusive"
+        self._lock = threading.Lock()  # guards the owner's workspace (C call and buffers)
+        self._ws_lock = threading.Lock()  # guards the creation of private workspaces
         self._owner = threading.get_ident()
         self._ws = self._new_workspace()
         self._private: dict[int, _Workspace] = {}
@@ -424,14 +427,14 @@ class CompiledFunction:
         tid = threading.get_ident()
         if tid == self._owner:
             return self._ws
-        if self._threads == "exclusive":
+        if self._exclusive:
             raise ConcurrencyError(
                 f"{self.name} belongs to thread {self._owner}, called from thread {tid}; "
                 "load with threads='shared', give each thread its own runtime, or bind_thread()"
             )
         ws = self._private.get(tid)
         if ws is None:
-            with self._lock:
+            with self._ws_lock:
                 ws = self._private.get(tid)
                 if ws is None:
                     ws = self._private[tid] = self._new_workspace()
@@ -457,10 +460,13 @@ class CompiledFunction:
 
     def __call__(self, /, **inputs: object) -> Mapping[str, np.ndarray]:
         """Evaluate with every input by name; return the output mapping (reused buffers)."""
-        ws = self._workspace()
+        ws = self._ws if _get_ident() == self._owner else self._workspace()
         if len(inputs) != ws.n_in:
             check_inputs(self.name, self.input_names, inputs)
-        with self._lock if ws is self._ws else _NO_LOCK:
+        lock = self._lock if ws is self._ws else None
+        if lock is not None:
+            lock.acquire()
+        try:
             try:
                 for name, port, buf, shape in ws.items:
                     value = inputs[name]
@@ -472,35 +478,55 @@ class CompiledFunction:
                 check_inputs(self.name, self.input_names, inputs)
                 raise
             return self._run(ws)
+        finally:
+            if lock is not None:
+                lock.release()
 
     def call(self, *args: object) -> Mapping[str, np.ndarray]:
         """Positional fast path: inputs in port order (``input_names``); same result."""
-        ws = self._workspace()
+        ws = self._ws if _get_ident() == self._owner else self._workspace()
         if len(args) != ws.n_in:
             raise ArgumentError(
                 f"{self.name} takes {ws.n_in} inputs ({', '.join(self.input_names)}), "
                 f"got {len(args)}"
             )
-        with self._lock if ws is self._ws else _NO_LOCK:
+        lock = self._lock if ws is self._ws else None
+        if lock is not None:
+            lock.acquire()
+        try:
             for (_, port, buf, shape), value in zip(ws.items, args, strict=True):
                 if type(value) is _ndarray and value.shape == shape:
                     buf[...] = value  # faster than np.copyto for small arrays
                 else:
                     port.set(value, self.name)
             return self._run(ws)
+        finally:
+            if lock is not None:
+                lock.release()
 
     def evaluate(self) -> Mapping[str, np.ndarray]:
         """Evaluate on the current contents of the `inputs` buffers (write them in place).
 
         Holds the function's lock (``shared``) or refuses a foreign thread (``exclusive``).
         """
-        if self._threads == "exclusive" and threading.get_ident() != self._owner:
+        if self._exclusive and _get_ident() != self._owner:
             self._workspace()  # raises ConcurrencyError
-        with self._lock:
-            return self._run(self._ws)
+        lock = self._lock
+        lock.acquire()
+        try:
+            ws = self._ws
+            for port in ws.pack:  # dense vectors are views of their buffers: nothing to pack
+                port.pack()
+            if self._fn(*ws.cargs) != 0:
+                self._fail()
+            for port in ws.unpack:
+                port.unpack()
+            return ws.outputs
+        finally:
+            lock.release()
 
     def _run(self, ws: _Workspace) -> Mapping[str, np.ndarray]:
-        """The one place where inputs are packed, the C function runs and outputs are unpacked."""
+        """Pack the inputs, run the C function, unpack the outputs (the caller holds the lock)."""
         for port in ws.pack:  # dense vectors are views of their buffers: nothing to pack
             port.pack()
         if self._fn(*ws.cargs) != 0:
@@ -534,16 +560,3 @@ class CompiledFunction:
         ins = ", ".join(f"{k}{_fmt(v)}" for k, v in self.info.inputs.items())
         outs = ", ".join(f"{k}{_fmt(v)}" for k, v in self.info.outputs.items())
         return f"<compiled {self.name}({ins}) -> {outs}>"
-
-
-class _NoLock:
-    __slots__ = ()
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-
-_NO_LOCK = _NoLock()
