@@ -256,9 +256,10 @@ class ControlStack:
         self._ref["eta_r"][:] = eta0
         self._ref["nu_d"][:] = nu0
         obs = self._obs
-        if self.observer_kind == "ekf":
+        if self.observer_kind == "ekf":  # [x_hat; vec(P); rejection count] (gnc.tick)
             obs[:6] = x0
-            obs[6:] = self._P0.ravel(order="F")
+            obs[6:42] = self._P0.ravel(order="F")
+            obs[42] = 0.0
         elif self.observer_kind == "passive":
             obs[6:9] = eta0
             obs[9:12] = nu0
@@ -398,25 +399,43 @@ class ControlStack:
         pose, valid = self._pose_input(pose)
         tau = self._zero3 if tau_applied is None else check_shape("tau_applied", tau_applied, (3,))
         rt, e = self._rt, self._ekf_meta
+        has_pose = valid is self._valid
+        accepted = has_pose
         if self.observer_kind == "ekf":
+            # the tick's sequence (gnc.tick._Observer): recovering pose gate, then prediction
             x = self._obs[:6].copy()
-            P = self._obs[6:].reshape(6, 6, order="F").copy()
-            if valid is self._valid:
+            P = self._obs[6:42].reshape(6, 6, order="F").copy()
+            if has_pose:
                 gate = np.inf if e["gate"] is None else float(e["gate"])
-                r = rt[f"{self.prefix}_ekf_update_pose"].call(x, P, pose, e["R_pose"], gate)
-                if r["accepted"] > 0.5:
-                    x[:], P[:] = r["x_next"], r["P_next"]
-                else:
+                r = rt[f"{self.prefix}_ekf_update_pose_recover"].call(
+                    x, P, self._obs[42:43], pose, e["R_pose"], gate
+                )
+                x[:], P[:] = r["x_next"], r["P_next"]
+                self._obs[42:43] = r["c_next"]
+                accepted = bool(r["accepted"] > 0.5)
+                if not accepted:
                     self.n_gated += 1
             self.out.x_hat[:] = x
             r = rt[f"{self.prefix}_ekf_predict"].call(x, P, tau, np.zeros(2), e["Q"])
             self._obs[:6] = r["x_next"]
-            self._obs[6:] = np.asarray(r["P_next"]).ravel(order="F")
+            self._obs[6:42] = np.asarray(r["P_next"]).ravel(order="F")
         elif self.observer_kind == "passive":
             r = rt[f"{self.prefix}_passive_observer"].call(self._obs, pose, tau, valid)
             self._obs[:] = r["x_next"]
             self.out.x_hat[:3] = r["eta_hat"]
             self.out.x_hat[3:] = r["nu_hat"]
-        elif valid is self._valid:
+        elif has_pose:
             self.out.x_hat[:3] = pose
+        self.out.pose_accepted = accepted
         return self.out.x_hat
+
+    @property
+    def rejected_streak(self) -> int:
+        """Consecutive valid poses the EKF's gate has rejected (0 for the other observers).
+
+        The count of the recovering gate (`gnc.observers.ekf`), kept in the observer state:
+        it returns to 0 at an accepted pose or at a re-initialisation from the measurement.
+        """
+        if self.observer_kind != "ekf":
+            return 0
+        return int(self._obs[42])

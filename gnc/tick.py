@@ -16,9 +16,10 @@ controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> mul
 
 The output ``nu_ref`` is the active mode's body-velocity reference (DP: ``R(psi_d)^T
 eta_d_dot``; velocity: the input ``nu_d``; manual: zero); ``tau_cmd`` the multiplexer's load.
-``obs`` is the observer state: EKF ``[x_hat (6); vec(P) (36, column-major)]``, passive
-observer (15), truth: empty (``x_true`` (6) is used instead). Order within a tick: pose update
-(if ``pose_valid``; gated), estimate, controllers, multiplexer, dynamic allocation, EKF
+``obs`` is the observer state: EKF ``[x_hat (6); vec(P) (36, column-major); c (1)]`` (``c``:
+consecutive rejected poses), passive observer (15), truth: empty (``x_true`` (6) is used
+instead). Order within a tick: pose update (if ``pose_valid``; the recovering NIS gate of
+`gnc.observers.ekf`), estimate, controllers, multiplexer, dynamic allocation, EKF
 prediction with the achieved load ``tau_ach`` (for the next tick).
 
 Simulation period (the harness, `sim.loop`): ``<tick name>_period_<n>dof`` runs one control
@@ -51,8 +52,10 @@ __all__ = [
     "tick_layout",
 ]
 
-#: Length of the ``obs`` port per observer.
-OBSERVER_STATE_SIZE = {"ekf": 42, "passive": 15, "truth": 0}
+#: Length of the ``obs`` port per observer. EKF: ``[x_hat (6); vec(P) (36, column-major);
+#: c (1)]``, ``c`` the count of consecutive rejected poses of the recovering gate
+#: (`gnc.observers.ekf`, ``update_pose_recover``).
+OBSERVER_STATE_SIZE = {"ekf": 43, "passive": 15, "truth": 0}
 
 #: Tick inputs fed by the loop every period (not state, not reference).
 _LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
@@ -91,13 +94,18 @@ class _Observer:
         if self.kind == "ekf":
             x_e = self.obs[0:6]
             P_e = ca.reshape(self.obs[6:42], 6, 6)
-            upd = self.f[f"{self.prefix}_ekf_update_pose"]
-            xu, Pu, nis_u, acc_u = upd(x_e, P_e, self.pose, ca.DM(self.R_pose), ca.DM(self.gate))
-            use = self.pose_valid * acc_u
-            x_hat = ca.if_else(use > 0.5, xu, x_e)
-            self._P_hat = ca.if_else(use > 0.5, Pu, P_e)
-            accepted = use
-            nis = ca.if_else(self.pose_valid > 0.5, nis_u, ca.MX(0))
+            c_e = self.obs[42]
+            upd = self.f[f"{self.prefix}_ekf_update_pose_recover"]
+            xu, Pu, cu, nis_u, acc_u, _re = upd(
+                x_e, P_e, c_e, self.pose, ca.DM(self.R_pose), ca.DM(self.gate)
+            )
+            # no sample: estimate, covariance and rejection count unchanged
+            valid = self.pose_valid > 0.5
+            x_hat = ca.if_else(valid, xu, x_e)
+            self._P_hat = ca.if_else(valid, Pu, P_e)
+            self._c_hat = ca.if_else(valid, cu, c_e)
+            accepted = self.pose_valid * acc_u
+            nis = ca.if_else(valid, nis_u, ca.MX(0))
         elif self.kind == "passive":
             po = self.f[f"{self.prefix}_passive_observer"]
             self._obs_next, eta_hat, nu_hat, _b, _w = po(
@@ -115,7 +123,7 @@ class _Observer:
         if self.kind == "ekf":
             pred = self.f[f"{self.prefix}_ekf_predict"]
             x_next, P_next = pred(self._x_hat, self._P_hat, tau_ach, ca.DM.zeros(2), ca.DM(self.Q))
-            return ca.vertcat(x_next, ca.vec(P_next))
+            return ca.vertcat(x_next, ca.vec(P_next), self._c_hat)
         if self.kind == "passive":
             return self._obs_next
         return ca.MX(0, 1)

@@ -104,5 +104,6 @@ def test_bundle_functions_names():
         "voyager_3dof_ekf_predict",
         "voyager_3dof_ekf_update_pose",
         "voyager_3dof_ekf_update_imu",
+        "voyager_3dof_ekf_update_pose_recover",
         "voyager_3dof_passive_observer",
     ]

@@ -171,7 +171,9 @@ def _random_state(rng, stack: ControlStack) -> None:
     st[:] = 0.05 * rng.standard_normal(st.size)
     if stack.observer_kind == "ekf":
         A = rng.standard_normal((6, 6))
-        stack.state_part("obs")[6:] = (0.01 * (A @ A.T) + 1e-3 * np.eye(6)).ravel(order="F")
+        obs = stack.state_part("obs")
+        obs[6:42] = (0.01 * (A @ A.T) + 1e-3 * np.eye(6)).ravel(order="F")
+        obs[42] = 0.0  # no run of rejected poses (the recovering gate's count)
 
 
 @pytest.mark.parametrize("mode", ["dp", "velocity", "manual"])
@@ -195,7 +197,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
         }
         out = stack.tick(pose=pose, commands=False, **ref)
         x = st["obs"][:6]
-        P = st["obs"][6:].reshape(6, 6, order="F")
+        P = st["obs"][6:42].reshape(6, 6, order="F")
         gate = np.inf if e["gate"] is None else e["gate"]
         u = rt[f"{p}_ekf_update_pose"](x=x, P=P, z=pose, R=np.array(e["R_pose"]), gate=gate)
         assert u["accepted"] > 0.5
@@ -252,7 +254,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             ("m_mux", m_next),
             ("z_alloc", a["state_next"]),
             ("tau_prev", a["tau_ach"]),
-            ("obs", np.concatenate([pr["x_next"], pr["P_next"].ravel(order="F")])),
+            ("obs", np.concatenate([pr["x_next"], pr["P_next"].ravel(order="F"), [0.0]])),
         ):
             np.testing.assert_allclose(stack.state_part(name), want, err_msg=name, **tol)
 

@@ -27,9 +27,30 @@ Generated Functions (``v = "ekf"``, or ``"ekf_bias"`` with the bias state)::
     <prefix>_<v>_update_pose(x, P, z, R, gate) -> x_next, P_next, nis, accepted
     <prefix>_<v>_update_imu(x, P, z, tau, nu_c, R, gate) -> x_next, P_next, nis, accepted
     <prefix>_<v>_update_velocity(x, P, z, R, gate) -> x_next, P_next, nis, accepted
+    <prefix>_<v>_update_pose_recover(x, P, c, z, R, gate)
+        -> x_next, P_next, c_next, nis, accepted, reinit
 
 ``x`` here is ``x_a`` (n = nx + nb), ``P`` and ``Q`` are full (n, n) matrices, ``accepted`` is
 1.0 or 0.0. A gate of ``inf`` disables gating.
+
+A recovering gate (``update_pose_recover``, the one the fused control tick uses): a plain NIS
+gate locks itself out once the estimate has drifted a few sigma from the truth faster than the
+prediction widens ``P`` (mocap noisier than assumed, dropouts, unmodelled loads: every later
+pose is rejected and the controller holds a phantom vessel). ``c`` counts the consecutive
+rejected poses (a missing pose leaves it as it is, an accepted one clears it)::
+
+    rejected, c + 1 <  n_inflate:                 P+ = P,            c+ = c + 1
+    rejected, n_inflate <= c + 1 < n_inflate + m:  P+ = lambda P,     c+ = c + 1  (inflation)
+    rejected, c + 1 >= n_reinit:  pose+ = z, P+ = blockdiag(R, P_rest + s_v^2 I), c+ = 0
+    accepted:                     the Kalman update above,            c+ = 0
+
+(``m = max_inflations``). Inflation widens the gate smoothly for the common marginal lock-out
+(innovations a few times the gate); the bounded inflation (``lambda^m``) keeps a gross outlier
+out of the Kalman update, where the cross-covariance would turn a metres-sized innovation into
+a velocity spike; the re-initialisation takes the pose from the measurement (heading kept
+continuous), keeps the velocity with a widened variance ``s_v^2`` and drops the pose
+correlations. A re-initialised sample counts as accepted (``reinit`` = 1). The defaults are
+the module constants `RECOVERY`.
 """
 
 from __future__ import annotations
@@ -41,15 +62,88 @@ import casadi as ca
 import numpy as np
 
 from gnc.angles import ssa
-from gnc.errors import check_positive
+from gnc.errors import ArgumentError, check_positive
 from gnc.models.integrators import rk4, step_jacobian
 from gnc.models.vessel import R_zyx, VesselModel
 
-__all__ = ["CasadiCalls", "EkfFunctions", "ekf_functions", "nis_gate", "wrap_angle_sx"]
+__all__ = [
+    "RECOVERY",
+    "CasadiCalls",
+    "EkfFunctions",
+    "GateRecovery",
+    "ekf_functions",
+    "nis_gate",
+    "wrap_angle_sx",
+]
 
 
 #: Smallest signed angle of an expression (the project's one implementation).
 wrap_angle_sx = ssa
+
+
+@dataclass(frozen=True)
+class GateRecovery:
+    """Tuning of the recovering pose gate (``update_pose_recover``; module docstring).
+
+    Counts are poses that reached the filter (valid samples), not ticks: at 50 Hz motion
+    capture one sample is 20 ms.
+
+    Attributes
+    ----------
+    n_inflate : int
+        Consecutive rejections before the covariance is inflated (>= 1).
+    inflation : float
+        Factor ``lambda`` applied to ``P`` at each further rejection (> 1).
+    max_inflations : int
+        Inflations at most per run of rejections (total factor ``lambda^max_inflations``).
+    n_reinit : int
+        Consecutive rejections that re-initialise the pose from the measurement
+        (> ``n_inflate + max_inflations``).
+    velocity_std : tuple of float
+        Standard deviation added to the velocity at a re-initialisation [m/s, m/s, rad/s]
+        (the ``s_v`` of the module docstring; one entry per DOF of ``nu``, or one for all).
+    """
+
+    n_inflate: int
+    inflation: float
+    max_inflations: int
+    n_reinit: int
+    velocity_std: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if int(self.n_inflate) != self.n_inflate or self.n_inflate < 1:
+            raise ArgumentError(f"n_inflate must be an integer >= 1, got {self.n_inflate!r}")
+        if not (np.isfinite(self.inflation) and self.inflation > 1.0):
+            raise ArgumentError(f"inflation must be a finite number > 1, got {self.inflation!r}")
+        if int(self.max_inflations) != self.max_inflations or self.max_inflations < 0:
+            raise ArgumentError(
+                f"max_inflations must be an integer >= 0, got {self.max_inflations!r}"
+            )
+        if int(self.n_reinit) != self.n_reinit or not (
+            self.n_reinit > self.n_inflate + self.max_inflations
+        ):
+            raise ArgumentError(
+                f"n_reinit must be an integer > n_inflate + max_inflations = "
+                f"{self.n_inflate + self.max_inflations}, got {self.n_reinit!r}"
+            )
+        sv = tuple(float(v) for v in np.atleast_1d(self.velocity_std))
+        if not sv or not all(np.isfinite(v) and v >= 0.0 for v in sv):
+            raise ArgumentError(f"velocity_std must be non-negative numbers, got {sv!r}")
+        object.__setattr__(self, "velocity_std", sv)
+
+
+#: Default recovery of the pose gate (chosen on 30-minute DP runs, tests/test_ekf_lockout.py):
+#: inflate after 5 consecutive rejections (0.1 s at 50 Hz; a consistent filter rejects 5 in a
+#: row with probability 1e-20 at the 0.9999 gate, a 2x noise mismatch about once in 10^4
+#: samples), doubling ``P`` at most 4 times (16x variance: drifts up to about 4x the gate's
+#: radius get a Kalman update, a bigger jump cannot), and re-initialise the pose after 100 in a
+#: row (2 s at 50 Hz: well beyond the hardware watchdog's ``max_rejected_poses`` = 10, so a
+#: genuine mocap jump trips the watchdog to SAFE before the estimate follows it). At the
+#: re-initialisation the velocity variance grows by (0.1 m/s)^2, (0.1 rad/s)^2 (the start
+#: covariance of the vessel bundle).
+RECOVERY = GateRecovery(
+    n_inflate=5, inflation=2.0, max_inflations=4, n_reinit=100, velocity_std=(0.1,)
+)
 
 
 @dataclass(frozen=True)
@@ -58,7 +152,7 @@ class EkfFunctions:
 
     Attributes
     ----------
-    predict, update_pose, update_imu, update_velocity : casadi.Function
+    predict, update_pose, update_pose_recover, update_imu, update_velocity : casadi.Function
         See the module docstring for the ports.
     transition_jacobian : casadi.Function
         ``<prefix>_<variant>_transition_jac(x, tau, nu_c) -> F`` (n, n), the ``F_a`` of predict.
@@ -77,6 +171,7 @@ class EkfFunctions:
 
     predict: ca.Function
     update_pose: ca.Function
+    update_pose_recover: ca.Function
     update_imu: ca.Function
     update_velocity: ca.Function
     transition_jacobian: ca.Function
@@ -90,8 +185,14 @@ class EkfFunctions:
 
     @property
     def functions(self) -> list[ca.Function]:
-        """All four Functions, for a bundle."""
-        return [self.predict, self.update_pose, self.update_imu, self.update_velocity]
+        """The predict and update Functions, for a bundle."""
+        return [
+            self.predict,
+            self.update_pose,
+            self.update_pose_recover,
+            self.update_imu,
+            self.update_velocity,
+        ]
 
 
 def _bias_map(model: VesselModel, eta: ca.SX) -> ca.SX:
@@ -141,8 +242,56 @@ def _update_function(
     )
 
 
+def _recovering_pose_update(
+    name: str, update: ca.Function, n: int, dof: int, wrap: tuple[int, ...], rec: GateRecovery
+) -> ca.Function:
+    """``update_pose_recover``: the gated pose update with the counter ``c`` (module doc)."""
+    xa = ca.SX.sym("x", n)
+    P = ca.SX.sym("P", n, n)
+    c = ca.SX.sym("c")
+    z = ca.SX.sym("z", dof)
+    R = ca.SX.sym("R", dof, dof)
+    gate = ca.SX.sym("gate")
+    xu, Pu, nis, acc = update(xa, P, z, R, gate)
+    Ps = 0.5 * (P + P.T)
+    # A corrupted counter (negative, NaN) restarts at 0; it never needs to exceed n_reinit.
+    c0 = ca.if_else(c >= 0.0, ca.fmin(ca.floor(c + 0.5), rec.n_reinit), 0.0)
+    c1 = c0 + 1.0
+    ok = acc > 0.5
+    reinit = ca.logic_and(ca.logic_not(ok), c1 >= rec.n_reinit)
+    inflate = ca.logic_and(c1 >= rec.n_inflate, c1 < rec.n_inflate + rec.max_inflations)
+    # re-initialisation: the pose from z (heading continuous), velocity kept, variance widened
+    pose = ca.vertcat(*[xa[i] + ssa(z[i] - xa[i]) if i in wrap else z[i] for i in range(dof)])
+    x_re = ca.vertcat(pose, xa[dof:n])
+    if len(rec.velocity_std) not in (1, dof):
+        raise ArgumentError(
+            f"velocity_std must have 1 or {dof} entries, got {len(rec.velocity_std)}"
+        )
+    sv = np.broadcast_to(np.asarray(rec.velocity_std, dtype=float), (dof,))
+    add = np.zeros(n - dof)
+    add[0:dof] = sv**2
+    P_re = ca.diagcat(0.5 * (R + R.T), Ps[dof:n, dof:n] + ca.diag(ca.DM(add)))
+    P_rej = ca.if_else(inflate, rec.inflation * Ps, Ps)
+    x_next = ca.if_else(reinit, x_re, ca.if_else(ok, xu, xa))
+    P_next = ca.if_else(reinit, P_re, ca.if_else(ok, Pu, P_rej))
+    c_next = ca.if_else(ca.logic_or(ok, reinit), 0.0, c1)
+    used = ca.logic_or(ok, reinit)
+    return ca.Function(
+        name,
+        [xa, P, c, z, R, gate],
+        [x_next, P_next, c_next, nis, ca.if_else(used, 1.0, 0.0), ca.if_else(reinit, 1.0, 0.0)],
+        ["x", "P", "c", "z", "R", "gate"],
+        ["x_next", "P_next", "c_next", "nis", "accepted", "reinit"],
+    )
+
+
 def ekf_functions(
-    model: VesselModel, *, dt: float = 0.02, bias: bool = False, substeps: int = 1
+    model: VesselModel,
+    *,
+    dt: float = 0.02,
+    bias: bool = False,
+    substeps: int = 1,
+    recovery: GateRecovery = RECOVERY,
 ) -> EkfFunctions:
     """Derive the EKF Functions from a vessel model.
 
@@ -156,6 +305,8 @@ def ekf_functions(
         Augment the state with the slowly varying load bias ``b`` (random walk).
     substeps : int
         RK4 sub-steps per prediction.
+    recovery : GateRecovery
+        Tuning of ``update_pose_recover`` (default `RECOVERY`, its rationale there).
 
     Returns
     -------
@@ -213,6 +364,9 @@ def ekf_functions(
     z_pose = ca.SX.sym("z", dof)
     wrap_pose = (2,) if dof == 3 else (3, 5)
     update_pose = _update_function(f"{base}_update_pose", xa, P, z_pose, eta, wrap_pose, [])
+    update_pose_recover = _recovering_pose_update(
+        f"{base}_update_pose_recover", update_pose, n, dof, wrap_pose, recovery
+    )
 
     # IMU at the body origin: angular rate and specific force.
     nu_dot = model.dynamics(x, tau_eff, nu_c)[dof:nx]
@@ -248,6 +402,7 @@ def ekf_functions(
     return EkfFunctions(
         predict=predict,
         update_pose=update_pose,
+        update_pose_recover=update_pose_recover,
         update_imu=update_imu,
         update_velocity=update_velocity,
         transition_jacobian=transition_jacobian,

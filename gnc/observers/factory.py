@@ -40,13 +40,17 @@ def bundle_functions(
     Examples
     --------
     >>> from gnc.models import fleet
-    >>> [f.name() for f in bundle_functions(fleet.load("voyager"))]
-    ['voyager_3dof_ekf_predict', 'voyager_3dof_ekf_update_pose', 'voyager_3dof_passive_observer']
+    >>> names = [f.name() for f in bundle_functions(fleet.load("voyager"))]
+    >>> names  # doctest: +NORMALIZE_WHITESPACE
+    ['voyager_3dof_ekf_predict', 'voyager_3dof_ekf_update_pose',
+     'voyager_3dof_ekf_update_pose_recover', 'voyager_3dof_passive_observer']
     """
     for u in updates:
         check_choice("updates", u, _UPDATES)
     fs = ekf_functions(VesselModel(params, dof=3), dt=dt, bias=bias)
     out = [fs.predict] + [getattr(fs, f"update_{u}") for u in updates]
+    if "pose" in updates:  # the recovering pose gate of the control tick (gnc.tick)
+        out.append(fs.update_pose_recover)
     if passive:
         out.append(passive_observer(params, dt=dt))
     return out
