@@ -274,7 +274,7 @@ class UdpPoseSource:
         allow: Iterable[str] = (),
         max_abs_m: float = 1000.0,
         resync_after: int = 50,
-        max_per_read: int = 256,
+        max_per_read: int = 64,
     ) -> None:
         self.body_id = int(body_id)
         self.senders = SenderFilter(allow)
