@@ -21,8 +21,10 @@ from gnc.design.gains import ControllerGains, default_gains, dumps_gains
 from gnc.errors import ArgumentError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
+from gnc.plant import actuator_state_size, basin_step_function, plant_parameter_layout
 from gnc.tick import (
     OBSERVER_STATE_SIZE,
+    basin_period_function,
     control_tick_function,
     sim_period_function,
     tick_layout,
@@ -47,6 +49,7 @@ def vessel_bundle(
     control_dt: float = 0.02,
     gains: ControllerGains | None = None,
     allocator: tuple[tuple[str, float], ...] = DEFAULT_DYNAMIC_ALLOCATOR,
+    feedforward: bool = True,
 ) -> Bundle:
     """Bundle of one vessel: plant, observers, controllers and allocators.
 
@@ -61,6 +64,9 @@ def vessel_bundle(
         Default: designed for this vessel by `gnc.design.default_gains`.
     allocator : tuple of (name, value)
         Options of the dynamic allocator (`gnc.allocation.DynamicConfig`), besides ``dt``.
+    feedforward : bool
+        DP PID with the reference feed-forward ``M nu_d_dot + D nu_d`` (default); ``False`` is
+        the lab's published configuration (PID alone).
 
     Returns
     -------
@@ -68,7 +74,9 @@ def vessel_bundle(
         ``meta`` holds ``vessel``, ``display_name``, ``plant_dt``, ``control_dt``,
         ``layout`` (3 DOF, `gnc.allocation.layout_meta`), ``B6`` (6 DOF configuration matrix),
         ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``), ``ticks`` (per control
-        tick `gnc.tick.tick_layout` and its simulation periods ``period``: plant DOF -> name),
+        tick `gnc.tick.tick_layout` and its simulation periods ``period``: ``"6"`` / ``"3"``
+        (ideal plant of that DOF) or ``"basin"`` (`gnc.tick.basin_period_function`) -> name),
+        ``plant`` (the basin plant: its step's name, actuator state size, ``p_plant`` layout),
         ``modes`` (multiplexer mode codes, `gnc.control.mux.MODES`) and ``gains_toml``.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
@@ -86,7 +94,7 @@ def vessel_bundle(
         plant6,
         plant3,
         *observers.bundle_functions(params, dt=control_dt),
-        *control.bundle_functions(params, gains=gains, dt=control_dt),
+        *control.bundle_functions(params, gains=gains, dt=control_dt, feedforward=feedforward),
         *allocation.bundle_functions(
             params, dt=control_dt, dynamic=DynamicConfig(dt=control_dt, **dict(allocator))
         ),
@@ -105,15 +113,19 @@ def vessel_bundle(
     B6 = configuration_matrix(params, 6)
     B3 = configuration_matrix(params, 3)
     plants = {6: (plant6, B6), 3: (plant3, B3)}
+    basin_step = basin_step_function(params, plant_dt)
+    functions.append(basin_step)
     tick_meta = {}
     for tick in ticks:
         periods = {
-            dof: sim_period_function(tick, plant, B, steps) for dof, (plant, B) in plants.items()
+            str(dof): sim_period_function(tick, plant, B, steps)
+            for dof, (plant, B) in plants.items()
         }
+        periods["basin"] = basin_period_function(tick, basin_step, params, steps)
         functions += [tick, *periods.values()]
         tick_meta[tick.name()] = {
             **tick_layout(tick),
-            "period": {str(dof): f.name() for dof, f in periods.items()},
+            "period": {key: f.name() for key, f in periods.items()},
         }
     sd0 = np.full(6, 0.1)
     meta = {
@@ -133,5 +145,11 @@ def vessel_bundle(
             "gate": gate if np.isfinite(gate) else None,
         },
         "gains_toml": dumps_gains(gains),
+        "feedforward": bool(feedforward),
+        "plant": {
+            "basin_step": basin_step.name(),
+            "actuator_state_size": actuator_state_size(params),
+            "p_layout": plant_parameter_layout(params),
+        },
     }
     return Bundle(params.name, functions, params=params, meta=meta)

@@ -38,15 +38,18 @@ outputs; ``poses`` the true pose ``[x, y, psi]`` after each plant step.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from gnc.errors import ArgumentError, check_choice
+from gnc.plant import actuator_forces, external_load
 
 __all__ = [
     "IDX6",
     "OBSERVER_STATE_SIZE",
+    "basin_period_function",
     "control_tick_function",
     "sim_period_function",
     "tick_layout",
@@ -61,7 +64,10 @@ OBSERVER_STATE_SIZE = {"ekf": 43, "passive": 15, "truth": 0}
 _LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
 
 #: Tick outputs logged by the harness, in row order (those the tick has).
-_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_ref", "tau_cmd", "tau_ach", "f", "accepted", "nis")
+_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_ref", "tau_cmd", "tau_ach", "f", "accepted", "nis", "alpha")
+
+#: Outputs of the dynamic allocator passed on by the tick, and their names there.
+_ALLOC_OUTPUTS = {"alpha": "alpha", "fault": "alloc_fault"}
 
 #: Indices of the 3 DOF state (x, y, psi, u, v, r) inside the 6 DOF one.
 IDX6 = (0, 1, 5, 6, 7, 11)
@@ -138,10 +144,16 @@ def _allocate(functions: Mapping[str, ca.Function], prefix: str, tau_cmd: ca.MX)
     alloc = functions[f"{prefix}_alloc_dynamic"]
     z_alloc = ca.MX.sym("z_alloc", alloc.size1_in("state"))
     mask = ca.MX.sym("mask", alloc.size1_in("mask"))
-    z_alloc_next, f, tau_ach, _err, _xi_d = alloc(
-        z_alloc, tau_cmd, ca.DM.zeros(3), ca.DM.zeros(1), mask
+    out = alloc.call(
+        {
+            "state": z_alloc,
+            "tau_cmd": tau_cmd,
+            "tau_dot": ca.DM.zeros(3),
+            "use_tau_dot": ca.DM.zeros(1),
+            "mask": mask,
+        }
     )
-    return z_alloc, mask, z_alloc_next, f, tau_ach
+    return z_alloc, mask, out
 
 
 def control_tick_function(
@@ -210,7 +222,8 @@ def control_tick_function(
     # velocity tracking: PI-RFF
     z_pi_vel, tau_vel = pi(z_pi, x_hat[3:6], nu_r, nu_r_dot, ob.tau_prev)
     m_mux_next, tau_cmd = mux(m_mux, mode, tau_dp, tau_vel, tau_manual)
-    z_alloc, mask, z_alloc_next, f, tau_ach = _allocate(functions, prefix, tau_cmd)
+    z_alloc, mask, alloc_out = _allocate(functions, prefix, tau_cmd)
+    z_alloc_next, f, tau_ach = alloc_out["state_next"], alloc_out["f"], alloc_out["tau_ach"]
     c, s = ca.cos(eta_d[2]), ca.sin(eta_d[2])
     nu_dp = ca.vertcat(
         c * eta_d_dot[0] + s * eta_d_dot[1], -s * eta_d_dot[0] + c * eta_d_dot[1], eta_d_dot[2]
@@ -251,6 +264,8 @@ def control_tick_function(
         "accepted": accepted,
         "nis": nis,
     }
+    # The allocator's servo-angle commands and fault flag, where it has them.
+    outs.update({_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS})
     return _named_function(f"{prefix}_tick_{observer}", ins, outs)
 
 
@@ -314,49 +329,118 @@ def sim_period_function(
     n_f = int(tick.numel_out("f"))
     if B.shape != (6 if six else 3, n_f):
         raise ArgumentError(f"B must be {(6 if six else 3, n_f)}, got {B.shape}")
+    x = ca.MX.sym("x", nx)
+    idx3 = list(IDX6) if six else list(range(6))
+    ports, r, s_next, row = _tick_in_period(tick, x[idx3])
+    env = ca.MX.sym("env", 8 * steps)
+    thrust = ca.DM(B) @ r["f"]
+    dof = 6 if six else 3
+    xk = x
+    poses = []
+    for k in range(steps):
+        load, nu_c = external_load(env[8 * k : 8 * k + 8], xk[5 if six else 2], dof)
+        xk = plant(xk, thrust + load, nu_c)
+        poses.append(xk[[0, 1, 5] if six else [0, 1, 2]])
+    return ca.Function(
+        f"{tick.name()}_period_{dof}dof",
+        [x, *ports.values(), env],
+        [xk, s_next, row, ca.vertcat(*poses)],
+        ["x", *ports, "env"],
+        ["x_next", "s_next", "row", "poses"],
+    )
+
+
+def _tick_in_period(tick: ca.Function, x3: ca.MX):
+    """The tick of a period on its packed ports: ``(ports, tick outputs, s_next, row)``.
+
+    ``ports`` holds the period's symbols ``s``, ``pose``, ``pose_valid``, ``ref`` and ``mask``,
+    in that order; ``x3`` is the true 3 DOF state the tick sees.
+    """
     lay = tick_layout(tick)
     n_s = sum(e[1] for e in lay["state"])
     n_ref = sum(e[1] for e in lay["ref"])
-    x = ca.MX.sym("x", nx)
-    s = ca.MX.sym("s", n_s)
-    pose = ca.MX.sym("pose", 3)
-    pose_valid = ca.MX.sym("pose_valid", 1)
-    ref = ca.MX.sym("ref", n_ref)
-    mask = ca.MX.sym("mask", int(tick.numel_in("mask")))
-    env = ca.MX.sym("env", 8 * steps)
-    idx3 = list(IDX6) if six else list(range(6))
-    x3 = x[idx3]
-    args = {"x_true": x3, "pose": pose, "pose_valid": pose_valid, "mask": mask}
+    ports = {
+        "s": ca.MX.sym("s", n_s),
+        "pose": ca.MX.sym("pose", 3),
+        "pose_valid": ca.MX.sym("pose_valid", 1),
+        "ref": ca.MX.sym("ref", n_ref),
+        "mask": ca.MX.sym("mask", int(tick.numel_in("mask"))),
+    }
+    args = {"x_true": x3, "pose": ports["pose"], "pose_valid": ports["pose_valid"]}
+    args["mask"] = ports["mask"]
     off = 0
     for name, size, _src in lay["state"]:
-        args[name] = s[off : off + size]
+        args[name] = ports["s"][off : off + size]
         off += size
     off = 0
     for name, size in lay["ref"]:
-        args[name] = ref[off : off + size]
+        args[name] = ports["ref"][off : off + size]
         off += size
     r = tick.call(args)
     s_next = ca.vertcat(*[r[src] for _n, _s, src in lay["state"]])
     row = ca.vertcat(x3, *[r[name] for name, _size in lay["row"][1:]])
-    thrust = ca.DM(B) @ r["f"]
-    i_psi, load_idx = (5, [0, 1, 5]) if six else (2, [0, 1, 2])
-    xk = x
-    poses = []
+    return ports, r, s_next, row
+
+
+def basin_period_function(
+    tick: ca.Function, step: ca.Function, params: Any, steps: int
+) -> ca.Function:
+    """One control period on the basin plant: the tick, then ``steps`` basin plant steps.
+
+    Parameters
+    ----------
+    tick : casadi.Function
+        A control tick of this module.
+    step : casadi.Function
+        ``<vessel>_plant_basin_step`` (`gnc.plant.basin_step_function`).
+    params : VesselParams
+        The vessel (its thruster layout orders the actuator state).
+    steps : int
+        Plant steps per control period (>= 1).
+
+    Returns
+    -------
+    casadi.Function
+        ``<tick>_period_basin(x, a, s, pose, pose_valid, ref, mask, env, p_plant)
+        -> (x_next, a_next, s_next, row, poses, act)``: as `sim_period_function` (6 DOF plant),
+        plus the actuator state ``a`` and the plant parameters ``p_plant`` (`gnc.plant`), and
+        ``act = [f_act (n_f); alpha_act (n_az); alpha_cmd (n_az)]``: the forces the hull had and
+        the servo angles at the tick instant, and the direction this period commanded (the
+        allocator's ``alpha`` output where the tick has one, else the commanded force's angle,
+        held at zero force).
+    """
+    if steps < 1:
+        raise ArgumentError(f"steps must be >= 1, got {steps}")
+    x = ca.MX.sym("x", 12)
+    a = ca.MX.sym("a", int(step.numel_in("a")))
+    p_plant = ca.MX.sym("p_plant", int(step.numel_in("p_plant")))
+    ports, r, s_next, row = _tick_in_period(tick, x[list(IDX6)])
+    env = ca.MX.sym("env", 8 * steps)
+    n_az = int(step.numel_in("alpha_cmd"))
+    has_alpha = "alpha" in tick.name_out()
+    alpha_cmd = r["alpha"] if has_alpha else ca.MX.zeros(n_az)
+    given = ca.MX(1.0 if has_alpha else 0.0)
+    f_act0, alpha_act0 = actuator_forces(params, a)
+    xk, ak = x, a
+    poses, used = [], None
     for k in range(steps):
-        e = env[8 * k : 8 * k + 8]
-        c, sn = ca.cos(xk[i_psi]), ca.sin(xk[i_psi])
-        load = ca.vertcat(c * e[0] + sn * e[1] + e[3], -sn * e[0] + c * e[1] + e[4], e[2] + e[5])
-        tau = thrust
-        for j, i in enumerate(load_idx):
-            tau = tau + load[j] * ca.DM(np.eye(B.shape[0])[:, i])
-        nu_c = ca.vertcat(e[6], e[7], 0) if six else ca.vertcat(e[6], e[7])
-        xk = plant(xk, tau, nu_c)
-        poses.append(xk[[0, 1, 5] if six else [0, 1, 2]])
-    dof = 6 if six else 3
+        out = step(
+            x=xk,
+            a=ak,
+            f_cmd=r["f"],
+            alpha_cmd=alpha_cmd,
+            alpha_given=given,
+            env=env[8 * k : 8 * k + 8],
+            p_plant=p_plant,
+        )
+        xk, ak = out["x_next"], out["a_next"]
+        used = out["alpha_used"] if used is None else used
+        poses.append(xk[[0, 1, 5]])
+    act = ca.vertcat(f_act0, alpha_act0, used)
     return ca.Function(
-        f"{tick.name()}_period_{dof}dof",
-        [x, s, pose, pose_valid, ref, mask, env],
-        [xk, s_next, row, ca.vertcat(*poses)],
-        ["x", "s", "pose", "pose_valid", "ref", "mask", "env"],
-        ["x_next", "s_next", "row", "poses"],
+        f"{tick.name()}_period_basin",
+        [x, a, *ports.values(), env, p_plant],
+        [xk, ak, s_next, row, ca.vertcat(*poses), act],
+        ["x", "a", *ports, "env", "p_plant"],
+        ["x_next", "a_next", "s_next", "row", "poses", "act"],
     )

@@ -29,11 +29,13 @@ from scipy.signal import lfilter
 from gnc.allocation.outputs import azimuth_angle_series
 from gnc.angles import wrap_angle
 from gnc.errors import ArgumentError
+from gnc.models import fleet
 from gnc.runlog import RunLog
 from gnc.sequencer import GoalSequencer
 from gnc.stack import ControlStack
 from gnc.tick import IDX6
 from sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
+from sim.plant import plant_vector
 from sim.scenario import Disturbance, Scenario
 from sim.sensors import Mocap
 
@@ -117,10 +119,13 @@ _UNITS = {
     "f": "N",
     "alpha": "rad",
     "health": "1 healthy, 0 failed (per thruster, layout order)",
+    "f_act": "N (force the hull got at the tick, layout order; basin plant)",
+    "alpha_act": "rad (servo angle per azimuth at the tick; basin plant)",
+    "alpha_cmd": "rad (servo angle commanded per azimuth; basin plant)",
 }
 
 #: Log channel of a period-row output whose name differs.
-_ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d"}
+_ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d", "alpha": "alpha_cmd"}
 
 
 class _MocapFeed:
@@ -214,7 +219,8 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
-    period = rt[stack.tick_meta["period"][str(scenario.plant_dof)]]
+    basin = scenario.plant.kind == "basin"
+    period = rt[stack.tick_meta["period"]["basin" if basin else str(scenario.plant_dof)]]
     # The period's own input buffers are the loop's state: written in place, no copy per call.
     ins = period.inputs
     x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
@@ -224,6 +230,18 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         x[list(IDX6)] = x0
     else:
         x[:] = x0
+    a = acts = None
+    if basin:
+        a = ins["a"]
+        a[:] = 0.0  # at rest, servos at 0
+        p_plant = plant_vector(fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt)
+        if p_plant.shape != ins["p_plant"].shape:
+            raise ArgumentError(
+                f"the bundle's basin plant takes {ins['p_plant'].size} parameters, the "
+                f"{scenario.vessel} fleet entry gives {p_plant.size}: rebuild the bundle"
+            )
+        ins["p_plant"][:] = p_plant
+        acts = np.full((n_ticks, period.outputs["act"].size), np.nan)
     pose[:] = 0.0
     s[:] = stack.state
     thruster_names = [t["name"] for t in meta["layout"]["thrusters"]]
@@ -285,6 +303,9 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
         x[:] = r["x_next"]
         s[:] = r["s_next"]
+        if acts is not None:
+            a[:] = r["a_next"]
+            acts[n] = r["act"]
         x_hat = rows[n, 6:12]
         if bar is not None:
             bar.update(1)
@@ -310,6 +331,11 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
         arrays["leg"] = scenario.segment_index(n_used)
     arrays["health"] = health[:n_used]
+    if acts is not None:
+        nf, n_az = arrays["f"].shape[1], len(stack.azimuth_names)
+        arrays["f_act"] = acts[:n_used, :nf]
+        arrays["alpha_act"] = acts[:n_used, nf : nf + n_az]
+        arrays.setdefault("alpha_cmd", acts[:n_used, nf + n_az :])
     units = {name: _UNITS[name] for name in arrays}
     pose_valid = feed.sample[:n_used] >= 0
     gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))

@@ -20,6 +20,7 @@ import numpy as np
 
 from gnc.errors import ArgumentError
 from gnc.models import fleet
+from sim.plant import PlantConfig
 
 __all__ = [
     "Basin",
@@ -264,6 +265,9 @@ class Scenario:
         health mask, as on the vessel).
     max_duration_s : float or None
         Hard stop [s]; default: the sum of the legs' timeouts.
+    plant : PlantConfig
+        The simulated plant (`sim.plant`): ``ideal`` (the controllers' model, instantaneous
+        actuators) or ``basin`` (actuator dynamics, hull mismatch; 6 DOF only).
     """
 
     name: str
@@ -281,8 +285,15 @@ class Scenario:
     seed: int = 0
     thruster_failures: tuple[tuple[float, str], ...] = ()
     max_duration_s: float | None = None
+    plant: PlantConfig = field(default_factory=PlantConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.plant, dict):
+            object.__setattr__(self, "plant", PlantConfig.from_dict(self.plant))
+        if not isinstance(self.plant, PlantConfig):
+            raise ArgumentError(f"plant must be a PlantConfig, got {self.plant!r}")
+        if self.plant.kind == "basin" and self.plant_dof != 6:
+            raise ArgumentError("the basin plant is 6 DOF: set plant_dof = 6")
         if self.vessel not in fleet.names():
             raise ArgumentError(
                 f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"

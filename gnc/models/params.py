@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 
 from gnc.errors import ParameterError
+from gnc.models.actuators import ActuatorDynamics
 
 __all__ = [
     "DOF3_INDEX",
@@ -166,6 +167,10 @@ class Thruster:
         Azimuth angle sectors ``(start, end)`` [rad] in which the thruster must not point.
     assumption : str
         Free text; non-empty where the layout is an assumption rather than a measurement.
+    actuator : ActuatorDynamics or mapping
+        The actuator chain's dynamics as the plant of a verification run integrates them
+        (`gnc.models.actuators`; ideal by default). The azimuth servo's slew rate is
+        ``slew_rate_rad_s`` above, the one value both the allocators and the plant use.
     """
 
     name: str
@@ -179,6 +184,7 @@ class Thruster:
     slew_rate_rad_s: float | None = None
     forbidden_sectors_rad: tuple[tuple[float, float], ...] = ()
     assumption: str = ""
+    actuator: ActuatorDynamics = field(default_factory=ActuatorDynamics)
 
     def __post_init__(self) -> None:
         if (
@@ -227,6 +233,10 @@ class Thruster:
         if sectors and self.kind != "azimuth":
             raise ParameterError(f"thruster {self.name}: forbidden sectors apply to azimuths only")
         object.__setattr__(self, "forbidden_sectors_rad", sectors)
+        act = ActuatorDynamics.from_dict(self.actuator, owner=f"thruster {self.name}: actuator")
+        if act.servo_range_rad is not None and self.kind != "azimuth":
+            raise ParameterError(f"thruster {self.name}: servo_range_rad applies to azimuths only")
+        object.__setattr__(self, "actuator", act)
 
     @property
     def n_forces(self) -> int:

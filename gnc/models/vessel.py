@@ -55,6 +55,7 @@ __all__ = [
     "fossen_C_RB",
     "fossen_D",
     "potential_restoring",
+    "state_derivative",
 ]
 
 #: Smallest admissible ``|cos theta|`` (about 0.06 deg from the Euler singularity).
@@ -102,9 +103,18 @@ def J_euler_zyx(eta: ca.SX) -> ca.SX:
     return ca.diagcat(R, T)
 
 
+def as_casadi(a: object) -> ca.SX | ca.DM:
+    """A symbolic matrix as it is, a numeric one as a ``casadi.DM`` constant."""
+    return a if isinstance(a, (ca.SX, ca.MX)) else ca.DM(a)
+
+
+def _diagonal(G: object) -> ca.SX | ca.DM:
+    return ca.diag(G) if isinstance(G, (ca.SX, ca.MX)) else ca.DM(np.diag(G))
+
+
 def coriolis_kirchhoff(M: np.ndarray, nu: ca.SX) -> ca.SX:
     """Skew-symmetric Coriolis-centripetal matrix of a symmetric mass matrix (Fossen Thm 3.2)."""
-    M = ca.DM(M)
+    M = as_casadi(M)
     a = M[0:3, 0:3] @ nu[0:3] + M[0:3, 3:6] @ nu[3:6]
     b = M[3:6, 0:3] @ nu[0:3] + M[3:6, 3:6] @ nu[3:6]
     Z = ca.SX.zeros(3, 3)
@@ -123,12 +133,12 @@ def fossen_C_A(p: VesselParams, nu_r: ca.SX) -> ca.SX:
 
 def fossen_D(p: VesselParams, nu_r: ca.SX) -> ca.SX:
     """Default damping ``D(nu_r) = D + diag(D_quad |nu_r|)``."""
-    return ca.DM(p.D) + ca.diag(ca.DM(p.D_quad) * ca.fabs(nu_r))
+    return as_casadi(p.D) + ca.diag(as_casadi(p.D_quad) * ca.fabs(nu_r))
 
 
 def potential_restoring(p: VesselParams, eta: ca.SX) -> ca.SX:
     """Default restoring ``g(eta) = -J(eta)^T grad V(eta)`` of the hydrostatic potential."""
-    grad_V = ca.DM(np.diag(p.G)) * eta
+    grad_V = _diagonal(p.G) * eta
     return -J_euler_zyx(eta).T @ grad_V
 
 
@@ -144,6 +154,42 @@ class Hydrodynamics:
     C_A: Callable[[VesselParams, ca.SX], ca.SX] = fossen_C_A
     D: Callable[[VesselParams, ca.SX], ca.SX] = fossen_D
     g: Callable[[VesselParams, ca.SX], ca.SX] = potential_restoring
+
+
+def state_derivative(
+    p: object,
+    hydro: Hydrodynamics,
+    eta6: ca.SX,
+    nu6: ca.SX,
+    tau6: ca.SX,
+    vc_n: ca.SX,
+    idx: list[int],
+    solve_M: Callable[[ca.SX], ca.SX],
+) -> ca.SX:
+    """``x_dot = [eta_dot; nu_dot]`` of the DOF set ``idx``: the equations of the module docstring.
+
+    ``p`` is a `VesselParams` (numbers, folded as constants) or any object with the same
+    ``M_RB``, ``M_A``, ``D``, ``D_quad`` and ``G`` attributes as symbolic matrices (the
+    parametric plant, `gnc.models.parametric`); ``solve_M(rhs)`` returns ``M^-1 rhs`` for the
+    DOF set. The Euler singularity gives NaN rather than a huge wrong number.
+    """
+    J6 = J_euler_zyx(eta6)
+    R = J6[0:3, 0:3]
+    vc_b = R.T @ vc_n
+    nu_c_b = ca.vertcat(vc_b, ca.SX.zeros(3))
+    nu_r = nu6 - nu_c_b
+    nu_c_dot = ca.vertcat(-S(nu6[3:6]) @ vc_b, ca.SX.zeros(3))
+    C_RB = hydro.C_RB(p, nu6)
+    C_A = hydro.C_A(p, nu_r)
+    D = hydro.D(p, nu_r)
+    g = hydro.g(p, eta6)
+    rhs6 = tau6 + g - C_RB @ nu6 - C_A @ nu_r - D @ nu_r + as_casadi(p.M_A) @ nu_c_dot
+    nu_dot = solve_M(rhs6[idx])
+    eta_dot = (J6 @ nu6)[idx]
+    cth = ca.cos(eta6[4])
+    return ca.if_else(
+        ca.fabs(cth) < EULER_COS_MIN, ca.DM.nan(2 * len(idx)), ca.vertcat(eta_dot, nu_dot)
+    )
 
 
 @dataclass(frozen=True)
@@ -203,25 +249,10 @@ class VesselModel:
             nu6 = ca.vertcat(x[3], x[4], zero, zero, zero, x[5])
             tau6 = ca.vertcat(tau[0], tau[1], zero, zero, zero, tau[2])
             vc_n = ca.vertcat(nu_c[0], nu_c[1], zero)
-        J6 = J_euler_zyx(eta6)
-        R = J6[0:3, 0:3]
-        vc_b = R.T @ vc_n
-        nu_c_b = ca.vertcat(vc_b, ca.SX.zeros(3))
-        nu_r = nu6 - nu_c_b
-        nu_c_dot = ca.vertcat(-S(nu6[3:6]) @ vc_b, ca.SX.zeros(3))
-        C_RB = self.hydro.C_RB(p, nu6)
-        C_A = self.hydro.C_A(p, nu_r)
-        D = self.hydro.D(p, nu_r)
-        g = self.hydro.g(p, eta6)
-        rhs6 = tau6 + g - C_RB @ nu6 - C_A @ nu_r - D @ nu_r + ca.DM(p.M_A) @ nu_c_dot
         idx = list(range(6)) if n == 6 else list(DOF3_INDEX)
         M = p.M[np.ix_(idx, idx)]
-        nu_dot = ca.solve(ca.DM(M), rhs6[idx])
-        eta_dot = (J6 @ nu6)[idx]
-        # Guard the Euler singularity: NaN rather than a huge wrong number.
-        cth = ca.cos(eta6[4])
-        x_dot = ca.if_else(
-            ca.fabs(cth) < EULER_COS_MIN, ca.DM.nan(2 * n), ca.vertcat(eta_dot, nu_dot)
+        x_dot = state_derivative(
+            p, self.hydro, eta6, nu6, tau6, vc_n, idx, lambda rhs: ca.solve(ca.DM(M), rhs)
         )
         V = 0.5 * ca.dot(ca.DM(np.diag(p.G)) * eta6, eta6)
         E = 0.5 * ca.dot(nu6[idx], ca.DM(M) @ nu6[idx]) + V
