@@ -29,6 +29,16 @@ LAYOUTS = ("voyager", "enterprise", "drillship")
 ALL = (*LAYOUTS, "saucer")
 
 
+def _free(p):
+    """The vessel without servo slew limits: the oracles below have no per-step angle cone
+    (the slew-limited allocators are checked in test_allocation_servo and the sector tests)."""
+    th = tuple(
+        dataclasses.replace(t, slew_rate_rad_s=None) if t.kind == "azimuth" else t
+        for t in p.thrusters
+    )
+    return dataclasses.replace(p, thrusters=th)
+
+
 def _healthy(p) -> np.ndarray:
     return np.ones(len(p.thrusters))
 
@@ -284,7 +294,7 @@ def _qp_campaign():
     rng = np.random.default_rng(42)
     worst, bad, viol, count = 0.0, [], 0.0, 0
     for name, n in (("voyager", 150), ("enterprise", 100), ("drillship", 100), ("saucer", 150)):
-        p = fleet.load(name)
+        p = _free(fleet.load(name))
         B = configuration_matrix(p)
         cfg = QpConfig(tau_priority=(1.0, 1.0, 10.0))
         alloc = QpAllocator(p, cfg)
@@ -325,7 +335,7 @@ def test_qp_matches_cvxpy_clarabel_on_500_random_demands(qp_campaign) -> None:
 
 
 def test_qp_rate_limits_against_cvxpy() -> None:
-    base = fleet.load("voyager")
+    base = _free(fleet.load("voyager"))
     p = dataclasses.replace(
         base, thrusters=tuple(dataclasses.replace(t, rate_limit_N_s=0.5) for t in base.thrusters)
     )
@@ -344,7 +354,7 @@ def test_qp_rate_limits_against_cvxpy() -> None:
 
 @pytest.mark.parametrize("name", LAYOUTS)
 def test_qp_feasible_exact(name: str) -> None:
-    p = fleet.load(name)
+    p = _free(fleet.load(name))
     B = configuration_matrix(p)
     alloc = QpAllocator(p)
     rng = np.random.default_rng(7)

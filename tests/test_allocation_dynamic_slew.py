@@ -131,19 +131,26 @@ def test_steady_state_is_the_min_norm_solution(layout: str) -> None:
 
 
 def test_forbidden_previous_force_gives_zero_then_recovers() -> None:
-    """A force set into a forbidden sector (from outside: the filter never puts it there) is
-    dropped to zero on the next sample; the azimuth then thrusts again, outside the sectors."""
+    """A servo angle and force set into a forbidden sector (from outside: the filter never puts
+    them there) give zero force on the next sample; the servo then turns out of the sector at
+    zero force, by at most slew dt per sample, and the azimuth thrusts again outside it."""
     p = _params("slew+sectors")
     alloc = DynamicAllocator(p, DynamicConfig(dt=DT))
     a = -1.6  # in the middle of (-2.0, -1.2), 0.4 rad from the allowed angles > slew dt
     alloc.state[1:3] = 0.01 * np.array([np.cos(a), np.sin(a)])  # within one rate step of 0
+    alloc.state[-2] = a  # port's servo angle (state ends with alpha: port, starboard)
     tau = np.array([0.3, -0.2, 0.02])
-    f = alloc(tau)["f"]
-    np.testing.assert_array_equal(f[1:3], 0.0)
+    out = alloc(tau)
+    np.testing.assert_array_equal(out["f"][1:3], 0.0)
+    prev = out["alpha"][0]
+    assert abs(prev - a) <= SLEW * DT * (1 + 1e-12)
     for _ in range(200):
-        f = alloc(tau)["f"]
+        out = alloc(tau)
+        f, alpha = out["f"], out["alpha"][0]
+        assert abs(np.angle(np.exp(1j * (alpha - prev)))) <= SLEW * DT * (1 + 1e-12)
         assert np.hypot(*f[1:3]) <= 1e-9 or not _forbidden(np.arctan2(f[2], f[1]))
-    assert np.hypot(*f[1:3]) > 1e-3
+        prev = alpha
+    assert np.hypot(*f[1:3]) > 1e-3 and not _forbidden(prev)
 
 
 def test_compiled_equals_casadi_with_slew_and_sectors(tmp_path) -> None:

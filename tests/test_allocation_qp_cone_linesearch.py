@@ -63,6 +63,13 @@ def _cone(alpha: float, slew: float | None, sectors) -> tuple[float, float] | No
     return (lo, hi) if w is None else (max(lo, alpha - w), min(hi, alpha + w))
 
 
+def _inside_sector(a: float, sectors) -> bool:
+    """a strictly inside a forbidden sector (by more than 1e-9 rad)."""
+    return any(
+        1e-9 < np.mod(a - s, 2 * np.pi) < np.mod(e - s, 2 * np.pi) - 1e-9 for s, e in sectors
+    )
+
+
 def _constraints(p, cfg, f_prev, cones):
     """G f <= h: tunnel interval and rate, azimuth polygon, rate box and cone half-planes."""
     normals, ap = polygon_normals(cfg.n_polygon)
@@ -162,7 +169,8 @@ def _demands(kind: str, n: int, rng) -> np.ndarray:
 
 def _campaign(layout: str, seed: int):
     """Run sequences through the QP; compare each step with the oracle where the cone is
-    defined (previous azimuth forces nonzero, not on a boundary between two pieces)."""
+    defined (around the servo angle with a slew limit; else a nonzero previous force), not on
+    a boundary between two pieces."""
     p = _params(layout)
     cfg = QpConfig(dt=DT)
     alloc = QpAllocator(p, cfg)
@@ -174,10 +182,20 @@ def _campaign(layout: str, seed: int):
         alloc.reset(np.array([0.1, 0.3, 0.1, 0.3, -0.1]))
         for tau in _demands(kind, 60, rng):
             f_prev = alloc.f
+            servo = dict(zip(AZ, alloc.alpha.tolist(), strict=True))
             f = alloc(tau)["f"]
-            alpha = {k: float(np.arctan2(f_prev[sl][1], f_prev[sl][0])) for k, sl in AZ.items()}
-            if min(np.hypot(*f_prev[sl]) for sl in AZ.values()) <= 1e-9:
+            # slew: the cone is centred on the servo angle (defined at zero force too);
+            # sectors only: on the previous force's angle (undefined at zero force)
+            alpha = {
+                k: servo[k]
+                if specs[k][0] is not None
+                else float(np.arctan2(f_prev[sl][1], f_prev[sl][0]))
+                for k, sl in AZ.items()
+            }
+            if any(specs[k][0] is None and np.hypot(*f_prev[sl]) <= 1e-9 for k, sl in AZ.items()):
                 continue
+            if any(_inside_sector(alpha[k], specs[k][1]) for k in AZ):
+                continue  # a servo crossing a forbidden sector at zero force: no oracle cone
             if any(
                 ends[k]
                 and np.abs(np.angle(np.exp(1j * (alpha[k] - np.array(ends[k]))))).min() < 1e-7

@@ -138,11 +138,9 @@ def test_slew_and_sectors_match_cvxpy_clarabel() -> None:
     rng = np.random.default_rng(11)
     demands = np.vstack([_demands("spirals", 60, rng), _demands("steps", 40, rng)])
     for k, tau in enumerate(demands):
-        f_prev = alloc.f
+        # the cone is centred on the servo angles before the step (at zero force too)
+        alphas = dict(zip(AZ, alloc.alpha.tolist(), strict=True))
         out = alloc(tau)
-        alphas = {i: _angle(f_prev[sl]) for i, sl in AZ.items()}
-        if min(np.hypot(*f_prev[sl]) for sl in AZ.values()) <= 1e-9:
-            continue  # no slew constraint from a zero force: the oracle cone is not defined
         if any(np.abs(np.angle(np.exp(1j * (a - ends)))).min() < 1e-7 for a in alphas.values()):
             continue  # on a boundary between two convex pieces: either piece is a valid choice
         ref = _cvxpy(p, cfg, tau, {i: _cone(a, SLEW * DT) for i, a in alphas.items()})
@@ -158,15 +156,23 @@ def test_slew_and_sectors_match_cvxpy_clarabel() -> None:
 
 
 def test_previous_force_in_a_forbidden_sector_gives_zero_then_recovers() -> None:
+    """Servo and force set into a forbidden sector (reset: the servo angle follows the force)
+    give zero force; the servo turns out of the sector at zero force (at most slew dt per
+    step) and the azimuth thrusts again outside it."""
     alloc = QpAllocator(_params(), QpConfig(dt=DT))
     a = -1.6  # in the middle of (-2.0, -1.2): 0.4 rad from the allowed angles > slew dt
     alloc.reset(np.array([0.0, 0.5 * np.cos(a), 0.5 * np.sin(a), 0.3, 0.0]))
-    f = alloc(np.array([0.3, -0.2, 0.02]))["f"]
-    np.testing.assert_array_equal(f[1:3], 0.0)
-    for _ in range(5):
-        f = alloc(np.array([0.3, -0.2, 0.02]))["f"]
+    assert alloc.alpha[0] == pytest.approx(a)
+    out = alloc(np.array([0.3, -0.2, 0.02]))
+    np.testing.assert_array_equal(out["f"][1:3], 0.0)
+    prev = out["alpha"][0]
+    for _ in range(10):
+        out = alloc(np.array([0.3, -0.2, 0.02]))
+        f = out["f"]
         assert np.all(np.isfinite(f))
         assert not _forbidden(_angle(f[1:3]), 1e-9) or np.hypot(*f[1:3]) <= 1e-9
+        assert abs(np.angle(np.exp(1j * (out["alpha"][0] - prev)))) <= SLEW * DT * (1 + 1e-12)
+        prev = out["alpha"][0]
     assert np.hypot(*f[1:3]) > 1e-3
 
 

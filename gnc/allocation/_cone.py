@@ -10,15 +10,23 @@ of at most 180 deg (`gnc.allocation._core.allowed_pieces`: each free arc into
 half-planes ``cross(u_lo, v) >= 0`` and ``cross(v, u_hi) >= 0``, ``u = (cos, sin)``):
 
 - the piece containing the reference angle, the nearest piece if that angle is forbidden;
-  the reference is the previous force ``F``, or ``p_ref`` (the allocator's unconstrained
-  force, its goal) when ``|F| <= 1e-9 N``, or angle 0. On the common boundary of two pieces
-  of one free arc (to 1e-9 rad) the piece nearer to the goal's angle is taken, so a force
-  pushed onto that ray continues into the next piece;
+  with a slew limit the reference is the servo angle ``alpha_prev`` (the allocator's model of
+  the servo, carried in its state), otherwise the previous force ``F``, or ``p_ref`` (the
+  allocator's unconstrained force, its goal) when ``|F| <= 1e-9 N``, or angle 0. On the
+  common boundary of two pieces of one free arc (to 1e-9 rad) the piece nearer to the goal's
+  angle is taken, so a force pushed onto that ray continues into the next piece;
 - with a slew limit, cut to ``[alpha_prev - w, alpha_prev + w]``, ``w = min(slew dt, pi / 2)``
-  (a wider arc is not convex; the half-plane is its conservative convex part). A zero previous
-  force gives no slew constraint, so an azimuth crosses a forbidden sector only through zero
-  force. If the slew arc misses the piece (previous force forbidden) only ``v = 0`` is
-  allowed.
+  (a wider arc is not convex; the half-plane is its conservative convex part), at zero force
+  too. If the slew arc misses the piece (the servo points into a forbidden sector: it is
+  crossing it) only ``v = 0`` is allowed.
+
+The servo angle then moves by `servo_next`: to the angle of the new force when that force is
+not zero (within the slew arc by construction; clipped to it against rounding); at zero force
+toward the allowed angle nearest to the goal's, by at most ``w`` (a reversed demand would
+otherwise lock the azimuth: the projection of a goal more than 90 deg from every direction of
+the cone is ``v = 0``), and held when the goal is below `GOAL_FRACTION` of the thruster's
+force limit (near zero demand the direction holds instead of spinning). So the servo angle
+never moves more than ``slew dt`` per step and crosses a forbidden sector only at zero force.
 
 `project_cone` projects onto ``S ∩ C`` for a convex ``S`` with a known projection (the
 dynamic allocator's disc ∩ rate box); the QP adds the two half-planes to its polygon
@@ -36,10 +44,22 @@ from gnc.allocation._core import clip
 from gnc.allocation._halfplanes import Line
 from gnc.allocation.outputs import ZERO_FORCE_N
 
-__all__ = ["azimuth_cone", "cone_lines", "project_cone", "ray_interval", "slew_half_width"]
+__all__ = [
+    "GOAL_FRACTION",
+    "azimuth_cone",
+    "cone_lines",
+    "nearest_allowed",
+    "project_cone",
+    "ray_interval",
+    "servo_next",
+    "slew_half_width",
+    "wrap_sx",
+]
 
 #: Angle [rad] within which a force counts as inside a piece (on its boundary ray).
 _ANGLE_TOL = 1e-9
+#: Fraction of ``force_max_N`` below which the goal force does not steer a servo at zero force.
+GOAL_FRACTION = 1e-3
 
 
 def slew_half_width(thruster: Any, dt: float) -> float | None:
@@ -60,7 +80,13 @@ def _cross(a, b):
     return a[0] * b[1] - a[1] * b[0]
 
 
-def azimuth_cone(F, p_ref, pieces: list[tuple[float, float]] | None, half_width: float | None):
+def azimuth_cone(
+    F,
+    p_ref,
+    pieces: list[tuple[float, float]] | None,
+    half_width: float | None,
+    alpha=None,
+):
     """Per-step cone ``[lo, hi]`` (width <= pi) of an azimuth (see the module docstring).
 
     Parameters
@@ -75,21 +101,28 @@ def azimuth_cone(F, p_ref, pieces: list[tuple[float, float]] | None, half_width:
         (`gnc.allocation._core.allowed_pieces`), None without forbidden sectors.
     half_width : float or None
         Half-width [rad] of the slew arc (`slew_half_width`), None without a slew limit.
+    alpha : casadi.SX, optional
+        Servo angle [rad] before the step: with a slew limit the arc is centred on it (at
+        zero force too) instead of on the previous force's angle.
 
     Returns
     -------
     active, empty : casadi.SX
-        ``active`` false: no cone this step (slew only and a zero previous force); ``empty``:
-        only ``v = 0`` is allowed (the slew arc misses the chosen piece: the previous force
-        pointed into a forbidden sector).
+        ``active`` false: no cone this step (slew only, no servo angle and a zero previous
+        force); ``empty``: only ``v = 0`` is allowed (the slew arc misses the chosen piece:
+        the servo or the previous force points into a forbidden sector).
     u_lo, u_hi : casadi.SX, shape (2,)
         Unit vectors of ``lo`` and ``hi``.
     """
-    has = ca.norm_2(F) > ZERO_FORCE_N
     unit = ca.DM([1.0, 0.0])
     goal = ca.if_else(ca.norm_2(p_ref) > ZERO_FORCE_N, p_ref, unit)
-    ref = ca.if_else(has, F, goal)
-    a, a_goal = ca.atan2(ref[1], ref[0]), ca.atan2(goal[1], goal[0])
+    a_goal = ca.atan2(goal[1], goal[0])
+    if half_width is not None and alpha is not None:  # the servo angle: always a reference
+        has, a = ca.SX(1.0), alpha
+    else:
+        has = ca.norm_2(F) > ZERO_FORCE_N
+        ref = ca.if_else(has, F, goal)
+        a = ca.atan2(ref[1], ref[0])
     false = ca.SX(0.0)
     if pieces is None:  # slew limit only
         lo, hi, active, empty = a - half_width, a + half_width, has, false
@@ -122,6 +155,64 @@ def azimuth_cone(F, p_ref, pieces: list[tuple[float, float]] | None, half_width:
     u_lo = ca.vertcat(ca.cos(lo), ca.sin(lo))
     u_hi = ca.vertcat(ca.cos(hi), ca.sin(hi))
     return active, empty, u_lo, u_hi
+
+
+def wrap_sx(a):
+    """Angle [rad] wrapped into ``[-pi, pi]`` (``atan2(sin a, cos a)``; exact range for any
+    finite ``a``)."""
+    return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+def nearest_allowed(a, pieces: list[tuple[float, float]] | None):
+    """The allowed angle [rad] nearest to ``a`` (``a`` itself when it is allowed)."""
+    if pieces is None:
+        return a
+    best, best_dist = a, ca.SX(ca.inf)
+    for start, width in pieces:
+        d, dist = _offset(a, start, width)
+        end = ca.if_else(d - width <= 2.0 * np.pi - d, start + width, start)
+        cand = ca.if_else(dist <= 0.0, a, end)
+        take = dist < best_dist
+        best = ca.if_else(take, cand, best)
+        best_dist = ca.if_else(take, dist, best_dist)
+    return best
+
+
+def servo_next(alpha, v, goal, thruster: Any, pieces, half_width: float | None):
+    """Servo angle [rad] after a step that commands the force ``v`` (module docstring).
+
+    Parameters
+    ----------
+    alpha : casadi.SX
+        Servo angle before the step [rad], in ``[-pi, pi]``.
+    v : casadi.SX, shape (2,)
+        The commanded force [N] of this step.
+    goal : casadi.SX, shape (2,)
+        The allocator's unconstrained force [N] for this azimuth (steers the servo at zero
+        force).
+    thruster : Thruster
+        The azimuth (its ``force_max_N`` scales the goal threshold).
+    pieces, half_width
+        As for `azimuth_cone`.
+
+    Returns
+    -------
+    casadi.SX
+        The new servo angle in ``[-pi, pi]``; without a slew limit simply the angle of ``v``,
+        held at zero force.
+    """
+    has_v = ca.sumsqr(v) >= ZERO_FORCE_N**2
+    a_v = ca.atan2(v[1], v[0])
+    if half_width is None:
+        return ca.if_else(has_v, a_v, alpha)
+    w = half_width
+    g_min = GOAL_FRACTION * float(thruster.force_max_N)
+    target = ca.if_else(
+        ca.sumsqr(goal) >= g_min**2, nearest_allowed(ca.atan2(goal[1], goal[0]), pieces), alpha
+    )
+    aim = ca.if_else(has_v, a_v, target)
+    new = alpha + clip(wrap_sx(aim - alpha), -w, w)  # exactly alpha when held
+    return ca.if_else(ca.fabs(new) <= np.pi, new, wrap_sx(new))
 
 
 def cone_lines(u_lo, u_hi, active) -> list[Line]:

@@ -12,12 +12,16 @@ from gnc.allocation.layout import configuration_matrix, force_slices
 from gnc.errors import ArgumentError
 
 __all__ = [
+    "DEMAND_FACTOR",
     "Layout",
     "allowed_pieces",
+    "clamp_limits",
     "clip",
     "masked_pinv",
     "project_box_disc",
     "project_limits",
+    "sane",
+    "sane_mask",
 ]
 
 #: Trial step lengths of the dual Newton line search (the best dual value is kept).
@@ -25,6 +29,10 @@ NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
 
 
 _TWO_PI = 2.0 * np.pi
+
+#: A generalised-force demand beyond ``DEMAND_FACTOR`` times what the thrusters can give
+#: (per DOF, `Layout.tau_reach`) is absurd: the compiled allocators clip it to that bound.
+DEMAND_FACTOR = 1e3
 
 
 def allowed_pieces(sectors: tuple[tuple[float, float], ...]) -> list[tuple[float, float]] | None:
@@ -71,6 +79,23 @@ def allowed_pieces(sectors: tuple[tuple[float, float], ...]) -> list[tuple[float
 def clip(x, lo, hi):
     """Element-wise ``min(max(x, lo), hi)``."""
     return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def sane(x, bound, default=0.0):
+    """Element-wise ``x`` where ``|x| <= bound``, else ``default`` (NaN and inf included:
+    the comparison is false for them), and whether every entry passed.
+
+    ``bound`` is a float or a vector like ``x``; ``default`` a float or a vector like ``x``.
+    """
+    ok = ca.fabs(x) <= bound
+    return ca.if_else(ok, x, default), ca.mmin(ok)
+
+
+def sane_mask(mask):
+    """A health mask clipped to ``[0, 1]``, a non-finite entry read as 0 (failed: an unknown
+    thruster is not commanded), and whether every entry was finite."""
+    ok = ca.fabs(mask) < ca.inf
+    return ca.if_else(ok, clip(mask, 0.0, 1.0), 0.0), ca.mmin(ok)
 
 
 def project_box_disc(p, F, r, rad):
@@ -135,6 +160,14 @@ class Layout:
         self.w_thr = w
         self.w_f = np.concatenate([[w[i]] * t.n_forces for i, t in enumerate(self.thrusters)])
         self.prefix = f"{params.name}_3dof" if dof == 3 else params.name
+        # largest force [N] per entry of f, and the largest |tau_j| the thrusters can give
+        scale = []
+        for t in self.thrusters:
+            s = max(abs(t.force_min_N), t.force_max_N) if t.kind == "fixed" else t.force_max_N
+            scale += [float(s)] * t.n_forces
+        self.f_scale = np.asarray(scale)
+        self.tau_reach = np.abs(self.B) @ self.f_scale
+        self.az = [i for i, t in enumerate(self.thrusters) if t.kind == "azimuth"]
 
     def expand(self, per_thruster: ca.SX) -> ca.SX:
         """Repeat a per-thruster vector to the force vector."""
@@ -160,6 +193,30 @@ def masked_pinv(layout: Layout, m_f: ca.SX, reg: float, refinements: int) -> ca.
     for _ in range(refinements):
         K = K + K0 @ (ca.DM.eye(layout.nt) - B @ K)
     return K
+
+
+def clamp_limits(layout: Layout, f: ca.SX) -> ca.SX:
+    """Clamp any force vector into the thruster limits, whatever its entries.
+
+    Non-finite entries become 0; fixed: clip to ``[min(f_min, 0), max(f_max, 0)]`` (off is
+    always possible); vectored: the box ``|Fx|, |Fy| <= f_max``; azimuth: the box of the disc
+    first (so the norm cannot overflow), then radially onto the disc ``|F| <= f_max``.
+    Values already inside are returned unchanged (bit for bit).
+    """
+    f = sane(f, ca.inf)[0]
+    out = []
+    for t, sl in zip(layout.thrusters, layout.slices, strict=True):
+        fi = f[sl.start : sl.stop]
+        if t.kind == "fixed":
+            out.append(clip(fi, min(t.force_min_N, 0.0), max(t.force_max_N, 0.0)))
+        elif t.kind == "vectored":
+            out.append(clip(fi, -t.force_max_N, t.force_max_N))
+        else:
+            R = t.force_max_N
+            fb = clip(fi, -R, R)
+            n = ca.sqrt(ca.sumsqr(fb))
+            out.append(ca.if_else(n > R, fb * (R / ca.fmax(n, R)), fb))
+    return ca.vertcat(*out)
 
 
 def project_limits(layout: Layout, f: ca.SX, m_f: ca.SX) -> ca.SX:

@@ -24,10 +24,24 @@ Euler/O(dt^2) error), and ``h(xi+) >= 0`` follows from ``h(xi) >= 0`` for ``dt <
 Azimuths that declare ``slew_rate_rad_s`` and/or ``forbidden_sectors_rad`` keep ``v_i`` in
 the same exact per-step convex cone as the QP (`gnc.allocation._cone`, two half-planes
 through the origin): the convex piece (<= 180 deg) of the allowed angles that holds the
-current force ``xi_i`` (at zero force: the one holding ``xi_d``'s angle), cut by the slew arc
-``angle(xi_i) +- min(slew dt, pi / 2)``; so ``|angle(v_i) - angle(xi_i)| <= slew dt`` and
-``angle(v_i)`` is never in a forbidden sector, and a sector is crossed only through zero
-force. Other thrusters (the shipped fleet) build exactly the graph they built before.
+reference angle, cut by the slew arc ``alpha_i +- min(slew dt, pi / 2)`` around the servo
+angle ``alpha_i`` (carried in the state: the allocator's model of the servo, at zero force
+too). The reference is ``alpha_i`` with a slew limit, else the current force ``xi_i`` (at zero
+force the one holding ``xi_d``'s angle). So ``|angle(v_i) - alpha_i| <= slew dt``,
+``angle(v_i)`` is never in a forbidden sector, and a sector is crossed only at zero force.
+The servo angle follows the force, at zero force it turns toward ``xi_d``'s angle by at most
+``slew dt`` and holds near zero demand (`gnc.allocation._cone.servo_next`); it is the output
+``alpha``. Azimuths without these limits build the force graph they built before (their
+``alpha`` is the force's angle, held at zero force).
+
+Hostile input. The compiled function cannot be poisoned: a non-finite demand entry holds the
+last finite one, a demand beyond ``DEMAND_FACTOR`` times what the thrusters can give is
+clipped to that bound, a non-finite ``tau_dot`` entry reads 0, a non-finite mask entry reads
+failed; a state entry that is non-finite or beyond what a run can reach is reset to the clean
+start (the previous forces are clamped into the limits, the servo angle wrapped); and the
+final forces are clamped into each thruster's limits (`gnc.allocation._core.clamp_limits`).
+The output ``fault = [input, state]`` says whether an input was replaced or clipped and
+whether a state entry was reset in this call.
 
 The feasible set is a product of per-actuator sets (interval; disc ∩ rate box, ∩ cone where
 declared: `gnc.allocation._cone.project_cone`) with exact closed-form projections, so the QP
@@ -53,25 +67,54 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._cone import azimuth_cone, project_cone, ray_interval, slew_half_width
+from gnc.allocation._cone import (
+    azimuth_cone,
+    project_cone,
+    ray_interval,
+    servo_next,
+    slew_half_width,
+    wrap_sx,
+)
 from gnc.allocation._core import (
+    DEMAND_FACTOR,
     NEWTON_STEPS,
     Layout,
     allowed_pieces,
+    clamp_limits,
     clip,
     masked_pinv,
     project_box_disc,
+    sane,
+    sane_mask,
 )
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
 
-__all__ = ["DynamicAllocator", "dynamic_function", "dynamic_state_size"]
+__all__ = ["DynamicAllocator", "dynamic_function", "dynamic_state_size", "state_bounds"]
 
 
-def dynamic_state_size(nf: int, nt: int) -> int:
-    """Length of the state ``[xi (nf); zeta (nf); tau_prev (nt); tau_dot (nt); started (1);
-    lambda (nt)]`` (``lambda``: the tracking multiplier, warm start of the next step)."""
-    return 2 * nf + 3 * nt + 1
+def dynamic_state_size(nf: int, nt: int, n_az: int) -> int:
+    """Length ``2 nf + 3 nt + 1 + n_az`` of the state ``[xi (nf); zeta (nf); tau_prev (nt);
+    tau_dot (nt); started (1); lambda (nt); alpha (n_az)]``.
+
+    ``xi``: the forces [N]; ``zeta``: the null-space variable [N]; ``tau_prev``: the last
+    (effective) demand; ``tau_dot``: its smoothed derivative; ``started``: 1 after the first
+    call; ``lambda``: the tracking multiplier (warm start of the next step); ``alpha``: the
+    servo angle [rad] of each azimuth in layout order (body frame, from x toward y). All zeros
+    is the clean start (servo angles 0).
+    """
+    return 2 * nf + 3 * nt + 1 + n_az
+
+
+def state_bounds(lay: Layout, cfg: DynamicConfig, prio: np.ndarray) -> dict[str, np.ndarray]:
+    """Largest magnitude of each state part (and demand) that a run can reach; beyond it an
+    entry is absurd and the compiled function resets it. ``tau`` [N, N m]: ``DEMAND_FACTOR``
+    times the reach; ``tau_dot``: a jump of twice that in one step, times 5; ``zeta`` [N]: 100
+    times ``|B^+| tau + f_scale``; ``lambda``: 10 times ``c Q (reach + tau)``."""
+    tau_b = DEMAND_FACTOR * np.maximum(lay.tau_reach, 1e-12)
+    zeta_b = 100.0 * (np.abs(np.linalg.pinv(lay.B)) @ tau_b + lay.f_scale)
+    lam_b = 10.0 * cfg.tracking_weight * prio * (lay.tau_reach + tau_b)
+    return {"tau": tau_b, "tau_dot": 10.0 * tau_b / cfg.dt, "zeta": zeta_b, "lambda": lam_b}
 
 
 def _rates(lay: Layout, cfg: DynamicConfig) -> np.ndarray:
@@ -94,10 +137,13 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     """Build ``<prefix>_alloc_dynamic``.
 
     Ports: ``(state[ns], tau_cmd[nt], tau_dot[nt], use_tau_dot[1], mask[n_thr]) ->
-    (state_next[ns], f[nf], tau_ach[nt], tau_err[nt], xi_d[nf])`` with
-    ``ns = 2 nf + 3 nt + 1`` (`dynamic_state_size`). ``use_tau_dot = 1`` uses the given ``tau_dot``
-    [N/s, N m/s]; 0 uses the internal smoothed difference (zero on the first sample, no spike).
-    A zero state is the clean start (tau = 0, zeta = 0).
+    (state_next[ns], f[nf], tau_ach[nt], tau_err[nt], xi_d[nf], alpha[n_az], fault[2])`` with
+    ``ns = 2 nf + 3 nt + 1 + n_az`` (`dynamic_state_size`, ``n_az`` azimuths). ``use_tau_dot =
+    1`` uses the given ``tau_dot`` [N/s, N m/s]; 0 uses the internal smoothed difference (zero
+    on the first sample, no spike). ``alpha`` [rad]: the servo angle of each azimuth after the
+    step (layout order; the held angle at zero force), the angle to command. ``fault``:
+    ``[input replaced or clipped, state entry reset]`` (1/0). ``tau_err`` is the effective
+    demand minus ``tau_ach``. A zero state is the clean start (tau = 0, zeta = 0, alpha = 0).
     """
     cfg = config or DynamicConfig()
     lay = Layout(params, cfg.dof, cfg.thrust_weight)
@@ -114,21 +160,37 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         sl = lay.slices[i]
         n_ref = np.array([-np.sin(refs[k]), np.cos(refs[k])])
         H_J[sl, sl] += cfg.azimuth_weight * np.outer(n_ref, n_ref)
-    ns = dynamic_state_size(nf, nt)
+    n_az = len(az_idx)
+    ns = dynamic_state_size(nf, nt, n_az)
+    bounds = state_bounds(lay, cfg, prio)
 
     state = ca.SX.sym("state", ns)
-    tau = ca.SX.sym("tau_cmd", nt)
-    tau_dot_in = ca.SX.sym("tau_dot", nt)
+    tau_in = ca.SX.sym("tau_cmd", nt)
+    tau_dot_raw = ca.SX.sym("tau_dot", nt)
     use = ca.SX.sym("use_tau_dot", 1)
     mask = ca.SX.sym("mask", lay.n_thr)
-    xi = state[:nf]
-    zeta = state[nf : 2 * nf]
-    tau_prev = state[2 * nf : 2 * nf + nt]
-    tdot_prev = state[2 * nf + nt : 2 * nf + 2 * nt]
-    started = state[2 * nf + 2 * nt]
-    lam_prev = state[2 * nf + 2 * nt + 1 :]
+    # every state entry and input made sane (see the module docstring: hostile input)
+    o = [0, nf, 2 * nf, 2 * nf + nt, 2 * nf + 2 * nt, 2 * nf + 2 * nt + 1, 2 * nf + 3 * nt + 1]
+    xi = clamp_limits(lay, state[: o[1]])
+    xi_ok = ca.mmin(ca.fabs(xi - state[: o[1]]) <= 1e-9)
+    zeta, zeta_ok = sane(state[o[1] : o[2]], ca.DM(bounds["zeta"]))
+    tau_prev, tp_ok = sane(state[o[2] : o[3]], ca.DM(bounds["tau"]))
+    tdot_prev, td_ok = sane(state[o[3] : o[4]], ca.DM(bounds["tau_dot"]))
+    started, st_ok = sane(state[o[4]], 1.0)
+    lam_prev, lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))
+    alpha_raw, al_ok = sane(state[o[6] :], 1e3)
+    al_ok = al_ok if n_az else ca.SX(1.0)
+    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    tau_b = ca.DM(bounds["tau"])
+    tau = ca.if_else(ca.fabs(tau_in) < ca.inf, clip(tau_in, -tau_b, tau_b), tau_prev)
+    tau_dot_in, tdi_ok = sane(tau_dot_raw, ca.DM(bounds["tau_dot"]))
+    m_t, mask_ok = sane_mask(mask)
+    in_ok = ca.logic_and(ca.logic_and(ca.mmin(ca.fabs(tau_in) <= tau_b), tdi_ok), mask_ok)
+    state_ok = xi_ok
+    for ok in (zeta_ok, tp_ok, td_ok, st_ok, lam_ok, al_ok):
+        state_ok = ca.logic_and(state_ok, ok)
+    fault = ca.vertcat(ca.logic_not(in_ok), ca.logic_not(state_ok))
 
-    m_t = clip(mask, 0.0, 1.0)
     m_f = lay.expand(m_t)
     B = ca.DM(lay.B)
     W = ca.DM(np.diag(lay.w_f))
@@ -140,6 +202,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         ca.DM.zeros(nt),
     )
     tau_dot = ca.if_else(use > 0.5, tau_dot_in, est)
+    az_pos = {i: k for k, i in enumerate(az_idx)}
 
     K = masked_pinv(lay, m_f, 1e-8, 4)
     P = ca.DM.eye(nf) - K @ B
@@ -168,7 +231,15 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         if w is not None or sp is not None
     ]
     cone_data = [
-        ca.vertcat(*azimuth_cone(xi[lay.slices[i]], xi_d[lay.slices[i]], sectors[i], slew[i]))
+        ca.vertcat(
+            *azimuth_cone(
+                xi[lay.slices[i]],
+                xi_d[lay.slices[i]],
+                sectors[i],
+                slew[i],
+                alpha_prev[az_pos[i]] if slew[i] is not None else None,
+            )
+        )
         for i in coned
     ]
 
@@ -221,10 +292,32 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
     pre = ca.Function(
         "dyn_pre",
-        [state, tau, tau_dot_in, use, mask],
-        [v_nom, m_t, lmb0, zeta_next, est, xi_d, *([ca.vertcat(*cone_data)] if coned else [])],
+        [state, tau_in, tau_dot_raw, use, mask],
+        [
+            v_nom,
+            m_t,
+            lmb0,
+            zeta_next,
+            est,
+            xi_d,
+            xi,
+            tau,
+            alpha_prev,
+            fault,
+            *([ca.vertcat(*cone_data)] if coned else []),
+        ],
         {"cse": True},
     )
+    # final forces clamped into the limits (whatever the state was) and the new servo angles
+    v_s, a_s, g_s = ca.SX.sym("v", nf), ca.SX.sym("alpha", n_az), ca.SX.sym("xi_d", nf)
+    f_fin = clamp_limits(lay, v_s)
+    a_next = [
+        servo_next(
+            a_s[k], f_fin[lay.slices[i]], g_s[lay.slices[i]], lay.thrusters[i], sectors[i], slew[i]
+        )
+        for k, i in enumerate(az_idx)
+    ]
+    post = ca.Function("dyn_post", [v_s, a_s, g_s], [f_fin, ca.vertcat(*a_next)], {"cse": True})
     l_s, vn_s = ca.SX.sym("lambda", nt), ca.SX.sym("v_nom", nf)
     xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
     ctx = [vn_s, xi_s, m_s, tau_s]
@@ -250,9 +343,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
 
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
-    state_m, tau_m = args[0], args[1]
-    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, *cone_m = pre(*args)
-    ctx_m = [vn_m, state_m[:nf], m_m, tau_m, *cone_m]
+    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(*args)
+    ctx_m = [vn_m, xi_m, m_m, tau_m, *cone_m]
     li = ca.MX.sym("lambda", nt)
     ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
     ok, l1, d_i, val_i = newton(li, *ctx_i)
@@ -265,15 +357,15 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         step = ca.mmax(ca.fabs(l_next - lm))
         moving = step > 1e-14 * (1.0 + ca.mmax(ca.fabs(lm)))
         lm = l_next
-    xi_next = v_fin(lm, *ctx_m)
+    xi_next, alpha_next = post(v_fin(lm, *ctx_m), alpha_m, xi_d_m)
     tau_ach = B @ xi_next
-    state_next = ca.vertcat(xi_next, zeta_m, tau_m, est_m, 1.0, lm)
+    state_next = ca.vertcat(xi_next, zeta_m, tau_m, est_m, 1.0, lm, alpha_next)
     return ca.Function(
         f"{lay.prefix}_alloc_dynamic",
         args,
-        [state_next, xi_next, tau_ach, tau_m - tau_ach, xi_d_m],
+        [state_next, xi_next, tau_ach, tau_m - tau_ach, xi_d_m, alpha_next, fault_m],
         ["state", "tau_cmd", "tau_dot", "use_tau_dot", "mask"],
-        ["state_next", "f", "tau_ach", "tau_err", "xi_d"],
+        ["state_next", "f", "tau_ach", "tau_err", "xi_d", "alpha", "fault"],
     )
 
 
@@ -303,10 +395,11 @@ class DynamicAllocator:
         self.nt = self.function.size1_in(1)
         self.n_thr = self.function.size1_in(4)
         self.nf = self.function.size1_out(1)
+        self.n_az = self.function.size1_out(5)
         self.state = np.zeros(self.ns)
 
     def reset(self) -> None:
-        """Clean start: tau = 0, zeta = 0, forces 0."""
+        """Clean start: tau = 0, zeta = 0, forces 0, servo angles 0."""
         self.state = np.zeros(self.ns)
 
     @property
@@ -314,8 +407,14 @@ class DynamicAllocator:
         """Current forces [N]."""
         return self.state[: self.nf].copy()
 
+    @property
+    def alpha(self) -> np.ndarray:
+        """Current servo angles [rad] of the azimuths (layout order)."""
+        return self.state[self.ns - self.n_az :].copy()
+
     def __call__(self, tau_cmd, tau_dot=None, mask=None) -> dict[str, np.ndarray]:
-        """One filter step; returns ``f``, ``tau_ach``, ``tau_err``, ``xi_d``."""
+        """One filter step; returns ``f``, ``tau_ach``, ``tau_err``, ``xi_d``, ``alpha``,
+        ``fault``."""
         tau = check_finite("tau_cmd", check_shape("tau_cmd", tau_cmd, (self.nt,)))
         use = 0.0 if tau_dot is None else 1.0
         td = np.zeros(self.nt) if tau_dot is None else check_shape("tau_dot", tau_dot, (self.nt,))

@@ -11,6 +11,11 @@ compiled bundle's manifest), so the hardware loop needs neither CasADi nor the f
   one nearest the previous angle is chosen, so the thruster takes the shorter rotation
   ``d_alpha`` in ``[-pi, pi]``; a zero force keeps the previous angle;
 - vectored (VSP): ``{"Fx": Fx, "Fy": Fy}`` [N].
+
+With ``angles`` (the allocator's output ``alpha``: its servo angle after the step, one per
+azimuth in layout order) the azimuth's ``angle`` is that angle, also at zero force, and its
+``force`` the component of ``(Fx, Fy)`` along it, at least 0 (equal to ``F`` whenever the
+force points along the servo, which the allocators guarantee above `ZERO_FORCE_N`).
 """
 
 from __future__ import annotations
@@ -65,12 +70,23 @@ def _azimuth(fx: float, fy: float, prev: float, allow_reverse: bool) -> tuple[fl
     return _wrap(prev + d), force, d
 
 
+def _servo_angles(angles: Any, shape: tuple[int, ...], allow_reverse: bool) -> np.ndarray:
+    """The allocator's servo angles, checked (finite, ``shape``)."""
+    if allow_reverse:
+        raise ArgumentError(
+            "allow_reverse cannot be combined with the allocator's angles (its servo model "
+            "does not reverse)"
+        )
+    return check_finite("angles", check_shape("angles", angles, shape))
+
+
 def commands_from_forces(
     f: np.ndarray,
     meta: Mapping[str, Any],
     previous_angles: Mapping[str, float] | None = None,
     *,
     allow_reverse: bool = False,
+    angles: np.ndarray | None = None,
 ) -> dict[str, dict[str, float]]:
     """Convert the force vector ``f`` into one command dict per actuator.
 
@@ -84,7 +100,10 @@ def commands_from_forces(
         Last commanded angle [rad] per azimuth name (default 0).
     allow_reverse : bool
         Allow an azimuth to reverse its thrust (negative ``force``) when that is the shorter
-        rotation.
+        rotation (not with ``angles``).
+    angles : array_like, shape (n_azimuth,), optional
+        The allocator's servo angles [rad] (its ``alpha`` output, azimuths in layout order):
+        commanded as they are instead of being derived from the force.
 
     Returns
     -------
@@ -95,7 +114,12 @@ def commands_from_forces(
     f = check_finite("f", check_shape("f", f, (n,)))
     prev = previous_angles or {}
     fl = f.tolist()
+    n_az = sum(t["kind"] == "azimuth" for t in meta["thrusters"])
+    servo = None
+    if angles is not None:
+        servo = _servo_angles(angles, (n_az,), allow_reverse).tolist()
     out: dict[str, dict[str, float]] = {}
+    k_az = 0
     for t in meta["thrusters"]:
         i, kind, name = int(t["index"]), t["kind"], t["name"]
         if kind == "fixed":
@@ -104,7 +128,13 @@ def commands_from_forces(
                 "command": fl[i] / t.get("max_force_N", t["force_max_N"]),
             }
         elif kind == "azimuth":
-            angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
+            if servo is None:
+                angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
+            else:
+                angle = _wrap(servo[k_az])
+                force = max(fl[i] * math.cos(angle) + fl[i + 1] * math.sin(angle), 0.0)
+                rot = _wrap(angle - float(prev.get(name, 0.0)))
+            k_az += 1
             out[name] = {"angle": angle, "force": force, "rotation": rot}
         elif kind == "vectored":
             out[name] = {"Fx": fl[i], "Fy": fl[i + 1]}
@@ -137,9 +167,14 @@ class CommandMapper:
     allow_reverse: bool = False
     angles: dict[str, float] = field(default_factory=dict)
 
-    def __call__(self, f: np.ndarray) -> dict[str, dict[str, float]]:
-        """Commands for ``f``; remembers the azimuth angles for the next call."""
-        cmds = commands_from_forces(f, self.meta, self.angles, allow_reverse=self.allow_reverse)
+    def __call__(
+        self, f: np.ndarray, angles: np.ndarray | None = None
+    ) -> dict[str, dict[str, float]]:
+        """Commands for ``f`` (with ``angles``: the allocator's servo angles [rad], see
+        `commands_from_forces`); remembers the azimuth angles for the next call."""
+        cmds = commands_from_forces(
+            f, self.meta, self.angles, allow_reverse=self.allow_reverse, angles=angles
+        )
         for name, c in cmds.items():
             if "angle" in c:
                 self.angles[name] = c["angle"]
@@ -152,6 +187,7 @@ def azimuth_angle_series(
     *,
     allow_reverse: bool = False,
     previous_angles: Mapping[str, float] | None = None,
+    angles: np.ndarray | None = None,
 ) -> np.ndarray:
     """Azimuth angles a `CommandMapper` would command for a series of force vectors.
 
@@ -166,6 +202,9 @@ def azimuth_angle_series(
         sample; otherwise vectorised).
     previous_angles : dict, optional
         Angle [rad] per azimuth before the first sample (default 0).
+    angles : array_like, shape (n, n_azimuth), optional
+        The allocator's servo angles [rad] per sample (its ``alpha`` output): the commanded
+        angles are these, wrapped, also at zero force (not with ``allow_reverse``).
 
     Returns
     -------
@@ -176,6 +215,9 @@ def azimuth_angle_series(
     n_f = int(meta["n_forces"])
     f = check_finite("f", check_shape("f", f, (None, n_f)))
     azimuths = [t for t in meta["thrusters"] if t["kind"] == "azimuth"]
+    if angles is not None:
+        a = _servo_angles(angles, (f.shape[0], len(azimuths)), allow_reverse)
+        return np.asarray(wrap_angle(a), dtype=float).reshape(f.shape[0], len(azimuths))
     prev = previous_angles or {}
     out = np.empty((f.shape[0], len(azimuths)))
     for j, t in enumerate(azimuths):

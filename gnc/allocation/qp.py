@@ -15,10 +15,19 @@ Problem (forces ``f`` [N], generalised-force slack ``s`` [N, N m])::
 
 Azimuth cone: the per-step convex angle sector of `gnc.allocation._cone` (forbidden sectors
 split into convex pieces of at most 180 deg, the piece of the previous angle kept, cut by the
-slew arc ``[alpha_prev - w, alpha_prev + w]``, ``w = min(slew dt, pi / 2)``; an azimuth
-crosses a forbidden sector only through zero force). ``F = 0`` if the slew arc misses the
-piece or the rate box misses the cone (only for a previous force inside a forbidden sector,
-e.g. from a reset: the sector then wins over the rate limit).
+slew arc ``[alpha_prev - w, alpha_prev + w]``, ``w = min(slew dt, pi / 2)``, around the servo
+angle ``alpha_prev`` carried in the state, at zero force too; an azimuth crosses a forbidden
+sector only at zero force). ``F = 0`` if the slew arc misses the piece or the rate box misses
+the cone (only for a servo or previous force inside a forbidden sector, e.g. from a reset:
+the sector then wins over the rate limit). The new servo angle (output ``alpha``) follows the
+force, at zero force turns toward the unconstrained force's angle by at most ``slew dt`` and
+holds near zero demand (`gnc.allocation._cone.servo_next`).
+
+Hostile input (as `gnc.allocation.dynamic`): a non-finite demand entry holds the last
+effective one (``B f_prev - s_prev`` from the state), a demand beyond ``DEMAND_FACTOR`` times
+the reach is clipped, a non-finite mask entry reads failed; a state entry that is non-finite
+or beyond what a run can reach is reset (previous forces clamped into the limits, servo angles
+wrapped); the final forces are clamped into the limits; output ``fault = [input, state]``.
 
 The L1 part of the slack penalty is exact (zero slack whenever the demand is feasible and
 ``q1`` exceeds the multipliers); the quadratic part makes the optimum unique otherwise, and
@@ -67,13 +76,24 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._cone import azimuth_cone, cone_lines, slew_half_width
-from gnc.allocation._core import Layout, allowed_pieces, clip, project_limits
+from gnc.allocation._cone import azimuth_cone, cone_lines, servo_next, slew_half_width, wrap_sx
+from gnc.allocation._core import (
+    DEMAND_FACTOR,
+    Layout,
+    allowed_pieces,
+    clamp_limits,
+    clip,
+    project_limits,
+    sane,
+    sane_mask,
+)
 from gnc.allocation._halfplanes import box_lines, polygon_lines, project_halfplanes, ratio
 from gnc.allocation.config import QpConfig
+from gnc.allocation.layout import force_slices
+from gnc.allocation.outputs import ZERO_FORCE_N
 from gnc.errors import check_finite, check_shape
 
-__all__ = ["QpAllocator", "polygon_normals", "qp_function", "qp_problem_data"]
+__all__ = ["QpAllocator", "polygon_normals", "qp_function", "qp_problem_data", "qp_state_size"]
 
 #: Relative curvature floor of the Newton model (flat dual directions: saturated, no slack).
 _CURV_FLOOR = 1e-9
@@ -85,6 +105,13 @@ _WALK = 3
 _CONVERGED = 1e-13
 #: Relative size of the dual gradient (the equality residual) at which the solver stops.
 _GRAD_TOL = 1e-11
+
+
+def qp_state_size(nf: int, nt: int, n_az: int) -> int:
+    """Length ``nf + 2 nt + n_az`` of the state ``[f (nf); s (nt); lambda (nt); alpha (n_az)]``:
+    the last forces [N], slack and multiplier, and the servo angle [rad] of each azimuth
+    (layout order); all zeros is the clean start."""
+    return nf + 2 * nt + n_az
 
 
 def polygon_normals(n: int) -> tuple[np.ndarray, float]:
@@ -209,15 +236,19 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     """Build ``<prefix>_alloc_qp``.
 
     Ports: ``(state[nz], tau_cmd[nt], mask[n_thr]) -> (state_next[nz], f[nf], tau_ach[nt],
-    tau_err[nt], slack[nt])`` with ``state = [f (nf); s (nt); lambda (nt)]`` (``nz = nf + 2
-    nt``), the last solution: ``f`` are the previous forces of the rate limits, ``lambda`` the
-    multiplier of ``B f - s = tau`` (the warm start). Zeros are a valid initial state.
+    tau_err[nt], slack[nt], alpha[n_az], fault[2])`` with ``state = [f (nf); s (nt); lambda
+    (nt); alpha (n_az)]`` (``nz = nf + 2 nt + n_az``, `qp_state_size`), the last solution:
+    ``f`` are the previous forces of the rate limits, ``lambda`` the multiplier of ``B f - s =
+    tau`` (the warm start), ``alpha`` the servo angles [rad] (output ``alpha``: after this
+    step, the angle to command). ``fault``: ``[input replaced or clipped, state entry reset]``
+    (1/0). Zeros are a valid initial state (the clean start).
     """
     cfg = config or QpConfig()
     data = qp_problem_data(params, cfg)
     lay: Layout = data["lay"]
     nf, nt, n_poly = lay.nf, lay.nt, cfg.n_polygon
-    nz = nf + 2 * nt
+    n_az = len(lay.az)
+    nz = qp_state_size(nf, nt, n_az)
     normals, _ = polygon_normals(n_poly)
     q1, q2, w_f = data["q1"], data["q2"], data["w_f"]
     B = ca.DM(data["B"])
@@ -227,17 +258,32 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     nBWB = float(np.abs(BWB).sum(axis=1).max())
 
     state = ca.SX.sym("state", nz)
-    tau = ca.SX.sym("tau_cmd", nt)
+    tau_in = ca.SX.sym("tau_cmd", nt)
     mask = ca.SX.sym("mask", lay.n_thr)
-    m_t = clip(mask, 0.0, 1.0) > 0.5
+    # every state entry and input made sane (module docstring: hostile input)
+    tau_b = DEMAND_FACTOR * np.maximum(lay.tau_reach, 1e-12)
+    f_st = clamp_limits(lay, state[:nf])
+    f_ok = ca.mmin(ca.fabs(f_st - state[:nf]) <= 1e-9)
+    s_st, s_ok = sane(state[nf : nf + nt], ca.DM(lay.tau_reach + tau_b))
+    lam_prev, lam_ok = sane(
+        state[nf + nt : nf + 2 * nt], ca.DM(10.0 * (q1 + q2 * (lay.tau_reach + tau_b)))
+    )
+    alpha_raw, al_ok = sane(state[nf + 2 * nt :], 1e3) if n_az else (state[nz:], ca.SX(1.0))
+    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    tau_hold = clip(B @ f_st - s_st, -tau_b, tau_b)
+    tau = ca.if_else(ca.fabs(tau_in) < ca.inf, clip(tau_in, -tau_b, tau_b), tau_hold)
+    m_raw, mask_ok = sane_mask(mask)
+    in_ok = ca.logic_and(ca.mmin(ca.fabs(tau_in) <= tau_b), mask_ok)
+    state_ok = ca.logic_and(ca.logic_and(f_ok, s_ok), ca.logic_and(lam_ok, al_ok))
+    fault = ca.vertcat(ca.logic_not(in_ok), ca.logic_not(state_ok))
+    m_t = m_raw > 0.5
     m_f = lay.expand(m_t)
     # previous forces of the rate limits and cones, projected exactly into the limits (an
     # output of this QP is already inside: unchanged, so the rates hold from it)
-    f_prev = project_limits(lay, state[:nf], m_f)
+    f_prev = project_limits(lay, f_st, m_f)
     for t, sl in zip(lay.thrusters, lay.slices, strict=True):
         if t.kind == "azimuth":
-            f_prev[sl] = project_polygon(state[sl], n_poly, t.force_max_N)[0] * m_f[sl]
-    lam_prev = state[nf + nt :]
+            f_prev[sl] = project_polygon(f_st[sl], n_poly, t.force_max_N)[0] * m_f[sl]
     rated = [cfg.rate_limits and t.rate_limit_N_s is not None for t in lay.thrusters]
     # slew limit (half-width of the per-step angle arc, capped at pi / 2: a half-plane) and
     # the convex pieces of the allowed angles, per azimuth; None where not modelled
@@ -305,14 +351,16 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     Bm = B @ ca.diag(m_f)
     lam_unc = -ca.solve(Bm @ ca.diag(Winv) @ Bm.T + floor, tau)
     p_unc = -Winv * (B.T @ lam_unc)
+    az_pos = {i: k for k, i in enumerate(lay.az)}
     for i, sl in enumerate(lay.slices):
         if coned[i]:
-            cones[i] = azimuth_cone(f_prev[sl], p_unc[sl], sectors[i], slew[i])
+            a_i = alpha_prev[az_pos[i]] if slew[i] is not None else None
+            cones[i] = azimuth_cone(f_prev[sl], p_unc[sl], sectors[i], slew[i], a_i)
     zero = ca.DM.zeros(nt)
     v_warm = dual(lam_prev, pieces(lam_prev, zero)[0])[0]
     v_unc = dual(lam_unc, pieces(lam_unc, zero)[0])[0]
     lmb0 = ca.if_else(v_warm > v_unc, lam_prev, lam_unc)
-    args = [state, tau, mask]
+    args = [state, tau_in, mask]
     start = ca.Function("qp_start", args, [lmb0], {"cse": True})
 
     lmb = ca.SX.sym("lambda", nt)
@@ -358,7 +406,22 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     curved = ca.SX.sym("curved", 1)
     d_step = ca.if_else(curved > 0.5, d_curved, d)
     iterate = ca.Function("qp_iter", [lmb, curved, *args], [*line_search(d_step)], {"cse": True})
-    f_out = ca.Function("qp_forces", [lmb, *args], [f], {"cse": True})
+    # final forces clamped into the limits (whatever the state) and the new servo angles
+    f_fin = clamp_limits(lay, f)
+    a_next = [
+        servo_next(
+            alpha_prev[k],
+            f_fin[lay.slices[i]],
+            p_unc[lay.slices[i]] * m_f[lay.slices[i]],
+            lay.thrusters[i],
+            sectors[i],
+            slew[i],
+        )
+        for k, i in enumerate(lay.az)
+    ]
+    f_out = ca.Function(
+        "qp_forces", [lmb, *args], [f_fin, ca.vertcat(*a_next), tau, fault], {"cse": True}
+    )
 
     # MX driver: each iteration is evaluated only until the step vanishes (short-circuit)
     state_m = ca.MX.sym("state", nz)
@@ -371,15 +434,15 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     conv_m = ca.MX(0.0)
     for k in range(cfg.max_iter + 1):
         lm, conv_m = step_fn(conv_m, lm, float(k == cfg.max_iter), *margs)
-    fm = f_out(lm, *margs)
+    fm, alpha_m, tau_eff, fault_m = f_out(lm, *margs)
     tau_ach = B @ fm
-    err = tau_m - tau_ach
+    err = tau_eff - tau_ach
     return ca.Function(
         f"{lay.prefix}_alloc_qp",
         margs,
-        [ca.vertcat(fm, -err, lm), fm, tau_ach, err, -err],
+        [ca.vertcat(fm, -err, lm, alpha_m), fm, tau_ach, err, -err, alpha_m, fault_m],
         ["state", "tau_cmd", "mask"],
-        ["state_next", "f", "tau_ach", "tau_err", "slack"],
+        ["state_next", "f", "tau_ach", "tau_err", "slack", "alpha", "fault"],
     )
 
 
@@ -401,6 +464,12 @@ class QpAllocator:
         self.nt = self.function.size1_in(1)
         self.n_thr = self.function.size1_in(2)
         self.nf = self.function.size1_out(1)
+        self.n_az = self.function.size1_out(5)
+        self._az = [
+            sl.start
+            for t, sl in zip(params.thrusters, force_slices(params), strict=True)
+            if t.kind == "azimuth"
+        ]
         self.state = np.zeros(self.ns)
 
     @property
@@ -408,14 +477,25 @@ class QpAllocator:
         """Last allocated force vector [N]."""
         return self.state[: self.nf].copy()
 
+    @property
+    def alpha(self) -> np.ndarray:
+        """Current servo angles [rad] of the azimuths (layout order)."""
+        return self.state[self.ns - self.n_az :].copy()
+
     def reset(self, f: np.ndarray | None = None) -> None:
-        """Clear the warm start; optionally set the previous forces [N] of the rate limits."""
+        """Clear the warm start; optionally set the previous forces [N] of the rate limits
+        (the servo angles then point along them; 0 where an azimuth's force is zero)."""
         self.state = np.zeros(self.ns)
         if f is not None:
-            self.state[: self.nf] = check_shape("f", f, (self.nf,))
+            f = check_shape("f", f, (self.nf,))
+            self.state[: self.nf] = f
+            for k, i in enumerate(self._az):
+                if np.hypot(f[i], f[i + 1]) >= ZERO_FORCE_N:
+                    self.state[self.ns - self.n_az + k] = np.arctan2(f[i + 1], f[i])
 
     def __call__(self, tau_cmd, mask=None) -> dict[str, np.ndarray]:
-        """Allocate ``tau_cmd``; returns ``f``, ``tau_ach``, ``tau_err``, ``slack``."""
+        """Allocate ``tau_cmd``; returns ``f``, ``tau_ach``, ``tau_err``, ``slack``, ``alpha``,
+        ``fault``."""
         tau = check_finite("tau_cmd", check_shape("tau_cmd", tau_cmd, (self.nt,)))
         m = np.ones(self.n_thr) if mask is None else check_shape("mask", mask, (self.n_thr,))
         out = self.function(state=self.state, tau_cmd=tau, mask=m)
