@@ -306,6 +306,8 @@ def _finish(axes: np.ndarray, spans: list, what: str, plt: Any, t: np.ndarray) -
     for ax in axes.ravel():
         if t.size:
             ax.set_xlim(float(t[0]), float(t[-1]))
+        y0, y1 = ax.get_ylim()
+        ax.set_ylim(y0, y1 + 0.3 * (y1 - y0))  # headroom for the legend
         ax.legend(loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -414,10 +416,12 @@ def _estimate_axes(
             ax.text(0.5, 0.5, "no estimate in the log", transform=ax.transAxes, ha="center")
         return
     d = np.asarray(log["x_hat"], dtype=float) - x
-    left.plot(t, d[:, 0], color="tab:blue", label=f"north, RMS {_rms(d[:, 0]):.4f} m")
-    left.plot(t, d[:, 1], color="tab:red", label=f"east, RMS {_rms(d[:, 1]):.4f} m")
+    left.plot(t, d[:, 0], color="tab:blue", lw=0.7, label=f"north, RMS {_rms(d[:, 0]):.4f} m")
+    left.plot(
+        t, d[:, 1], color="tab:red", lw=0.7, alpha=0.75, label=f"east, RMS {_rms(d[:, 1]):.4f} m"
+    )
     e = np.degrees(wrap_angle(d[:, 2]))
-    right.plot(t, e, color="tab:blue", label=f"psi_hat - psi, RMS {_rms(e):.3f} deg")
+    right.plot(t, e, color="tab:blue", lw=0.7, label=f"psi_hat - psi, RMS {_rms(e):.3f} deg")
 
 
 # --- velocity-profile runs ----------------------------------------------------------------

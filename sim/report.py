@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from sim.metrics import ErrorMetrics, RunMetrics, VelocityRunMetrics
+from sim.thruster_series import azimuth_motion, thruster_layout, thruster_series
 
 __all__ = [
     "PUBLISHED_VOYAGER",
+    "actuator_table",
     "legs_table",
     "metrics_table",
     "segments_table",
@@ -137,4 +140,75 @@ def segments_table(m: VelocityRunMetrics) -> str:
             f"{leg.t_start:>10.2f}{leg.t_end:>9.2f}{settle:>11}{leg.speed_max_m_s:>13.4f}"
             f"{np.degrees(leg.yaw_rate_max_rad_s):>15.3f}  {'PASS' if leg.passed else 'FAIL'}"
         )
+    return "\n".join(lines)
+
+
+def _saturated_fraction(thrust: np.ndarray, lo: float | None, hi: float | None) -> float:
+    """Share of samples at or beyond a limit (0.1 % tolerance of the limit)."""
+    if thrust.size == 0 or (lo is None and hi is None):
+        return float("nan")
+    at = np.zeros(thrust.shape, dtype=bool)
+    if hi is not None:
+        at |= thrust >= hi - 1e-3 * abs(hi)
+    if lo is not None:
+        at |= thrust <= lo + 1e-3 * abs(lo)
+    return float(np.mean(at))
+
+
+def actuator_table(
+    log: Mapping[str, Any], meta: Mapping[str, Any] | None = None, *, jump_deg: float = 10.0
+) -> str:
+    """Per thruster: time at saturation, commanded-vs-actual error, azimuth travel and jumps.
+
+    Columns: the share of samples whose commanded thrust is at a limit [%] (fixed: either
+    limit; azimuth: the magnitude at ``force_max_N``; vectored: a component at a limit), the
+    RMS of ``f - f_act`` over the thruster's components [N] (basin-plant logs; ``-``
+    otherwise), and for azimuths, per logged angle (``cmd``: ``alpha_cmd`` or ``alpha``;
+    ``act``: ``alpha_act``), the total travel [deg], the largest change between two samples
+    [deg] and the count of changes larger than ``jump_deg`` (`sim.thruster_series.azimuth_motion`).
+
+    Parameters
+    ----------
+    log : mapping
+        A run log: ``t`` [s], ``f`` [N]; optionally ``f_act``, ``alpha*`` [rad].
+    meta : mapping, optional
+        The log's meta (default ``log.meta``).
+    jump_deg : float
+        Threshold of a jump [deg].
+
+    Returns
+    -------
+    str
+    """
+    meta = log.meta if meta is None else meta  # type: ignore[attr-defined]
+    t = np.asarray(log["t"], dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    head = (
+        f"{'thruster':<16}{'kind':<9}{'at limit [%]':>13}{'|f - f_act| RMS [N]':>21}"
+        f"{'angle':>7}{'travel [deg]':>14}{'max step [deg]':>16}{f'jumps > {jump_deg:g} deg':>17}"
+    )
+    lines = [head, "-" * len(head)]
+    for s in thruster_series(log, thruster_layout(meta)):
+        info = s.info
+        if info.kind == "vectored":
+            sat = max(
+                _saturated_fraction(s.cmd[:, c], info.force_min_N, info.force_max_N)
+                for c in range(2)
+            )
+        else:
+            lo = None if info.kind == "azimuth" else info.force_min_N
+            sat = _saturated_fraction(s.thrust_cmd, lo, info.force_max_N)
+        err = "-" if s.act is None else f"{float(np.sqrt(np.mean((s.cmd - s.act) ** 2))):.4f}"
+        sat_txt = "-" if not np.isfinite(sat) else f"{100.0 * sat:.1f}"
+        row = f"{info.name:<16}{info.kind:<9}{sat_txt:>13}{err:>21}"
+        angles = [(k, a) for k, a in (("cmd", s.alpha_cmd), ("act", s.alpha_act)) if a is not None]
+        if not angles:
+            lines.append(row)
+            continue
+        for i, (k, a) in enumerate(angles):
+            m = azimuth_motion(a, dt, jump_deg=jump_deg)
+            prefix = row if i == 0 else " " * len(row)
+            lines.append(
+                f"{prefix}{k:>7}{m.travel_deg:>14.1f}{m.max_step_deg:>16.2f}{m.n_jumps:>17d}"
+            )
     return "\n".join(lines)

@@ -47,22 +47,24 @@ def _force_panel(ax: Any, t: np.ndarray, s: ThrusterSeries) -> None:
     """Thrust [N]: signed (fixed), magnitude (azimuth) or both components (vectored)."""
     info = s.info
     data: list[np.ndarray] = [np.zeros(1)]
+    # The actual force is drawn wide underneath, the commanded one narrow on top of it, so
+    # both stay visible where they agree.
     if info.kind == "vectored":
         for c, comp in enumerate(("Fx", "Fy")):
             style = "-" if c == 0 else ":"
-            ax.plot(t, s.cmd[:, c], style, color=CMD, label=f"{comp} commanded")
-            data.append(s.cmd[:, c])
             if s.act is not None:
-                ax.plot(t, s.act[:, c], style, color=ACT, lw=1.0, label=f"{comp} actual")
+                ax.plot(t, s.act[:, c], style, color=ACT, lw=2.2, label=f"{comp} actual")
                 data.append(s.act[:, c])
+            ax.plot(t, s.cmd[:, c], style, color=CMD, lw=1.0, label=f"{comp} commanded")
+            data.append(s.cmd[:, c])
         ax.set_ylabel(f"{info.name}\nforce Fx, Fy [N]")
     else:
-        ax.plot(t, s.thrust_cmd, color=CMD, label="commanded")
-        data.append(s.thrust_cmd)
         act = s.thrust_act
         if act is not None:
-            ax.plot(t, act, color=ACT, lw=1.0, label="actual (plant)")
+            ax.plot(t, act, color=ACT, lw=2.2, label="actual (plant)")
             data.append(act)
+        ax.plot(t, s.thrust_cmd, color=CMD, lw=1.0, label="commanded")
+        data.append(s.thrust_cmd)
         ax.set_ylabel(f"{info.name}\n{'thrust' if info.kind == 'fixed' else '|F|'} [N]")
     hi, lo = info.force_max_N, info.force_min_N
     limits = [hi] if info.kind == "azimuth" else [lo, hi]
@@ -80,15 +82,15 @@ def _angle_panel(ax: Any, t: np.ndarray, s: ThrusterSeries) -> None:
     """Azimuth angle [deg], commanded and actual, masked where the thrust is near zero."""
     info = s.info
     fmax = info.force_max_N
-    if s.alpha_cmd is not None:
-        deg = np.degrees(wrap_angle(masked_angles(s.alpha_cmd, s.thrust_cmd, fmax)))
-        ax.plot(*_with_wrap_breaks(t, deg), color=CMD, label="commanded", gid="alpha_cmd")
     if s.alpha_act is not None:
         thrust = s.thrust_act if s.thrust_act is not None else s.thrust_cmd
         deg = np.degrees(wrap_angle(masked_angles(s.alpha_act, thrust, fmax)))
         ax.plot(
-            *_with_wrap_breaks(t, deg), color=ACT, lw=1.0, label="actual (plant)", gid="alpha_act"
+            *_with_wrap_breaks(t, deg), color=ACT, lw=2.2, label="actual (plant)", gid="alpha_act"
         )
+    if s.alpha_cmd is not None:
+        deg = np.degrees(wrap_angle(masked_angles(s.alpha_cmd, s.thrust_cmd, fmax)))
+        ax.plot(*_with_wrap_breaks(t, deg), color=CMD, lw=1.0, label="commanded", gid="alpha_cmd")
     if info.servo_range_rad is not None:
         for k, v in enumerate(info.servo_range_rad):
             ax.axhline(

@@ -52,19 +52,16 @@ def plot_trajectory(path: Path, t: np.ndarray, x: np.ndarray, dof: int, title: s
     n = dof
     ipsi = 2 if dof == 3 else 5
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    from sim.plot_style import heading_arrows, ned_axes  # the package's north-up convention
+
     ax1.plot(x[:, 1], x[:, 0], label="track")
     step = max(1, len(t) // 12)
-    ax1.quiver(
-        x[::step, 1],
-        x[::step, 0],
-        np.sin(x[::step, ipsi]),
-        np.cos(x[::step, ipsi]),
-        angles="xy",
-        width=0.004,
+    span = max(float(np.ptp(x[:, 0])), float(np.ptp(x[:, 1])), 0.5)
+    heading_arrows(
+        ax1, x[::step, 0], x[::step, 1], x[::step, ipsi], length_m=0.08 * span, width=0.004,
         label="heading",
-    )
-    ax1.set_xlabel("east y [m]")
-    ax1.set_ylabel("north x [m]")
+    )  # fmt: skip
+    ned_axes(ax1)
     ax1.set_aspect("equal", adjustable="datalim")
     ax1.legend()
     ax1.set_title(title)
