@@ -112,7 +112,7 @@ def _depth_ok(obj: object, limit: int) -> bool:
             return False
         if isinstance(cur, dict):
             stack.extend((v, d + 1) for v in cur.values())
-        elif isinstance(cur, list):
+        elif isinstance(cur, (list, tuple)):
             stack.extend((v, d + 1) for v in cur)
     return True
 
@@ -316,8 +316,8 @@ class FloatArray(Spec):
 
     def check(self, value: object, path: tuple[str, ...]) -> object:
         want = self.describe()
-        if not isinstance(value, list):
-            if self.scalar_ok and not isinstance(value, (list, dict)):
+        if not isinstance(value, (list, tuple)):
+            if self.scalar_ok and not isinstance(value, (list, tuple, dict)):
                 v = _number(value, path, self.finite, want)
                 if self.min is not None and v < self.min:
                     raise _fail(path, want, value)
@@ -334,7 +334,7 @@ class FloatArray(Spec):
             if self.min is not None and v < self.min:
                 raise _fail(path, want, value)
             return v
-        if not isinstance(value, list):
+        if not isinstance(value, (list, tuple)):
             if self.shape is None:
                 v = _number(value, path, self.finite, want)
                 if self.min is not None and v < self.min:
@@ -434,7 +434,7 @@ class ArrayOf(Spec):
         return f"an array of {self.item.describe()}"
 
     def check(self, value: object, path: tuple[str, ...]) -> list:
-        if not isinstance(value, list):
+        if not isinstance(value, (list, tuple)):
             raise _fail(path, self.describe(), value)
         if not self.min_len <= len(value) <= self.max_len:
             raise ConfigError(
@@ -490,6 +490,8 @@ def _spec_of(tp: object) -> tuple[Spec, bool]:
         if all(isinstance(a, str) for a in args):
             return Str(choices=tuple(args)), False
         return Passthrough(), False
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        return schema_from_dataclass(tp, required=()), False
     if tp is float:
         return Float(), False
     if tp is int:
@@ -528,8 +530,9 @@ def schema_from_dataclass(
         A dataclass. ``float`` -> `Float`, ``int`` -> `Int`, ``bool`` -> `Bool`, ``str`` ->
         `Str`, ``Literal[...]`` of strings -> `Str` with choices, ``X | None`` ->
         `Optional`, ``numpy.ndarray`` -> `FloatArray`, ``tuple[float, ...]`` -> a vector,
-        ``tuple[tuple[float, float], ...]`` -> an ``(n, 2)`` array; anything else passes
-        through to the dataclass's own validation.
+        ``tuple[tuple[float, float], ...]`` -> an ``(n, 2)`` array, a nested dataclass -> its
+        own `Table` (keys optional), ``tuple[Dataclass, ...]`` -> an array of such tables;
+        anything else passes through to the dataclass's own validation.
     required : sequence of str, optional
         Required keys; default the fields without a default.
     overrides : mapping, optional

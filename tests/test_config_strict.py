@@ -63,13 +63,14 @@ def test_actuator_subtable_passes_to_the_hook(tmp_path: Path, monkeypatch) -> No
 
     monkeypatch.setattr(fleet, "actuator_hook", hook)
     f = tmp_path / "v.toml"
-    text = _voyager_text().replace(
-        "max_force_N = 1.0", 'max_force_N = 1.0\n[thrusters.actuator]\ntau_s = 0.1\nmodel = "x"', 1
+    text = (
+        'name = "boat"\n[hull]\nL = 1.0\nB = 0.3\nT = 0.1\nmass = 13.7\n'
+        '[[thrusters]]\nname = "tunnel"\nkind = "fixed"\nposition = [0.3, 0.0, 0.0]\n'
+        '[thrusters.actuator]\ntau_s = 0.1\nmodel = "x"\n'
     )
-    f.write_text(text)
     p = fleet.load(str(f))
     assert p.m == 13.7
-    assert seen == [("voyager", "tunnel", {"tau_s": 0.1, "model": "x"})]
+    assert seen == [("boat", "tunnel", {"tau_s": 0.1, "model": "x"})]
 
 
 def test_new_thruster_fields_are_accepted_from_the_dataclass() -> None:
@@ -145,3 +146,19 @@ def test_schema_specs_directly() -> None:
     for doc in bad:
         with pytest.raises(ConfigError, match="^t: "):
             cf.validate(doc, s, source="t")
+
+
+def test_scenario_schema_from_the_dataclass_accepts_every_preset() -> None:
+    from sim.scenario import Scenario, four_corner, four_corner_distinct_headings, velocity_profile
+
+    schema = cf.schema_from_dataclass(Scenario)
+    for sc in (
+        four_corner("voyager", thruster_failures=((10.0, "tunnel"),)),
+        four_corner_distinct_headings("saucer"),
+        velocity_profile("voyager"),
+    ):
+        cf.validate(sc.to_dict(), schema, source=sc.name)
+    doc = four_corner("voyager").to_dict()
+    doc["mocap"] = {**doc["mocap"], "latency_s": float("nan")}
+    with pytest.raises(ConfigError, match=r"\[mocap\] latency_s must be a finite number"):
+        cf.validate(doc, schema, source="x")

@@ -35,8 +35,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines() or [type(exc).__name__]
+    more = " (details with -v)" if len(lines) > 1 else ""
+    return lines[0] + more
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``gnc`` command; returns the process exit code."""
+    """Entry point of the ``gnc`` command; returns the process exit code.
+
+    User errors never end in a traceback: a `gnc.errors.GncError` (bad value, bad file,
+    refused library, budget exceeded), an operating-system error on a path the user gave
+    (missing, a directory, not writable), or running out of memory prints one line
+    ``gnc: error: ...`` and returns 2; Ctrl-C returns 130. Anything else is a bug and keeps
+    its traceback.
+    """
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
@@ -45,8 +58,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except GncError as exc:
-        print(f"gnc: error: {exc}", file=sys.stderr)
+        text = str(exc) if args.verbose else _one_line(exc)
+        print(f"gnc: error: {text}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"gnc: error: cannot access{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("gnc: error: out of memory (shorten the run or raise the step)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gnc: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

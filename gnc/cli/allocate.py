@@ -9,9 +9,19 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
+import math
 
 import numpy as np
 
+from gnc.cli._args import (
+    add_budget_argument,
+    atomic_write_text,
+    check_budget,
+    out_path,
+    positive_float,
+    positive_int,
+)
 from gnc.errors import ArgumentError
 
 __all__ = ["register", "run"]
@@ -19,9 +29,12 @@ __all__ = ["register", "run"]
 
 def _floats(text: str) -> list[float]:
     try:
-        return [float(v) for v in text.split(",")]
+        values = [float(v) for v in text.split(",")]
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return values
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,9 +49,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tau", required=True, type=_floats, help="X,Y,N in N, N, N m")
     p.add_argument("--method", choices=("pinv", "qp", "dynamic"), default="qp")
     p.add_argument("--failed", default="", help="comma-separated names of failed thrusters")
-    p.add_argument("--steps", type=int, default=None, help="dynamic: number of filter steps")
-    p.add_argument("--dt", type=float, default=0.02, help="sample time [s] (qp, dynamic)")
-    p.add_argument("--out", default=None, help="dynamic: write the time series to this CSV")
+    p.add_argument(
+        "--steps", type=positive_int, default=None, help="dynamic: number of filter steps"
+    )
+    p.add_argument("--dt", type=positive_float, default=0.02, help="sample time [s] (qp, dynamic)")
+    p.add_argument(
+        "--out", type=out_path, default=None, help="dynamic: write the time series to this CSV"
+    )
+    add_budget_argument(p)
     p.set_defaults(func=run)
 
 
@@ -76,6 +94,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         alloc = DynamicAllocator(params, DynamicConfig(dt=args.dt))
         n_max = args.steps if args.steps is not None else 200_000
+        # each step keeps a Python row of ~(4 + n_forces) floats (~40 bytes per float)
+        check_budget(
+            args,
+            f"allocate: {n_max} steps",
+            40.0 * n_max * (4 + sum(t.n_forces for t in params.thrusters)),
+        )
         prev = None
         for k in range(n_max):
             out = alloc(tau, mask=mask)
@@ -85,10 +109,11 @@ def run(args: argparse.Namespace) -> int:
             prev = out["f"]
         print(f"dynamic allocator: {len(rows)} steps of {args.dt} s")
         if args.out:
-            with open(args.out, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(["t", "tau_ach_X", "tau_ach_Y", "tau_ach_N", *force_labels(params)])
-                w.writerows(rows)
+            buf = io.StringIO(newline="")
+            w = csv.writer(buf)
+            w.writerow(["t", "tau_ach_X", "tau_ach_Y", "tau_ach_N", *force_labels(params)])
+            w.writerows(rows)
+            atomic_write_text(args.out, buf.getvalue(), what="CSV file")
             print(f"time series written to {args.out}")
 
     cmds = commands_from_forces(out["f"], layout_meta(params))

@@ -4,15 +4,19 @@ note on linking it from C or C++ (e.g. a ROS 2 node)."""
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import casadi as ca
 
+from gnc.cli._args import positive_float
 from gnc.codegen import TARGETS, BuiltLibrary, Bundle, build
 from gnc.codegen.notes import linking_note
-from gnc.errors import check_positive
+from gnc.errors import ArgumentError
 from gnc.models import VesselModel, VesselParams, dynamics_jacobian, fleet, rk4, step_jacobian
+from gnc.runtime import MANIFEST_NAME
 
 __all__ = ["export", "register"]
 
@@ -35,21 +39,62 @@ def _bundle_for(params: VesselParams, dof: int, dt: float) -> Bundle:
     return Bundle(model.prefix, functions, params=params, meta=meta)
 
 
+def _dir_arg(text: str) -> Path:
+    if not text:
+        raise argparse.ArgumentTypeError("must not be empty")
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+    return p
+
+
 def export(lib: BuiltLibrary, out: Path) -> list[Path]:
     """Copy a built library, its header, source, driver and manifest into ``out`` and write
-    ``README.md`` (linking note); return the written paths."""
-    out.mkdir(parents=True, exist_ok=True)
+    ``README.md`` (linking note); return the written paths.
+
+    Every file is written under a unique temporary name in ``out`` and renamed into place,
+    the manifest last, so parallel exports into one folder never leave a half-written file
+    (exports of different bundles into one folder leave the last manifest, and a library
+    that does not match it is refused by `gnc.runtime.load`).
+
+    Raises
+    ------
+    ArgumentError
+        ``out`` is not a directory or cannot be written.
+    """
     m = lib.manifest
-    names = [m["library"], m["header"], m["source"], f"{m['c_prefix']}_driver.c", "manifest.json"]
+    names = [m["library"], m["header"], m["source"], f"{m['c_prefix']}_driver.c"]
+    staged: list[tuple[str, str]] = []  # (final name, temporary path); the manifest last
     written = []
-    for name in names:
-        tmp = out / f".{name}.tmp"
-        shutil.copy2(lib.directory / name, tmp)
-        tmp.replace(out / name)
-        written.append(out / name)
-    note = out / "README.md"
-    note.write_text(linking_note(m), encoding="utf-8")
-    written.append(note)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+
+        def stage(name: str) -> str:
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
+            os.close(fd)
+            staged.append((name, tmp))
+            return tmp
+
+        for name in names:
+            tmp = stage(name)
+            shutil.copyfile(lib.directory / name, tmp)
+            shutil.copymode(lib.directory / name, tmp)
+        tmp = stage("README.md")
+        Path(tmp).write_text(linking_note(m), encoding="utf-8")
+        os.chmod(tmp, 0o644)
+        tmp = stage(MANIFEST_NAME)
+        shutil.copyfile(lib.directory / MANIFEST_NAME, tmp)
+        os.chmod(tmp, 0o644)
+        while staged:
+            name, tmp = staged[0]
+            os.replace(tmp, out / name)
+            staged.pop(0)
+            written.append(out / name)
+    except OSError as exc:
+        raise ArgumentError(f"cannot export to {out}: {exc.strerror or exc}") from None
+    finally:
+        for _, tmp in staged:
+            Path(tmp).unlink(missing_ok=True)
     return written
 
 
@@ -59,7 +104,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vessel", default="voyager", help=f"one of {', '.join(fleet.names())}")
     p.add_argument("--target", choices=TARGETS, default="native")
     p.add_argument("--dof", type=int, choices=(3, 6), default=3)
-    p.add_argument("--dt", type=float, default=0.01, help="plant RK4 step [s]")
+    p.add_argument("--dt", type=positive_float, default=0.01, help="plant RK4 step [s]")
     p.add_argument(
         "--contents",
         choices=("vessel", "model"),
@@ -68,9 +113,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "control tick); model: the model functions of --dof only",
     )
     p.add_argument(
-        "--control-dt", type=float, default=0.02, help="controller step [s] (vessel bundle)"
+        "--control-dt",
+        type=positive_float,
+        default=0.02,
+        help="controller step [s] (vessel bundle)",
     )
-    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--out", required=True, type=_dir_arg, help="output directory")
     p.add_argument(
         "--cache-dir", type=Path, help="build cache (default $GNC_CACHE_DIR or ~/.cache/gnc)"
     )
@@ -79,13 +127,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     params = fleet.load(args.vessel)
-    dt = check_positive("--dt", args.dt)
+    try:  # fail before a build of several seconds, not after
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ArgumentError(f"cannot create --out {args.out}: {exc.strerror or exc}") from None
+    dt = args.dt
     if args.contents == "vessel":
         from gnc.bundles import vessel_bundle
 
-        bundle = vessel_bundle(
-            params, plant_dt=dt, control_dt=check_positive("--control-dt", args.control_dt)
-        )
+        bundle = vessel_bundle(params, plant_dt=dt, control_dt=args.control_dt)
     else:
         bundle = _bundle_for(params, args.dof, dt)
     lib = build(bundle, target=args.target, cache_dir=args.cache_dir)

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
+from gnc.cli._args import out_path, positive_float
 from gnc.design import (
     default_gains,
     design_dp_lqr,
@@ -40,16 +40,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     dp.add_argument("--method", choices=("pid", "lqr"), default="pid")
     for p in (vel, dp):
         p.add_argument("--vessel", required=True, help="fleet name or vessel TOML path")
-        p.add_argument("--out", type=Path, help="gains file to write (updated in place)")
-        p.add_argument("--rate", type=float, default=50.0, help="controller rate [Hz]")
+        p.add_argument("--out", type=out_path, help="gains file to write (updated in place)")
+        p.add_argument("--rate", type=positive_float, default=50.0, help="controller rate [Hz]")
         p.add_argument(
             "--omega-n",
-            type=float,
+            type=positive_float,
             nargs=3,
             metavar=("SURGE", "SWAY", "YAW"),
             help="natural frequencies [rad/s] (bandwidth / pid methods)",
         )
-        p.add_argument("--damping", type=float, default=1.0, help="relative damping ratio")
+        p.add_argument("--damping", type=positive_float, default=1.0, help="relative damping ratio")
         p.add_argument("--robustness", action="store_true", help="print the +-30 %% table")
         p.set_defaults(func=_run)
 

@@ -3,10 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
 
+from gnc.cli._args import (
+    add_budget_argument,
+    atomic_write,
+    check_budget,
+    out_path,
+    positive_float,
+)
 from gnc.errors import ArgumentError
 from gnc.models import VesselModel, fleet, simulate
 
@@ -14,11 +22,13 @@ __all__ = ["current_ned", "parse_floats", "register", "write_csv"]
 
 
 def parse_floats(name: str, text: str, n: int | tuple[int, ...]) -> np.ndarray:
-    """Parse ``"1,0.5,0.2"`` into floats, checking the count (``n`` one or several allowed)."""
+    """Parse ``"1,0.5,0.2"`` into finite floats, checking the count (``n`` one or several)."""
     try:
         values = np.array([float(v) for v in text.split(",")], dtype=float)
     except ValueError as exc:
         raise ArgumentError(f"{name} must be comma-separated numbers, got {text!r}") from exc
+    if not np.all(np.isfinite(values)):
+        raise ArgumentError(f"{name} must be finite numbers, got {text!r}")
     allowed = (n,) if isinstance(n, int) else n
     if values.size not in allowed:
         raise ArgumentError(
@@ -35,10 +45,13 @@ def current_ned(speed: float, direction_deg: float, dof: int) -> np.ndarray:
 
 
 def write_csv(path: Path, t: np.ndarray, x: np.ndarray, names: tuple[str, ...]) -> None:
-    """Write ``t`` and the states with a header (SI units, radians)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(
-        path, np.column_stack([t, x]), delimiter=",", header=",".join(("t", *names)), comments=""
+    """Write ``t`` and the states with a header (SI units, radians), atomically."""
+    atomic_write(
+        path,
+        lambda fh: np.savetxt(
+            fh, np.column_stack([t, x]), delimiter=",", header=",".join(("t", *names)), comments=""
+        ),
+        what="CSV file",
     )
 
 
@@ -87,15 +100,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vessel", default="voyager")
     p.add_argument("--dof", type=int, choices=(3, 6), default=6)
     p.add_argument("--tau", required=True, help="X,Y,Z,K,M,N (6 DOF) or X,Y,N (3 DOF) [N, N m]")
-    p.add_argument("--duration", type=float, required=True, help="[s]")
-    p.add_argument("--dt", type=float, default=0.01, help="[s]")
+    p.add_argument("--duration", type=positive_float, required=True, help="[s]")
+    p.add_argument("--dt", type=positive_float, default=0.01, help="[s]")
     p.add_argument(
         "--current",
         help="SPEED,DIRECTION_DEG: current speed [m/s] flowing towards DIRECTION (deg from north)",
     )
     p.add_argument("--x0", help="initial state, comma-separated (eta then nu)")
-    p.add_argument("--out", required=True, type=Path, help="CSV file")
-    p.add_argument("--plot", type=Path, help="PNG file")
+    p.add_argument("--out", required=True, type=out_path, help="CSV file")
+    p.add_argument("--plot", type=out_path, help="PNG file")
+    add_budget_argument(p)
     p.set_defaults(func=_run)
 
 
@@ -108,6 +122,11 @@ def _run(args: argparse.Namespace) -> int:
         speed, direction = parse_floats("--current", args.current, 2)
         nu_c = current_ned(speed, direction, args.dof)
     x0 = parse_floats("--x0", args.x0, model.nx) if args.x0 else None
+    n = math.floor(args.duration / args.dt) + 2
+    # the trajectory, its CSV copy and the integrator's per-step arrays: ~4 copies of (n, nx+1)
+    check_budget(
+        args, f"simulate: {n:.4g} samples of {model.nx} states", 4.0 * 8.0 * n * (model.nx + 1)
+    )
     traj = simulate(model, tau=tau, duration=args.duration, dt=args.dt, x0=x0, nu_c=nu_c)
     write_csv(args.out, traj.t, traj.x, traj.state_names)
     print(f"wrote {args.out} ({len(traj.t)} samples, {model.nx} states)")

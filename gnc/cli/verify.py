@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from gnc.cli._args import add_budget_argument, check_budget, out_path, positive_float, positive_int
+
 __all__ = ["register"]
 
 
@@ -25,16 +27,43 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
             metavar="NAME@T",
             help="thruster NAME fails at T seconds (repeatable)",
         )
-    p.add_argument("--seed", type=int, help="seed of the run's random streams")
+    p.add_argument("--seed", type=_seed, help="seed of the run's random streams")
     p.add_argument(
-        "--runs", type=int, default=1, help="seeded variants seed, seed+1, ... (process pool)"
+        "--plant",
+        choices=("ideal", "basin"),
+        help="plant preset (sim.presets): 'basin' adds actuator dynamics, hull mismatch, "
+        "lab-like mocap and a residual current; default: the scenario's own plant",
     )
-    p.add_argument("--jobs", type=int, default=2, help="worker processes for --runs")
+    p.add_argument(
+        "--runs",
+        type=positive_int,
+        default=1,
+        help="seeded variants seed, seed+1, ... (process pool)",
+    )
+    p.add_argument("--jobs", type=positive_int, default=2, help="worker processes for --runs")
     p.add_argument("--backend", choices=("compiled", "casadi"), default="compiled")
-    p.add_argument("--out", type=Path, help="save the run log (first run) here")
+    p.add_argument("--out", type=out_path, help="save the run log (first run) here")
     p.add_argument(
-        "--plots", type=Path, help="write trajectory/errors/thrusters PNGs into this folder"
+        "--plots", type=_folder, help="write trajectory/errors/thrusters PNGs into this folder"
     )
+    add_budget_argument(p)
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text!r}")
+    return v
+
+
+def _folder(text: str) -> Path:
+    p = Path(text)
+    if not text or (p.exists() and not p.is_dir()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a folder")
+    return p
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,11 +80,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     _common(fc)
     fc.set_defaults(func=_four_corner)
     vel = vsub.add_parser("velocity", help="the PI-RFF velocity-profile test")
-    vel.add_argument("--ramp", type=float, default=2.0, help="transition time of each segment [s]")
+    vel.add_argument(
+        "--ramp", type=positive_float, default=2.0, help="transition time of each segment [s]"
+    )
     _common(vel)
     vel.set_defaults(func=_velocity)
     sc = vsub.add_parser("scenario", help="a scenario file (TOML, fields of sim.scenario.Scenario)")
-    sc.add_argument("file", type=Path)
+    sc.add_argument("file", type=Path, help="scenario TOML file")
     _common(sc, vessel=False)
     sc.set_defaults(func=_scenario_file)
 
@@ -96,10 +127,41 @@ def _velocity(args: argparse.Namespace) -> int:
 
 
 def _scenario_file(args: argparse.Namespace) -> int:
+    from gnc import configfile
+    from gnc.errors import ArgumentError, GncError
     from sim.scenario import Scenario
 
-    base = Scenario.from_toml(args.file)
+    # read with the strict reader (directories, FIFOs, non-UTF-8, deep nesting: one line),
+    # then let the scenario check its fields; a wrong type it does not catch itself is still
+    # the user's file, reported as such
+    data = configfile.read_toml(args.file, what="scenario file")
+    schema = configfile.schema_from_dataclass(Scenario)  # typed from the fields
+    configfile.validate(data, schema, source=f"scenario file {args.file}")
+    try:
+        base = Scenario.from_dict(data)
+    except GncError as exc:
+        raise ArgumentError(f"scenario file {args.file}: {exc}") from None
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
+        raise ArgumentError(
+            f"scenario file {args.file}: invalid value ({type(exc).__name__}: {exc})"
+        ) from None
     return _verify(args, base if args.seed is None else base.with_(seed=args.seed))
+
+
+def _check_run_budget(args: argparse.Namespace, scenario, runs: int) -> None:
+    """Refuse a run whose log and per-step arrays would not fit in the memory budget.
+
+    Per plant step the loop keeps the disturbance (8), the true pose (3) and the mocap plan
+    (~3) as float64; per control tick a log row (~64 values); every run's log stays in memory.
+    """
+    import math
+
+    n_ticks = scenario.duration_s / scenario.control_dt + 1
+    k = scenario.steps_per_control
+    n_bytes = 8.0 * (n_ticks * k * 14 + n_ticks * 64) * 2 * runs
+    if not math.isfinite(n_bytes):
+        n_bytes = math.inf
+    check_budget(args, f"{scenario.name}: {n_ticks:.4g} control ticks x {runs} run(s)", n_bytes)
 
 
 def _verify(args: argparse.Namespace, base) -> int:
@@ -110,6 +172,11 @@ def _verify(args: argparse.Namespace, base) -> int:
 
     if args.runs < 1:
         raise ArgumentError(f"--runs must be at least 1, got {args.runs}")
+    if getattr(args, "plant", None):
+        from sim.presets import apply_preset
+
+        base = apply_preset(base, args.plant)
+    _check_run_budget(args, base, args.runs)
     if args.runs == 1:
         results = [run_one(base, backend=args.backend, progress=True)]
     else:
@@ -120,7 +187,8 @@ def _verify(args: argparse.Namespace, base) -> int:
     first = results[0]
     print(
         f"{first.log.meta['vessel_display_name']}: {base.name}, observer {base.observer}, "
-        f"seed {base.seed}, backend {args.backend}, bundle {first.log.meta['bundle_hash']}"
+        f"plant {base.plant.kind}, seed {base.seed}, backend {args.backend}, "
+        f"bundle {first.log.meta['bundle_hash']}"
     )
     if base.mode == "dp":
         print(metrics_table(first.metrics, vessel=base.vessel))
