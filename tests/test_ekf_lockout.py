@@ -110,6 +110,28 @@ def test_inflation_recovers_a_marginal_drift_with_a_kalman_update(fs) -> None:
     np.testing.assert_allclose(out["x_next"], plain["x_next"], rtol=0, atol=1e-15)
 
 
+def test_ekf_wrapper_recovers_through_the_same_function(fs) -> None:
+    """`Ekf(recover=True)`: rejected for ``n_reinit - 1`` poses, then re-initialised; the plain
+    gate (``recover=False``) never takes the offset pose."""
+    from gnc.observers import CasadiCalls, Ekf, load_ekf_noise
+
+    noise = load_ekf_noise(P, dof=3, dt=DT)
+    kw = dict(prefix="voyager_3dof", dt=DT, x0=np.zeros(6), P0=_P_steady(), Q=noise.Q)
+    rt = CasadiCalls(fs.functions)
+    ekfs = [Ekf(rt, R_pose=R, recover=flag, **kw) for flag in (True, False)]
+    rng = np.random.default_rng(0)
+    for ekf in ekfs:
+        ok = []
+        for _ in range(150):
+            ekf.predict(np.zeros(3))
+            ok.append(ekf.update_pose(np.array([0.0, 5.0, 0.0]) + rng.normal(0.0, 0.002, 3)))
+        ekf.ok = np.array(ok)
+    rec, plain = ekfs
+    assert int(np.argmax(rec.ok)) == RECOVERY.n_reinit - 1 and rec.ok[RECOVERY.n_reinit - 1 :].all()
+    assert rec.n_reinit == 1 and rec.rejected_streak == 0 and abs(rec.x_hat[1] - 5.0) < 0.01
+    assert not plain.ok.any() and plain.rejected_streak == 150 and abs(plain.x_hat[1]) < 0.01
+
+
 @pytest.mark.parametrize("c", [-3.0, float("nan"), 1e9])
 def test_corrupted_count_is_bounded(fs, c: float) -> None:
     """A negative or NaN count restarts at 0; a huge one is capped (re-initialises)."""

@@ -193,7 +193,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             "eta_r": rng.standard_normal(3),
             "nu_d": 0.1 * rng.standard_normal(3),
             "nu_d_dot": 0.05 * rng.standard_normal(3),
-            "tau_manual": rng.standard_normal(3),
+            "tau_manual": 0.4 * rng.standard_normal(3),  # inside the attainable load box
         }
         out = stack.tick(pose=pose, commands=False, **ref)
         x = st["obs"][:6]

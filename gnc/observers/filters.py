@@ -67,6 +67,11 @@ class Ekf:
         Which Function set to call.
     nu_c : array_like or None
         Known NED current passed to the model (default: zero, 2 or 3 entries).
+    recover : bool
+        Pose updates through the recovering gate ``<prefix>_<variant>_update_pose_recover``
+        (`gnc.observers.ekf`: covariance inflation after consecutive rejections, then a
+        re-initialisation from the measurement), as the fused control tick runs them; False:
+        the plain NIS gate.
 
     Attributes
     ----------
@@ -76,6 +81,10 @@ class Ekf:
         Measurements rejected for NaN/inf entries.
     nis : float
         NIS of the last update attempt (NaN if none).
+    rejected_streak : int
+        Consecutive pose updates rejected by the gate (``recover``: the gate's own count).
+    n_reinit : int
+        Re-initialisations from a pose measurement (``recover`` only).
     """
 
     def __init__(
@@ -93,6 +102,7 @@ class Ekf:
         gate_probability: float = 0.9999,
         variant: str = "ekf",
         nu_c: object | None = None,
+        recover: bool = False,
     ) -> None:
         self._rt = runtime
         self.dt = check_positive("dt", dt)
@@ -120,6 +130,9 @@ class Ekf:
         self._names = {
             r: f"{base}_{r}" for r in ("predict", "update_pose", "update_imu", "update_velocity")
         }
+        self.recover = bool(recover)
+        self._streak = np.zeros(1)
+        self.n_reinit = 0
         self.n_gated = 0
         self.n_invalid = 0
         self.n_updates = 0
@@ -144,6 +157,7 @@ class Ekf:
         """Re-initialise the estimate and covariance."""
         self._x = check_finite("x0", check_shape("x0", x0, (self.n,))).copy()
         self._P = check_finite("P0", check_shape("P0", P0, (self.n, self.n))).copy()
+        self._streak[0] = 0.0
 
     def predict(self, tau: object, dt: float | None = None) -> np.ndarray:
         """Propagate over ``dt`` (an integer multiple of the compiled step) with load ``tau``.
@@ -176,6 +190,11 @@ class Ekf:
             self._P = np.array(out["P_next"], dtype=float).reshape(self.n, self.n)
         return self._x.copy()
 
+    @property
+    def rejected_streak(self) -> int:
+        """Consecutive pose updates rejected by the gate."""
+        return int(self._streak[0])
+
     def _update(self, kind: str, z: object, **extra: object) -> bool:
         if kind not in self._R:
             raise ArgumentError(f"no R_{kind} was given; this Ekf cannot update_{kind}")
@@ -187,22 +206,34 @@ class Ekf:
             self.n_invalid += 1
             warn_rejected(kind, self.n_invalid, stacklevel=3)
             return False
-        f = self._rt[self._names[f"update_{kind}"]]
-        out = f(x=self._x, P=self._P, z=z, R=R, gate=self._gate[kind], **extra)
+        recover = kind == "pose" and self.recover
+        if recover:
+            f = self._rt[f"{self._names['update_pose']}_recover"]
+            out = f(x=self._x, P=self._P, c=self._streak, z=z, R=R, gate=self._gate[kind])
+        else:
+            f = self._rt[self._names[f"update_{kind}"]]
+            out = f(x=self._x, P=self._P, z=z, R=R, gate=self._gate[kind], **extra)
         self.nis = float(np.asarray(out["nis"]).reshape(-1)[0])
         ok = float(np.asarray(out["accepted"]).reshape(-1)[0]) > 0.5
         self.n_updates += 1
+        if recover:  # the gate's own count, inflated P on a rejection, a re-initialisation
+            self._streak[0] = float(np.asarray(out["c_next"]).reshape(-1)[0])
+            self.n_reinit += int(float(np.asarray(out["reinit"]).reshape(-1)[0]) > 0.5)
+        else:
+            self._streak[0] = 0.0 if ok else self._streak[0] + 1.0
+        if recover or ok:
+            self._x = np.array(out["x_next"], dtype=float).reshape(self.n)
+            self._P = np.array(out["P_next"], dtype=float).reshape(self.n, self.n)
         if not ok:
             self.n_gated += 1
-            return False
-        self._x = np.array(out["x_next"], dtype=float).reshape(self.n)
-        self._P = np.array(out["P_next"], dtype=float).reshape(self.n, self.n)
-        return True
+        return ok
 
     def update_pose(self, z: object) -> bool:
         """Motion-capture pose update, ``z = [x, y, psi]`` (3 DOF) or ``eta`` (6 DOF) [m, rad].
 
-        Returns True if accepted (False: gated out or NaN; the estimate is unchanged).
+        Returns True if accepted (False: gated out or NaN; the estimate is unchanged, with
+        ``recover`` the covariance may have been inflated). With ``recover`` a
+        re-initialisation from ``z`` counts as accepted.
         """
         return self._update("pose", z)
 
