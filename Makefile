@@ -29,7 +29,14 @@ test: $(STAMP) cross-toolchain lint
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@mkdir -p $(OUT); : > $(OUT)/bench.log
+	@for b in benchmarks/bench_*.py; do \
+		echo "== $$b" | tee -a $(OUT)/bench.log; \
+		$(BIN)/python $$b > $(OUT)/bench.part 2>&1; rc=$$?; \
+		tee -a $(OUT)/bench.log < $(OUT)/bench.part; [ $$rc -eq 0 ] || exit $$rc; \
+	done
+	@echo "== summary: targets missed in this run"
+	@grep 'MISSED$$' $(OUT)/bench.log || echo "none: every target MET"
 
 clean:
 	rm -rf $(OUT) .pytest_cache .ruff_cache

@@ -15,6 +15,7 @@ import time
 
 import cvxpy as cp
 import numpy as np
+from targets import target
 
 from gnc import runtime
 from gnc.allocation import CommandMapper, bundle_functions, configuration_matrix, layout_meta
@@ -202,13 +203,14 @@ def main() -> None:
     dyn = res["voyager_3dof_alloc_dynamic"]
     qp = res["voyager_3dof_alloc_qp"]
     print("ratios (runtime call)")
-    print(
-        f"  skadipy / compiled dynamic   {res['skadipy MinimumMagnitude'] / dyn:8.1f}x"
-        "  (target >= 20)"
+    target(
+        "skadipy / compiled dynamic allocator",
+        res["skadipy MinimumMagnitude"] / dyn,
+        ">=",
+        20.0,
+        "x",
     )
-    print(
-        f"  cvxpy / compiled QP          {res['cvxpy + clarabel QP'] / qp:8.1f}x  (target >= 100)"
-    )
+    target("cvxpy / compiled QP allocator", res["cvxpy + clarabel QP"] / qp, ">=", 100.0, "x")
     random_ratio = (
         res["cvxpy + clarabel QP (random demands)"] / res["voyager_3dof_alloc_qp (random demands)"]
     )

@@ -16,11 +16,14 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from targets import target
+
 from gnc import runtime
 from gnc.bundles import vessel_bundle
 from gnc.codegen import build, casadi_runtime
 from gnc.models import fleet
 from sim.loop import run
+from sim.presets import apply_preset
 from sim.scenario import four_corner, velocity_profile
 
 
@@ -48,12 +51,15 @@ def main() -> None:
     rtf_c, sim_c = real_time_factor(full, rt)
     rtf_s, sim_s = real_time_factor(short, crt, repeat=1)
     rtf_v, sim_v = real_time_factor(velocity_profile("voyager"), rt)
+    rtf_b, sim_b = real_time_factor(apply_preset(full, "basin"), rt)
     print("closed loop, C/S Voyager 4-corner DP test, plant 100 Hz, control 50 Hz, one core")
     print(f"  compiled runtime : {rtf_c:9.1f}x real time ({sim_c:.1f} s simulated, best of 3)")
     print(f"  CasADi Functions : {rtf_s:9.1f}x real time ({sim_s:.1f} s simulated)")
     print(f"  ratio            : {rtf_c / rtf_s:9.1f}x")
     print(f"  velocity profile : {rtf_v:9.1f}x real time ({sim_v:.1f} s simulated, runtime)")
-    print("  target           :    1000.0x real time through the runtime")
+    print(f"  basin plant      : {rtf_b:9.1f}x real time ({sim_b:.1f} s simulated, runtime)")
+    target("closed loop 4-corner, runtime, real-time factor", rtf_c, ">=", 1000.0, "x")
+    target("closed loop 4-corner, basin plant, real-time factor", rtf_b, ">=", 1000.0, "x")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 from shoeboxpy.model6dof import Shoebox
+from targets import target
 
 from gnc import runtime
 from gnc.codegen import Bundle, batched, bench_with_driver, build
@@ -94,10 +95,10 @@ def main() -> None:
     print(f"  (d) shoeboxpy Shoebox.step          {t_d * us:10.3f} us")
     print(f"  (e) batched map({N_BATCH}) via runtime   {t_e * us:10.3f} us per vessel")
     print("ratios:")
-    print(f"  (a)/(b) = {t_a / t_b:8.1f}   target >= 10   {'OK' if t_a / t_b >= 10 else 'MISSED'}")
-    print(f"  (d)/(b) = {t_d / t_b:8.1f}   target >= 50   {'OK' if t_d / t_b >= 50 else 'MISSED'}")
+    target("codegen (a)/(b) speed-up", t_a / t_b, ">=", 10.0, "x")
+    target("codegen (d)/(b) speed-up", t_d / t_b, ">=", 50.0, "x")
     print(f"  (b)/(c) = {t_b / t_c:8.1f}   (Python call overhead)")
-    print(f"  (c)     = {t_c * us:8.3f} us target < 0.5 {'OK' if t_c < 0.5e-6 else 'MISSED'}")
+    target("codegen (c) call time", t_c * us, "<", 0.5, "us")
 
 
 if __name__ == "__main__":

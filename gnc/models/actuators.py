@@ -227,7 +227,10 @@ def actuator_parameter_vector(thrusters: tuple, plant_dt: float) -> np.ndarray:
         slew = UNLIMITED if t.slew_rate_rad_s is None else t.slew_rate_rad_s * plant_dt
         lo, hi = a.servo_range_rad if a.servo_range_rad is not None else (-math.pi, math.pi)
         if t.kind == "azimuth":
-            f_min, f_max = -t.force_max_N, t.force_max_N
+            # A ranged servo reaches the far half-plane by reversing the thrust; a
+            # continuous-rotation one turns there and pushes forward only.
+            f_max = t.force_max_N
+            f_min = -f_max if a.servo_range_rad is not None else 0.0
         else:
             f_min, f_max = t.force_min_N, t.force_max_N
         if a.pulse_us is None:
