@@ -68,6 +68,7 @@ def test_actuator_subtable_passes_to_the_hook(tmp_path: Path, monkeypatch) -> No
         '[[thrusters]]\nname = "tunnel"\nkind = "fixed"\nposition = [0.3, 0.0, 0.0]\n'
         '[thrusters.actuator]\ntau_s = 0.1\nmodel = "x"\n'
     )
+    f.write_text(text)
     p = fleet.load(str(f))
     assert p.m == 13.7
     assert seen == [("boat", "tunnel", {"tau_s": 0.1, "model": "x"})]
