@@ -163,8 +163,9 @@ def actuator_table(
     Columns: the share of samples whose commanded thrust is at a limit [%] (fixed: either
     limit; azimuth: the magnitude at ``force_max_N``; vectored: a component at a limit), the
     RMS of ``f - f_act`` over the thruster's components [N] (basin-plant logs; ``-``
-    otherwise), and for azimuths, per logged angle (``cmd``: ``alpha_cmd`` or ``alpha``;
-    ``act``: ``alpha_act``), the total travel [deg], the largest change between two samples
+    otherwise), and for azimuths, per logged angle (``cmd``: ``alpha_cmd`` or ``alpha``, as
+    the servo target where the log has ``alpha_act``, `ThrusterSeries.alpha_target`; ``act``:
+    ``alpha_act``), the total travel [deg], the largest change between two samples
     [deg] and the count of changes larger than ``jump_deg`` (`sim.thruster_series.azimuth_motion`).
 
     Parameters
@@ -201,7 +202,8 @@ def actuator_table(
         err = "-" if s.act is None else f"{float(np.sqrt(np.mean((s.cmd - s.act) ** 2))):.4f}"
         sat_txt = "-" if not np.isfinite(sat) else f"{100.0 * sat:.1f}"
         row = f"{info.name:<16}{info.kind:<9}{sat_txt:>13}{err:>21}"
-        angles = [(k, a) for k, a in (("cmd", s.alpha_cmd), ("act", s.alpha_act)) if a is not None]
+        pairs = (("cmd", s.alpha_target), ("act", s.alpha_act))
+        angles = [(k, a) for k, a in pairs if a is not None]
         if not angles:
             lines.append(row)
             continue

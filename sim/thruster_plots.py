@@ -88,15 +88,16 @@ def _angle_panel(ax: Any, t: np.ndarray, s: ThrusterSeries) -> None:
         ax.plot(
             *_with_wrap_breaks(t, deg), color=ACT, lw=2.2, label="actual (plant)", gid="alpha_act"
         )
+    # With a modelled servo (basin plant) the command is shown as the servo angle that realises
+    # it (reversed into the servo range, as the plant does), comparable with the actual angle.
+    servo = info.servo_range_rad if s.alpha_act is not None else None
     if s.alpha_cmd is not None:
-        deg = np.degrees(wrap_angle(masked_angles(s.alpha_cmd, s.thrust_cmd, fmax)))
+        deg = np.degrees(wrap_angle(masked_angles(s.alpha_target, s.thrust_cmd, fmax)))
         ax.plot(*_with_wrap_breaks(t, deg), color=CMD, lw=1.0, label="commanded", gid="alpha_cmd")
-    if info.servo_range_rad is not None:
-        for k, v in enumerate(info.servo_range_rad):
-            ax.axhline(
-                np.degrees(v), color="0.35", ls=":", lw=1.2,
-                label="servo range" if k == 0 else None,
-            )  # fmt: skip
+    if servo is not None:
+        note = "servo range (beyond it: opposite angle, thrust reversed)"
+        for k, v in enumerate(servo):
+            ax.axhline(np.degrees(v), color="0.35", ls=":", lw=1.2, label=note if k == 0 else None)
     ax.set_ylim(-195.0, 195.0)
     ax.set_yticks([-180, -90, 0, 90, 180])
     ax.set_ylabel(f"{info.name}\nangle [deg]")

@@ -33,6 +33,7 @@ __all__ = [
     "ThrusterSeries",
     "azimuth_motion",
     "masked_angles",
+    "servo_target",
     "thruster_layout",
     "thruster_series",
 ]
@@ -235,6 +236,16 @@ class ThrusterSeries:
         return self._thrust(self.cmd, self.info.kind)
 
     @property
+    def alpha_target(self) -> np.ndarray | None:
+        """Commanded angle [rad] comparable with `alpha_act`: where the servo is modelled (the
+        log has ``alpha_act``) the `servo_target` of ``alpha_cmd``, else ``alpha_cmd``
+        wrapped."""
+        if self.alpha_cmd is None:
+            return None
+        servo = self.info.servo_range_rad if self.alpha_act is not None else None
+        return servo_target(self.alpha_cmd, servo)
+
+    @property
     def thrust_act(self) -> np.ndarray | None:
         """Actual thrust [N] like `thrust_cmd`; ``None`` without ``f_act``."""
         return None if self.act is None else self._thrust(self.act, self.info.kind)
@@ -330,6 +341,38 @@ def masked_angles(
         )
     ref = force_max_N if force_max_N is not None else (float(thrust.max()) if thrust.size else 0.0)
     return np.where(thrust >= fraction * ref, alpha, np.nan)
+
+
+def servo_target(alpha: np.ndarray, servo_range_rad: tuple[float, float] | None) -> np.ndarray:
+    """Servo angle [rad] that realises a commanded force direction within a servo range.
+
+    The rule of the basin plant (`gnc.plant`): a direction outside ``(lo, hi)`` is reached by
+    reversing the thrust, i.e. the servo turns to the opposite angle (``alpha + pi``, wrapped),
+    clipped to the range. Without a range the direction itself (wrapped) is the target.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (N,)
+        Commanded force directions [rad] (body x towards body y).
+    servo_range_rad : (float, float) or None
+        ``(lo, hi)`` [rad], ``lo < 0 < hi``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        Servo angles [rad]; NaN stays NaN.
+
+    Examples
+    --------
+    >>> np.degrees(servo_target(np.radians([30.0, 150.0, -120.0]), (-np.pi / 2, np.pi / 2)))
+    array([ 30., -30.,  60.])
+    """
+    w = np.asarray(wrap_angle(np.asarray(alpha, dtype=float)), dtype=float)
+    if servo_range_rad is None:
+        return w
+    lo, hi = servo_range_rad
+    out = (w > hi) | (w < lo)
+    return np.clip(np.where(out, wrap_angle(w + np.pi), w), lo, hi)
 
 
 @dataclass(frozen=True)

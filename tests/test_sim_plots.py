@@ -22,6 +22,7 @@ from sim.thruster_series import (
     NEAR_ZERO_FORCE_FRACTION,
     azimuth_motion,
     masked_angles,
+    servo_target,
     thruster_layout,
 )
 
@@ -305,7 +306,15 @@ def test_azimuth_angles_are_masked_where_the_force_is_near_zero(dp_log) -> None:
         small = thrust < threshold
         assert small[(t >= ZERO_WINDOW[0]) & (t < ZERO_WINDOW[1])].all()
         assert np.isnan(y[small]).all()
-        np.testing.assert_allclose(y[~small], np.degrees(wrap_angle(alpha[~small])))
+        want = np.degrees(wrap_angle(alpha[~small]))
+        if gid == "alpha_cmd" and "alpha_act" in arrays:
+            # Basin plant: the command as the servo angle that realises it within Voyager's
+            # +/-90 deg servo range (the opposite angle, thrust reversed, beyond it).
+            assert fleet.load("voyager").thrusters[1].actuator.servo_range_rad == pytest.approx(
+                (-np.pi / 2, np.pi / 2)
+            )
+            want = np.where(np.abs(want) > 90.0, want - np.sign(want) * 180.0, want)
+        np.testing.assert_allclose(y[~small], want, atol=1e-9)
     plots.pyplot().close(fig)
 
 
@@ -347,6 +356,16 @@ def test_masked_angles_threshold_and_series_maximum() -> None:
     np.testing.assert_array_equal(masked_angles(a, thrust, 1.0), [1.0, np.nan, 3.0, 4.0])
     # Unknown maximum: 2 % of the largest |thrust| (0.5 -> 0.01).
     np.testing.assert_array_equal(masked_angles(a, thrust, None), a)
+
+
+def test_servo_target_reverses_into_the_range() -> None:
+    deg = np.array([0.0, 89.0, 91.0, 179.0, -100.0, -180.0])
+    got = np.degrees(servo_target(np.radians(deg), (-np.pi / 2, np.pi / 2)))
+    np.testing.assert_allclose(got, [0.0, 89.0, -89.0, -1.0, 80.0, 0.0], atol=1e-9)
+    # An asymmetric range clips what even the reversed angle cannot reach.
+    got = np.degrees(servo_target(np.radians([100.0]), (-np.radians(30.0), np.radians(60.0))))
+    np.testing.assert_allclose(got, [-30.0], atol=1e-9)
+    np.testing.assert_allclose(servo_target(np.array([4.0]), None), [4.0 - 2 * np.pi])
 
 
 def test_azimuth_motion_closed_form() -> None:
