@@ -167,7 +167,14 @@ def _check_run_budget(args: argparse.Namespace, scenario, runs: int) -> None:
 def _verify(args: argparse.Namespace, base) -> int:
     from gnc.errors import ArgumentError
     from sim.plots import plot_run
-    from sim.report import legs_table, metrics_table, segments_table, summary_table, velocity_table
+    from sim.report import (
+        actuator_table,
+        legs_table,
+        metrics_table,
+        segments_table,
+        summary_table,
+        velocity_table,
+    )
     from sim.verify import run_many, run_one
 
     if args.runs < 1:
@@ -198,6 +205,8 @@ def _verify(args: argparse.Namespace, base) -> int:
         print(velocity_table(first.metrics))
         print()
         print(segments_table(first.metrics))
+    print()
+    print(actuator_table(first.log))
     if args.runs > 1:
         print()
         print(summary_table([r.metrics for r in results]))
