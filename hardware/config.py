@@ -48,7 +48,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "loop": {
         "rate_hz": 50.0, "stale_pose_s": 0.1, "max_missed": 5, "pose_wait_s": 0.0,
         "arm_on_start": False, "flush_every": 500, "log_dir": "runs", "lockstep": False,
-        "max_rejected_poses": 10, "stall_timeout_s": 0.0, "stall_guard": True,
+        "max_rejected_poses": 10, "stall_timeout_s": 0.0, "stall_latch_s": 0.0,
+        "stall_guard": True,
     },
     "pose": {
         "source": "udp", "bind": "127.0.0.1:25000", "body_id": 0, "host": "127.0.0.1",
@@ -81,7 +82,8 @@ _SECTIONS: dict[str, dict[str, cf.Spec]] = {
         "max_missed": cf.Int(min=1), "pose_wait_s": cf.Float(min=0.0),
         "arm_on_start": cf.Bool(), "flush_every": cf.Int(min=1), "log_dir": cf.Str(),
         "lockstep": cf.Bool(), "max_rejected_poses": cf.Int(min=1),
-        "stall_timeout_s": cf.Float(min=0.0), "stall_guard": cf.Bool(),
+        "stall_timeout_s": cf.Float(min=0.0), "stall_latch_s": cf.Float(min=0.0),
+        "stall_guard": cf.Bool(),
     },
     "pose": {
         "source": cf.Str(choices=("udp", "qualisys")), "bind": cf.Str(max_len=80),
@@ -165,6 +167,7 @@ class HardwareConfig:
             lockstep=bool(s["lockstep"]),
             max_rejected_poses=int(s["max_rejected_poses"]),
             stall_timeout_s=float(s["stall_timeout_s"]),
+            stall_latch_s=float(s["stall_latch_s"]),
             stall_guard=bool(s["stall_guard"]),
         )
 

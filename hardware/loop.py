@@ -40,7 +40,7 @@ import numpy as np
 from gnc.errors import ArgumentError, check_positive
 from gnc.runlog import LogWriter
 from hardware.calibration import ActuatorFrame, Calibration, setpoints_from_f
-from hardware.clock import Clock, MonotonicClock
+from hardware.clock import Clock, MonotonicClock, SteppedClock
 from hardware.interfaces import (
     ActuatorSink,
     Command,
@@ -77,8 +77,12 @@ class LoopConfig:
     stall_timeout_s : float
         Real seconds without an output frame after an armed one at which the stall guard
         zeroes the outputs from its own thread; 0 (default): ``1.75 dt + pose_wait_s``.
+    stall_latch_s : float
+        A stall at least this long [s] latches SAFE; a shorter one only zeroed the outputs
+        meanwhile (counted); 0 (default): ``max_missed`` periods.
     stall_guard : bool
-        Run the stall guard in `HardwareLoop.run`.
+        Run the stall guard in `HardwareLoop.run` (on a real-time clock; a
+        `hardware.clock.SteppedClock` run has no real-time deadline to guard).
     pose_wait_s : float
         Real seconds a tick may wait for a pose packet (0 on the basin; > 0 for lock-step HIL).
     lockstep : bool
@@ -102,12 +106,14 @@ class LoopConfig:
     modes: tuple[str, ...] = ("safe", "idle", "dp", "velocity", "manual")
     max_rejected_poses: int = 10
     stall_timeout_s: float = 0.0
+    stall_latch_s: float = 0.0
     stall_guard: bool = True
 
     def __post_init__(self) -> None:
         check_positive("rate_hz", self.rate_hz)
         check_positive("pose_wait_s", self.pose_wait_s, strict=False)
         check_positive("stall_timeout_s", self.stall_timeout_s, strict=False)
+        check_positive("stall_latch_s", self.stall_latch_s, strict=False)
         if not 1.0 <= self.rate_hz <= 1000.0:
             raise ArgumentError(f"rate_hz must be in 1..1000, got {self.rate_hz}")
 
@@ -120,6 +126,11 @@ class LoopConfig:
     def stall_s(self) -> float:
         """The stall guard's timeout [s] (``stall_timeout_s`` or its automatic value)."""
         return self.stall_timeout_s or 1.75 * self.dt + self.pose_wait_s
+
+    @property
+    def stall_latch(self) -> float:
+        """Stall length [s] that latches SAFE (``stall_latch_s`` or its automatic value)."""
+        return max(self.stall_latch_s or self.max_missed * self.dt, self.stall_s)
 
 
 @dataclass(frozen=True)
@@ -165,6 +176,7 @@ class LoopStats:
     n_trips: int = 0
     n_input_errors: int = 0
     n_stalls: int = 0
+    n_short_stalls: int = 0
     n_poses_rejected: int = 0
     ports: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -176,6 +188,7 @@ class LoopStats:
             "n_trips": self.n_trips,
             "n_input_errors": self.n_input_errors,
             "n_stalls": self.n_stalls,
+            "n_short_stalls": self.n_short_stalls,
             "n_poses_rejected": self.n_poses_rejected,
             "ports": self.ports,
             "jitter_s": percentiles(self.jitter_s),
@@ -269,7 +282,10 @@ class HardwareLoop:
             armed=config.arm_on_start,
         )
         self.guard = StallGuard(
-            actuator_sink, calibration.neutral().pulses_us, timeout_s=config.stall_s
+            actuator_sink,
+            calibration.neutral().pulses_us,
+            timeout_s=config.stall_s,
+            latch_s=config.stall_latch,
         )
         self._stop_event = threading.Event()
         self._stop_fn: Callable[[], bool] | None = None
@@ -558,7 +574,7 @@ class HardwareLoop:
         (or `request_stop` was called); then send the neutral frame, close the log and return
         the statistics. The stall guard's thread runs meanwhile (``config.stall_guard``)."""
         self._stop_fn = stop
-        if self.config.stall_guard:
+        if self.config.stall_guard and not isinstance(self.clock, SteppedClock):
             self.guard.start()
         try:
             while True:
@@ -588,6 +604,7 @@ class HardwareLoop:
             self.stats.compute_s = self._compute.array()
             self.stats.n_trips = self.watchdog.n_trips
             self.stats.n_stalls = self.guard.n_stalls
+            self.stats.n_short_stalls = self.guard.n_short
             for src in (self.pose_source, self.commands):
                 port = getattr(src, "stats", None)
                 if port is not None and hasattr(port, "summary"):

@@ -116,6 +116,25 @@ def test_a_stalled_tick_has_its_outputs_zeroed_within_two_periods(stall_s):
     print(f"stall {stall_s} s: outputs zeroed {reaction * 1e3:.1f} ms after the last frame")
 
 
+def test_a_short_stall_zeroes_the_outputs_meanwhile_but_does_not_latch():
+    cal = _cal()
+    sink = TimedSink(cal.n_channels)
+    loop = HardwareLoop(
+        stack=StallingStack(thrust_matrix_3dof(cal.specs), stall_at=25, stall_s=0.06),
+        calibration=cal,
+        pose_source=ScriptedPoseSource([np.zeros(3)] * 1000),
+        actuator_sink=sink,
+        config=LoopConfig(rate_hz=RATE, stale_pose_s=10.0, arm_on_start=True, stall_latch_s=0.5),
+        clock=MonotonicClock(),
+        initial_command=TARGET,
+    )
+    stats = loop.run(n_ticks=40)
+    i = next(k for k, (_, _, armed) in enumerate(sink.frames) if not armed)
+    assert i == 25 and _neutral(cal, sink.frames[i][1])  # zeroed during the 60 ms stall
+    assert all(armed for _, _, armed in sink.frames[i + 1 : -1])  # then control goes on
+    assert stats.n_stalls == 1 and stats.n_short_stalls == 1 and stats.n_trips == 0
+
+
 def test_rejected_poses_do_not_keep_the_watchdog_fresh():
     cal = _cal()
     sink = TimedSink(cal.n_channels)
