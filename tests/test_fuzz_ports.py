@@ -27,6 +27,8 @@ from hardware.netproto import (
     UdpCommandSender,
     UdpCommandSource,
     UdpPoseSource,
+    decode_actuators,
+    encode_actuators,
     encode_command,
     encode_pose,
 )
@@ -321,3 +323,20 @@ def test_command_envelope_is_configurable():
         assert src.stats.dropped == {"range": 1}
     finally:
         src.close()
+
+
+@FUZZ
+@given(
+    data=st.one_of(
+        st.binary(max_size=200),
+        st.tuples(st.lists(st.floats(width=32), max_size=16), st.integers(0, 90),
+                  st.integers(0, 255), st.booleans()).map(
+            lambda a: _mutated_pose(encode_actuators(0.5, np.array(a[0], dtype=float), seq=3,
+                                                     armed=True), a[1], a[2], a[3])
+        ),
+    )
+)  # fmt: skip
+def test_any_bytes_as_an_actuator_packet_decode_or_give_none(data):
+    """The virtual vessel's port: `decode_actuators` never raises."""
+    pkt = decode_actuators(data)
+    assert pkt is None or pkt.pulses_us.size == (len(data) - 28) // 4

@@ -61,3 +61,17 @@ def test_command_cli_sends_typed_and_signed_commands(capsys, monkeypatch):
         plain.close()
         signed.close()
     capsys.readouterr()
+
+
+def test_open_ports_without_an_allow_list_are_reported(caplog):
+    from gnc.cli.hardware import _check_exposure
+    from hardware.config import default_config_path, load_config
+
+    cfg = load_config(default_config_path("voyager"))
+    _check_exposure(cfg)
+    assert "accepts datagrams from any host" not in caplog.text  # loopback by default
+    _check_exposure(cfg.with_overrides(pose={"bind": "0.0.0.0:25000"}))
+    assert "[pose] bind 0.0.0.0:25000 accepts datagrams from any host" in caplog.text
+    caplog.clear()
+    _check_exposure(cfg.with_overrides(commands={"bind": "0.0.0.0:25002", "allow": ["10.0.0.2"]}))
+    assert "accepts datagrams from any host" not in caplog.text
