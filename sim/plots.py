@@ -108,7 +108,11 @@ def _tolerance_label(goals: list[Mapping[str, Any]]) -> str:
             f"goal tolerance circle, radius {p:.2f} m\n"
             f"(leg passes: inside it, |yaw error| <= {np.degrees(y):.1f} deg, held {h:g} s)"
         )
-    return "goal tolerance circles (radius = position tolerance of the leg)"
+    radii = sorted({float(g["pos_tol_m"]) for g in goals})
+    return (
+        f"goal tolerance circles (radius = position tolerance of the leg, "
+        f"{radii[0]:.2f}-{radii[-1]:.2f} m)"
+    )
 
 
 def _zoom_limits(
