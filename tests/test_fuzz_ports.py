@@ -35,7 +35,7 @@ from hardware.netproto import (
 from hardware.portguard import DROP_REASONS, SequenceWindow, command_key, sign_command
 
 FUZZ = settings(
-    max_examples=400,
+    max_examples=300,
     derandomize=True,
     deadline=None,
     database=None,

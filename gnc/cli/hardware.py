@@ -231,6 +231,9 @@ def _run(args: argparse.Namespace) -> int:
             f"compute p99 {s['compute_s']['p99'] * 1e3:.3f} ms, stalls {s['n_stalls']}, "
             f"input errors {s['n_input_errors']}, rejected poses {s['n_poses_rejected']}"
         )
+        rejected = getattr(getattr(stack, "stack", None), "n_rejected", None)
+        if rejected:
+            print(f"references rejected by the stack: {rejected}")
         for port, p in s["ports"].items():
             print(f"{port} port: {p['datagrams']} datagrams, {p['valid']} valid, dropped "
                   f"{p['dropped'] or 0}")  # fmt: skip
