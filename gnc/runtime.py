@@ -70,6 +70,7 @@ __all__ = [
     "file_sha256",
     "load",
     "machine",
+    "verify",
 ]
 
 _log = logging.getLogger(__name__)
@@ -320,6 +321,53 @@ def _verify_trust(lib_path: Path, manifest: Mapping[str, object], trust: str) ->
         _log.info("loading %s library %s (not signed by this user)", state, lib_path)
 
 
+def verify(
+    path: str | Path, *, expected_hash: str | None = None, trust: str = "auto"
+) -> tuple[Path, dict]:
+    """Every check `load` makes before it opens the library; nothing is executed.
+
+    Returns ``(library path, manifest)``; raises `CodegenError` like `load` (see there for
+    ``expected_hash`` and ``trust``). `gnc.codegen.build_driver` uses it before it runs a
+    cached driver.
+    """
+    check_choice("trust", trust, TRUST_MODES)
+    path = Path(path)
+    if not path.exists():
+        raise CodegenError(f"{path} does not exist (build the bundle with gnc.codegen.build)")
+    lib_path, manifest = _read_manifest(path)
+    if not lib_path.is_file():
+        raise CodegenError(f"library {lib_path} named by the manifest is missing")
+    digest = file_sha256(lib_path)
+    if digest != manifest.get("library_sha256"):
+        raise CodegenError(
+            f"{lib_path} does not match its manifest (sha256 {digest[:12]} != "
+            f"{str(manifest.get('library_sha256'))[:12]}): truncated, corrupt or foreign library; "
+            "rebuild it"
+        )
+    _verify_trust(lib_path, manifest, trust)
+    hash_inputs = manifest["hash_inputs"]
+    src = lib_path.parent / str(manifest.get("source", ""))
+    if (
+        manifest.get("source")
+        and src.is_file()
+        and file_sha256(src) != hash_inputs.get("source_sha256")
+    ):
+        raise CodegenError(f"{src} does not match the manifest's source hash (edited source?)")
+    h = str(manifest["hash"])
+    if expected_hash is not None:
+        ok = (
+            h == expected_hash
+            if len(expected_hash) >= 64
+            else (len(expected_hash) >= 12 and h.startswith(expected_hash))
+        )
+        if not ok:
+            raise CodegenError(
+                f"{lib_path}: hash {h[:16]} is not the expected {expected_hash[:16]} "
+                "(stale library?)"
+            )
+    return lib_path, manifest
+
+
 def load(
     path: str | Path,
     *,
@@ -368,41 +416,8 @@ def load(
         architecture or integer width.
     """
     check_choice("threads", threads, THREAD_POLICIES)
-    check_choice("trust", trust, TRUST_MODES)
-    path = Path(path)
-    if not path.exists():
-        raise CodegenError(f"{path} does not exist (build the bundle with gnc.codegen.build)")
-    lib_path, manifest = _read_manifest(path)
-    if not lib_path.is_file():
-        raise CodegenError(f"library {lib_path} named by the manifest is missing")
-    digest = file_sha256(lib_path)
-    if digest != manifest.get("library_sha256"):
-        raise CodegenError(
-            f"{lib_path} does not match its manifest (sha256 {digest[:12]} != "
-            f"{str(manifest.get('library_sha256'))[:12]}): truncated, corrupt or foreign library; "
-            "rebuild it"
-        )
-    _verify_trust(lib_path, manifest, trust)
-    hash_inputs = manifest["hash_inputs"]
-    src = lib_path.parent / str(manifest.get("source", ""))
-    if (
-        manifest.get("source")
-        and src.is_file()
-        and file_sha256(src) != hash_inputs.get("source_sha256")
-    ):
-        raise CodegenError(f"{src} does not match the manifest's source hash (edited source?)")
+    lib_path, manifest = verify(path, expected_hash=expected_hash, trust=trust)
     h = str(manifest["hash"])
-    if expected_hash is not None:
-        ok = (
-            h == expected_hash
-            if len(expected_hash) >= 64
-            else (len(expected_hash) >= 12 and h.startswith(expected_hash))
-        )
-        if not ok:
-            raise CodegenError(
-                f"{lib_path}: hash {h[:16]} is not the expected {expected_hash[:16]} "
-                "(stale library?)"
-            )
     here = machine()
     arch = str(manifest.get("arch"))
     elf = _elf_machine(lib_path)

@@ -141,3 +141,19 @@ def test_exported_library_signed_elsewhere_loads_outside_the_cache(tmp_path: Pat
     assert runtime.load(out).tiny_f(x=X)["y"][0] == pytest.approx(2.0 * np.sin(0.1))
     with pytest.raises(CodegenError, match="foreign manifest"):
         runtime.load(out, trust="signed")
+
+
+def test_driver_runs_only_a_trusted_library_and_executable(tmp_path: Path) -> None:
+    from gnc.codegen import build_driver
+
+    lib = build(tiny(2.0), cache_dir=tmp_path)
+    exe = build_driver(lib.directory)
+    os.chmod(exe, 0o777)  # anyone could have replaced it
+    with pytest.raises(CodegenError, match="driver .* writable by group or others"):
+        build_driver(lib.directory)
+    os.chmod(exe, 0o755)
+    m = _manifest(lib.directory)
+    m["meta"]["thrusters"][0]["max_force_N"] = 5.0
+    _write(lib.directory, m)
+    with pytest.raises(CodegenError, match="meta differ"):
+        build_driver(lib.directory)

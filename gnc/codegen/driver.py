@@ -220,12 +220,12 @@ def driver_source(manifest: Mapping[str, object]) -> str:
 
 def build_driver(directory: str | Path) -> Path:
     """Compile the driver of the library in ``directory`` (cached beside it); return its path."""
-    import json
 
+    from gnc import cachetrust, runtime
     from gnc.codegen.builder import toolchain
 
     directory = Path(directory)
-    manifest = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
+    _, manifest = runtime.verify(directory)  # the driver links and runs this library
     prefix = manifest["c_prefix"]
     # The driver is cached by the hash of its source: a library built by an older driver
     # template gets the current driver (its source rewritten), never a stale executable.
@@ -233,6 +233,7 @@ def build_driver(directory: str | Path) -> Path:
     digest = hashlib.sha256(source.encode("utf-8")).hexdigest()[:16]
     exe = directory / f"{prefix}_driver_{digest}"
     if exe.is_file():
+        cachetrust.check_private(exe, "driver")
         return exe
     src = directory / f"{prefix}_driver.c"
     if not src.is_file() or src.read_text(encoding="utf-8") != source:
