@@ -44,6 +44,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from gnc import cachetrust
+from gnc import configfile as cf
 from gnc.compiled import (
     THREAD_POLICIES,
     CompiledFunction,
@@ -57,6 +58,7 @@ from gnc.errors import ArgumentError, CodegenError, check_choice
 __all__ = [
     "MANIFEST_FORMAT",
     "MANIFEST_NAME",
+    "MANIFEST_SCHEMA",
     "THREAD_POLICIES",
     "TRUST_MODES",
     "CompiledFunction",
@@ -217,6 +219,85 @@ class Runtime(FunctionMap):
         return f"<Runtime {self.name} {self.hash[:12]} ({len(self)} functions) at {self.path}>"
 
 
+class _FileName(cf.Str):
+    """A plain file name inside the library folder (no separators, no ``..``)."""
+
+    def check(self, value: object, path: tuple[str, ...]) -> str:
+        v = super().check(value, path)
+        if not v or "/" in v or "\\" in v or v in (".", "..") or "\x00" in v:
+            raise cf.ConfigError(f"{cf._where(path)} must be a plain file name, got {v!r}")
+        return v
+
+
+_DIM = cf.Int(min=0, max=1 << 24)
+_INDEX_LIST = cf.ArrayOf(_DIM, max_len=1 << 24)
+_PORT = cf.Table(
+    {
+        "name": cf.Str(),
+        "size": cf.ArrayOf(_DIM, min_len=2, max_len=2),
+        "shape": cf.ArrayOf(_DIM, min_len=1, max_len=2),
+        "nnz": _DIM,
+        "dense": cf.Bool(),
+        "colind": _INDEX_LIST,
+        "row": _INDEX_LIST,
+    },
+    required=("name", "size", "shape", "nnz", "dense"),
+)
+_FUNCTION = cf.Table(
+    {
+        "name": cf.Str(),
+        "inputs": cf.ArrayOf(_PORT, max_len=1000),
+        "outputs": cf.ArrayOf(_PORT, max_len=1000),
+        "work": cf.Table(
+            {k: cf.Int(min=0, max=1 << 40) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")},
+            required=("sz_arg", "sz_res", "sz_iw", "sz_w"),
+        ),
+        "symbols": cf.ArrayOf(cf.Str()),
+        "needs_mem": cf.Bool(),
+    },
+    required=("name", "inputs", "outputs", "work"),
+)
+#: The typed schema of ``manifest.json`` (checked before anything in it is used).
+MANIFEST_SCHEMA = cf.Table(
+    {
+        "format": cf.Str(),
+        "format_version": cf.Int(),
+        "bundle": cf.Str(),
+        "hash": cf.Str(),
+        "hash_inputs": cf.Table(extra=True),
+        "target": cf.Str(),
+        "arch": cf.Str(),
+        "c_prefix": cf.Str(),
+        "library": _FileName(),
+        "library_sha256": cf.Str(),
+        "source": _FileName(),
+        "header": _FileName(),
+        "casadi_int": cf.Str(),
+        "casadi_int_size": cf.Int(min=4, max=8),
+        "casadi_real": cf.Str(),
+        "versions": cf.Table(extra=True),
+        "flags": cf.ArrayOf(cf.Str()),
+        "params": cf.Optional(cf.Table(extra=True)),
+        "meta": cf.Table(extra=True),
+        "functions": cf.ArrayOf(_FUNCTION, min_len=1, max_len=10_000),
+        "signature": cf.Table({"key_id": cf.Str(), "hmac_sha256": cf.Str()}),
+    },
+    required=(
+        "format",
+        "format_version",
+        "bundle",
+        "hash",
+        "hash_inputs",
+        "arch",
+        "c_prefix",
+        "library",
+        "library_sha256",
+        "casadi_int_size",
+        "functions",
+    ),
+)
+
+
 def _read_manifest(path: Path) -> tuple[Path, dict]:
     """Resolve ``path`` (library, manifest or directory) to (library path, manifest)."""
     if path.is_dir():
@@ -240,7 +321,11 @@ def _read_manifest(path: Path) -> tuple[Path, dict]:
         raise CodegenError(
             f"{mpath} is not a gnc manifest of format {MANIFEST_FORMAT[0]} v{MANIFEST_FORMAT[1]}"
         )
-    lib_path = mpath.parent / str(manifest.get("library", ""))
+    try:
+        cf.validate(manifest, MANIFEST_SCHEMA, source=f"manifest {mpath}")
+    except cf.ConfigError as exc:
+        raise CodegenError(f"malformed {exc}") from None
+    lib_path = mpath.parent / manifest["library"]
     if path.is_file() and path.name != MANIFEST_NAME and path.resolve() != lib_path.resolve():
         raise CodegenError(f"{path} is not the library named by its manifest ({lib_path.name})")
     return lib_path, manifest

@@ -66,12 +66,18 @@ def test_actuator_subtable_passes_to_the_hook(tmp_path: Path, monkeypatch) -> No
     text = (
         'name = "boat"\n[hull]\nL = 1.0\nB = 0.3\nT = 0.1\nmass = 13.7\n'
         '[[thrusters]]\nname = "tunnel"\nkind = "fixed"\nposition = [0.3, 0.0, 0.0]\n'
-        '[thrusters.actuator]\ntau_s = 0.1\nmodel = "x"\n'
+        '[thrusters.actuator]\ntime_constant_up_s = 0.1\nprovenance = "x"\n'
     )
     f.write_text(text)
     p = fleet.load(str(f))
     assert p.m == 13.7
-    assert seen == [("boat", "tunnel", {"tau_s": 0.1, "model": "x"})]
+    assert seen == [("boat", "tunnel", {"time_constant_up_s": 0.1, "provenance": "x"})]
+    f.write_text(text.replace("time_constant_up_s", "time_constant_upp_s"))
+    with pytest.raises(ConfigError, match="actuator\\] time_constant_upp_s \\(did you mean"):
+        fleet.load(str(f))
+    f.write_text(text.replace("time_constant_up_s = 0.1", 'time_constant_up_s = "fast"'))
+    with pytest.raises(ConfigError, match="time_constant_up_s must be a finite number"):
+        fleet.load(str(f))
 
 
 def test_new_thruster_fields_are_accepted_from_the_dataclass() -> None:

@@ -50,15 +50,20 @@ _SHOEBOX = cf.Table(
     }
 )
 #: One ``[[thrusters]]`` entry: every field of `Thruster` (derived from the dataclass, so a
-#: new field is accepted without touching this module), plus an optional ``actuator``
-#: sub-table handed untouched to `actuator_hook`.
+#: new field is accepted without touching this module); the ``[thrusters.actuator]`` sub-table
+#: is typed from `gnc.models.actuators.ActuatorDynamics` (a nested dataclass) when that is the
+#: field's type, and is then handed to `actuator_hook`.
 _THRUSTER = cf.schema_from_dataclass(
     Thruster,
     overrides={
+        **(
+            {}
+            if "actuator" in Thruster.__dataclass_fields__
+            else {"actuator": cf.Table(extra=True)}
+        ),
         "position": cf.FloatArray((3,)),
         "direction": cf.FloatArray((3,)),
         "forbidden_sectors_rad": cf.FloatArray((None, 2)),
-        "actuator": cf.Table(extra=True),
     },
 )
 #: Schema of a vessel file (see the module docstring).
