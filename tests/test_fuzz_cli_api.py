@@ -44,6 +44,20 @@ BOUNDED = settings(
     database=None,
 )
 LONG = settings(BOUNDED, max_examples=3000)
+#: The long runs: marked ``fuzz`` and run only when selected (``pytest -m fuzz``), so that the
+#: default ``make test`` keeps the bounded budget.
+_SELECTED = (
+    "'fuzz' in config.getoption('markexpr') and 'not fuzz' not in config.getoption('markexpr')"
+)
+
+
+def long_run(test):
+    """Mark ``test`` ``fuzz`` and skip it unless the run selects that marker."""
+    return pytest.mark.fuzz(
+        pytest.mark.skipif(f"not ({_SELECTED})", reason="long fuzz run: select it with -m fuzz")(
+            test
+        )
+    )
 
 
 # ------------------------------------------------------------------------- TOML documents
@@ -165,7 +179,7 @@ def test_fleet_load_on_random_bytes(tmp_path: Path) -> None:
     run()
 
 
-@pytest.mark.fuzz
+@long_run
 def test_fleet_load_on_random_bytes_long(tmp_path: Path) -> None:
     @LONG
     @given(st.binary(max_size=2000) | st.text(max_size=2000).map(str.encode))
@@ -184,7 +198,7 @@ def test_fleet_load_on_mutated_documents(tmp_path: Path) -> None:
     run()
 
 
-@pytest.mark.fuzz
+@long_run
 def test_fleet_load_on_mutated_documents_long(tmp_path: Path) -> None:
     @LONG
     @given(mutated_vessel())
@@ -288,7 +302,7 @@ def test_runtime_load_on_mutated_manifests(built: Path, tmp_path: Path) -> None:
     assert seen["refused"] > 0
 
 
-@pytest.mark.fuzz
+@long_run
 def test_runtime_load_on_mutated_manifests_long(built: Path, tmp_path: Path) -> None:
     m0 = json.loads((built / runtime.MANIFEST_NAME).read_text(encoding="utf-8"))
 
@@ -351,7 +365,7 @@ def test_cli_on_random_arguments(tmp_path: Path, monkeypatch) -> None:
     run()
 
 
-@pytest.mark.fuzz
+@long_run
 def test_cli_on_random_arguments_long(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
 
