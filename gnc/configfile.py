@@ -165,6 +165,7 @@ def read_toml(path: str | os.PathLike[str], *, what: str = "config file") -> dic
 
 def _where(path: tuple[str, ...]) -> str:
     """``("hull", "mass")`` -> ``"[hull] mass"``; ``("name",)`` -> ``"name"``."""
+    path = tuple(p if p.isprintable() else repr(p) for p in path)
     if not path:
         return "the document"
     if len(path) == 1:
@@ -419,6 +420,7 @@ class Table(Spec):
         close = difflib.get_close_matches(str(key), names, 1, 0.6)
         hint = f" (did you mean {close[0]}?)" if close else ""
         table = f"[{'.'.join(path)}] " if path else ""
+        key = key if str(key).isidentifier() else _short(key)  # no newlines in a message
         return ConfigError(f"unknown key {table}{key}{hint}; allowed: {', '.join(names) or 'none'}")
 
 
