@@ -37,7 +37,7 @@ __all__ = ["BASIN_X_M", "BASIN_Y_M", "REFERENCE_NAMES", "ReferenceEnvelope", "at
 BASIN_X_M = (-16.0, 16.0)
 BASIN_Y_M = (-3.2, 3.2)
 #: The references the envelope knows.
-REFERENCE_NAMES = ("eta_r", "nu_d", "nu_d_dot", "tau_manual")
+REFERENCE_NAMES = ("eta_r", "nu_d", "nu_d_dot", "tau_manual", "wp_from", "wp_to", "U_d")
 
 
 def attainable_load_box(layout: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -163,6 +163,8 @@ class ReferenceEnvelope:
         ArgumentError
             ``name`` is not one of `REFERENCE_NAMES`.
         """
+        if name in ("wp_from", "wp_to", "U_d"):
+            return self._path_violation(name, value)
         a, b, c = float(value[0]), float(value[1]), float(value[2])
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             return "non_finite"
@@ -182,4 +184,17 @@ class ReferenceEnvelope:
             raise ArgumentError(
                 f"unknown reference {name!r}; the references are {', '.join(REFERENCE_NAMES)}"
             )
+        return None if ok else "envelope"
+
+    def _path_violation(self, name: str, value: np.ndarray) -> str | None:
+        """Path-following references: a waypoint ``(x, y)`` [m] inside ``x_range`` x
+        ``y_range``; the surge speed ``U_d`` [m/s] within ``nu_max[0]``."""
+        v = [float(a) for a in np.ravel(value)]
+        if not all(math.isfinite(a) for a in v):
+            return "non_finite"
+        if name == "U_d":
+            ok = abs(v[0]) <= self.nu_max[0]
+        else:
+            x, y = v[0], v[1]
+            ok = self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
         return None if ok else "envelope"

@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 
 ObserverKind = Literal["ekf", "passive", "truth"]
 OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
-ControlMode = Literal["dp", "velocity", "manual"]
+ControlMode = Literal["dp", "velocity", "manual", "path"]
 
 #: `TickOutput` arrays and the tick outputs that refresh them.
 _TICK_OUTPUTS = (
@@ -354,7 +354,7 @@ class ControlStack:
             reason = "type"
         else:
             if arr.shape != buf.shape:
-                raise DimensionError(f"{name} must be (3,), got {arr.shape}")
+                raise DimensionError(f"{name} must be {buf.shape}, got {arr.shape}")
             reason = self.envelope.violation(name, arr)
             if reason is None:
                 buf[:] = arr

@@ -7,15 +7,25 @@ duplicated) and computes exactly what the separate calls compute, in one call.
 Control tick (the vessel's hot path: `gnc.stack.ControlStack`, hardware loop and harness),
 ``<prefix>_tick_<observer>`` for observer ``ekf``, ``passive`` or ``truth``: observer ->
 controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> multiplexer
-(``mode`` 0 DP, 1 velocity, 2 manual; bumpless) -> dynamic allocation::
+(``mode`` 0 DP, 1 velocity, 2 manual, 3 path; bumpless; codes in `gnc.control.mux.MODES`)
+-> dynamic allocation::
 
-    (obs, x_true, x_d, z_pid, z_pi, m_mux, z_alloc, tau_prev, pose, pose_valid,
-     mode, eta_r, nu_d, nu_d_dot, tau_manual, mask)
-      -> (obs_next, x_d_next, z_pid_next, z_pi_next, m_mux_next, z_alloc_next, x_hat,
-          eta_d, eta_d_dot, eta_d_ddot, nu_ref, tau_cmd, f, tau_ach, accepted, nis)
+    (obs, x_true, x_d, z_pid, z_pi, y_int, m_mux, z_alloc, tau_prev, pose, pose_valid,
+     mode, eta_r, nu_d, nu_d_dot, tau_manual, wp_from, wp_to, U_d, mask)
+      -> (obs_next, x_d_next, z_pid_next, z_pi_next, y_int_next, m_mux_next, z_alloc_next,
+          x_hat, eta_d, eta_d_dot, eta_d_ddot, nu_ref, tau_cmd, f, tau_ach, accepted, nis,
+          e_y, psi_d)
+
+Path following (mode 3): the bundle's ILOS ``<prefix>_los`` runs on the estimate with the
+straight segment ``wp_from -> wp_to`` (NED [m]), the surge speed ``U_d`` [m/s] and its
+integral state ``y_int`` [m s], and its ``nu_d = [U_d, 0, r_d]`` (with ``nu_d_dot = 0``) is
+the PI-RFF reference; the multiplexer passes the PI-RFF load as in mode 1. ``e_y`` [m]
+(cross-track error, positive to starboard of the path) and ``psi_d`` [rad] (LOS heading) are
+the LOS outputs in mode 3 and zero otherwise.
 
 The output ``nu_ref`` is the active mode's body-velocity reference (DP: ``R(psi_d)^T
-eta_d_dot``; velocity: the input ``nu_d``; manual: zero); ``tau_cmd`` the multiplexer's load.
+eta_d_dot``; velocity: the input ``nu_d``; path: the LOS ``nu_d``; manual: zero);
+``tau_cmd`` the multiplexer's load.
 ``obs`` is the observer state: EKF ``[x_hat (6); vec(P) (36, column-major); c (1)]`` (``c``:
 consecutive rejected poses), passive observer (15), truth: empty (``x_true`` (6) is used
 instead). Order within a tick: pose update (if ``pose_valid``; the recovering NIS gate of
@@ -64,7 +74,19 @@ OBSERVER_STATE_SIZE = {"ekf": 43, "passive": 15, "truth": 0}
 _LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
 
 #: Tick outputs logged by the harness, in row order (those the tick has).
-_ROW_OUTPUTS = ("x_hat", "eta_d", "nu_ref", "tau_cmd", "tau_ach", "f", "accepted", "nis", "alpha")
+_ROW_OUTPUTS = (
+    "x_hat",
+    "eta_d",
+    "nu_ref",
+    "tau_cmd",
+    "tau_ach",
+    "f",
+    "accepted",
+    "nis",
+    "alpha",
+    "e_y",
+    "psi_d",
+)
 
 #: Outputs of the dynamic allocator passed on by the tick, and their names there.
 _ALLOC_OUTPUTS = {"alpha": "alpha", "fault": "alloc_fault"}
@@ -170,7 +192,7 @@ def control_tick_function(
     Parameters
     ----------
     functions : mapping of name -> casadi.Function
-        Must hold ``<prefix>_ref_filter``, ``_dp_pid``, ``_pi_rff``, ``_mux``,
+        Must hold ``<prefix>_ref_filter``, ``_dp_pid``, ``_pi_rff``, ``_los``, ``_mux``,
         ``_alloc_dynamic`` and the observer's (``_ekf_predict`` and ``_ekf_update_pose``, or
         ``_passive_observer``).
     prefix : str
@@ -186,15 +208,20 @@ def control_tick_function(
     Notes
     -----
     Every controller is evaluated each tick; the multiplexer passes the active one's load
-    (bumpless: `gnc.control.mux`). An inactive controller holds its integrator, and while DP
-    is inactive its reference filter follows the estimate (pose, NED velocity, zero
-    acceleration), so that DP takes over from where the vessel is.
+    (bumpless: `gnc.control.mux`). An inactive controller holds its integrator (PI-RFF runs in
+    modes 1 and 3, the LOS integral ``y_int`` in mode 3 only), and while DP is inactive its
+    reference filter follows the estimate (pose, NED velocity, zero acceleration), so that DP
+    takes over from where the vessel is. In mode 3 the PI-RFF reference is the LOS output
+    ``nu_d = [U_d, 0, r_d]`` with ``nu_d_dot = 0`` (the inputs ``nu_d``, ``nu_d_dot`` are
+    not used): ``U_d`` is a set-point the caller changes slowly, and ``r_d`` is the output of
+    a saturated heading loop whose derivative the PI-RFF feedback absorbs.
     """
     ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
     ref = functions[f"{prefix}_ref_filter"]
     pid = functions[f"{prefix}_dp_pid"]
     pi = functions[f"{prefix}_pi_rff"]
     mux = functions[f"{prefix}_mux"]
+    los = functions[f"{prefix}_los"]
     x_d = ca.MX.sym("x_d", 9)
     z_pid = ca.MX.sym("z_pid", pid.size1_in("z"))
     z_pi = ca.MX.sym("z_pi", pi.size1_in("z"))
@@ -204,10 +231,16 @@ def control_tick_function(
     nu_r = ca.MX.sym("nu_d", 3)
     nu_r_dot = ca.MX.sym("nu_d_dot", 3)
     tau_manual = ca.MX.sym("tau_manual", 3)
+    y_int = ca.MX.sym("y_int", los.size1_in("y_int"))
+    wp_from = ca.MX.sym("wp_from", 2)
+    wp_to = ca.MX.sym("wp_to", 2)
+    U_d = ca.MX.sym("U_d", 1)
     x_hat, accepted, nis = ob.update()
     sel = ca.floor(mode + 0.5)
     dp_on = sel < 0.5
     vel_on = ca.logic_and(sel > 0.5, sel < 1.5)
+    path_on = ca.logic_and(sel > 2.5, sel < 3.5)
+    pi_on = ca.logic_or(vel_on, path_on)
     # DP: reference filter and PID
     x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
     z_pid_dp, tau_dp = pid(z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev)
@@ -219,8 +252,12 @@ def control_tick_function(
         x_hat[5],
         ca.DM.zeros(3),
     )
+    # path following: ILOS on the estimate -> the velocity reference of PI-RFF
+    y_int_los, psi_los, nu_los, e_y_los, _s_los = los(y_int, x_hat[0:3], wp_from, wp_to, U_d)
+    nu_pi = ca.if_else(path_on, nu_los, nu_r)
+    nu_pi_dot = ca.if_else(path_on, ca.DM.zeros(3), nu_r_dot)
     # velocity tracking: PI-RFF
-    z_pi_vel, tau_vel = pi(z_pi, x_hat[3:6], nu_r, nu_r_dot, ob.tau_prev)
+    z_pi_vel, tau_vel = pi(z_pi, x_hat[3:6], nu_pi, nu_pi_dot, ob.tau_prev)
     m_mux_next, tau_cmd = mux(m_mux, mode, tau_dp, tau_vel, tau_manual)
     z_alloc, mask, alloc_out = _allocate(functions, prefix, tau_cmd)
     z_alloc_next, f, tau_ach = alloc_out["state_next"], alloc_out["f"], alloc_out["tau_ach"]
@@ -234,6 +271,7 @@ def control_tick_function(
         "x_d": x_d,
         "z_pid": z_pid,
         "z_pi": z_pi,
+        "y_int": y_int,
         "m_mux": m_mux,
         "z_alloc": z_alloc,
         "tau_prev": ob.tau_prev,
@@ -244,25 +282,31 @@ def control_tick_function(
         "nu_d": nu_r,
         "nu_d_dot": nu_r_dot,
         "tau_manual": tau_manual,
+        "wp_from": wp_from,
+        "wp_to": wp_to,
+        "U_d": U_d,
         "mask": mask,
     }
     outs = {
         "obs_next": ob.next_state(tau_ach),
         "x_d_next": ca.if_else(dp_on, x_d_dp, follow),
         "z_pid_next": ca.if_else(dp_on, z_pid_dp, z_pid),
-        "z_pi_next": ca.if_else(vel_on, z_pi_vel, z_pi),
+        "z_pi_next": ca.if_else(pi_on, z_pi_vel, z_pi),
+        "y_int_next": ca.if_else(path_on, y_int_los, y_int),
         "m_mux_next": m_mux_next,
         "z_alloc_next": z_alloc_next,
         "x_hat": x_hat,
         "eta_d": eta_d,
         "eta_d_dot": eta_d_dot,
         "eta_d_ddot": eta_d_ddot,
-        "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(vel_on, nu_r, ca.DM.zeros(3))),
+        "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(pi_on, nu_pi, ca.DM.zeros(3))),
         "tau_cmd": tau_cmd,
         "f": f,
         "tau_ach": tau_ach,
         "accepted": accepted,
         "nis": nis,
+        "e_y": ca.if_else(path_on, e_y_los, ca.MX(0)),
+        "psi_d": ca.if_else(path_on, psi_los, ca.MX(0)),
     }
     # The allocator's servo-angle commands and fault flag, where it has them.
     outs.update({_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS})

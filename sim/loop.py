@@ -122,6 +122,12 @@ _UNITS = {
     "f_act": "N (force the hull got at the tick, layout order; basin plant)",
     "alpha_act": "rad (servo angle per azimuth at the tick; basin plant)",
     "alpha_cmd": "rad (servo angle commanded per azimuth; basin plant)",
+    "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
+    "psi_d": "rad (LOS heading reference; 0 off path mode)",
+    "mode": "- (multiplexer mode code set this tick, gnc.control.mux.MODES)",
+    "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
+    "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
+    "U_d": "m/s (path surge speed reference; NaN off path legs)",
 }
 
 #: Log channel of a period-row output whose name differs.

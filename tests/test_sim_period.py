@@ -176,9 +176,10 @@ def _random_state(rng, stack: ControlStack) -> None:
         obs[42] = 0.0  # no run of rejected poses (the recovering gate's count)
 
 
-@pytest.mark.parametrize("mode", ["dp", "velocity", "manual"])
+@pytest.mark.parametrize("mode", ["dp", "velocity", "manual", "path"])
 def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
-    """EKF update -> DP (reference filter, PID) and PI-RFF -> mux -> allocation -> EKF predict."""
+    """EKF update -> DP (reference filter, PID), ILOS and PI-RFF -> mux -> allocation -> EKF
+    predict."""
     rng = np.random.default_rng(11)
     stack = ControlStack(rt, observer="ekf", mode=mode)
     p = "voyager_3dof"
@@ -186,7 +187,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
     code = rt.meta["modes"][mode]
     for _ in range(5):
         _random_state(rng, stack)
-        stack.state_part("m_mux")[0] = rng.integers(0, 3)  # sometimes a mode change
+        stack.state_part("m_mux")[0] = rng.integers(0, 4)  # sometimes a mode change
         st = {name: stack.state_part(name).copy() for name, _n, _s in stack.tick_meta["state"]}
         pose = st["obs"][:3] + 0.01 * rng.standard_normal(3)
         ref = {
@@ -194,6 +195,9 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             "nu_d": 0.1 * rng.standard_normal(3),
             "nu_d_dot": 0.05 * rng.standard_normal(3),
             "tau_manual": 0.4 * rng.standard_normal(3),  # inside the attainable load box
+            "wp_from": rng.uniform(-3.0, 3.0, 2),  # inside the basin
+            "wp_to": rng.uniform(-3.0, 3.0, 2),
+            "U_d": 0.2 * rng.random(1),
         }
         out = stack.tick(pose=pose, commands=False, **ref)
         x = st["obs"][:6]
@@ -214,11 +218,16 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             tau_ach=st["tau_prev"],
         )
         z_pid_next, tau_dp = dp["z_next"].copy(), dp["tau_cmd"].copy()
+        los = rt[f"{p}_los"](
+            y_int=st["y_int"], eta=x_hat[:3], wp_from=ref["wp_from"], wp_to=ref["wp_to"],
+            U_d=ref["U_d"],
+        )  # fmt: skip
+        path = mode == "path"  # the LOS velocity reference, with a zero derivative
         vel = rt[f"{p}_pi_rff"](
             z=st["z_pi"],
             nu=x_hat[3:],
-            nu_d=ref["nu_d"],
-            nu_d_dot=ref["nu_d_dot"],
+            nu_d=los["nu_d"].copy() if path else ref["nu_d"],
+            nu_d_dot=np.zeros(3) if path else ref["nu_d_dot"],
             tau_ach=st["tau_prev"],
         )
         z_pi_next, tau_vel = vel["z_next"].copy(), vel["tau_cmd"].copy()
@@ -241,16 +250,20 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
             x_d_next = np.concatenate([x_hat[:3], R @ x_hat[3:], np.zeros(3)])
             z_pid_next = st["z_pid"]
-        if mode != "velocity":
+        if mode not in ("velocity", "path"):
             z_pi_next = st["z_pi"]
+        y_int_next = los["y_int_next"].copy() if path else st["y_int"]
         tol = dict(rtol=0, atol=1e-12)
         np.testing.assert_allclose(out.x_hat, x_hat, **tol)
         np.testing.assert_allclose(out.tau_cmd, tau_cmd, **tol)
         np.testing.assert_allclose(out.f, a["f"], **tol)
+        if path:
+            np.testing.assert_allclose(out.nu_d, los["nu_d"], **tol)
         for name, want in (
             ("x_d", x_d_next),
             ("z_pid", z_pid_next),
             ("z_pi", z_pi_next),
+            ("y_int", y_int_next),
             ("m_mux", m_next),
             ("z_alloc", a["state_next"]),
             ("tau_prev", a["tau_ach"]),

@@ -1,8 +1,10 @@
 """Bumpless multiplexer between DP, velocity-control and manual force commands.
 
-Mode ``0`` selects ``tau_dp``, ``1`` ``tau_vel``, ``2`` ``tau_manual`` (rounded to the
-nearest). On a mode change the output keeps its previous value: an offset
-``tau_prev - tau_selected`` is captured and then decays as ``exp(-t / T_blend)``::
+Mode ``0`` selects ``tau_dp``, ``1`` ``tau_vel``, ``2`` ``tau_manual``, ``3`` (path
+following: LOS guidance feeding the velocity controller) ``tau_vel`` again (rounded to the
+nearest; `MODES` is the one home of the codes). On a mode change the output keeps its
+previous value: an offset ``tau_prev - tau_selected`` is captured and then decays as
+``exp(-t / T_blend)``::
 
     tau = tau_selected + offset,   offset_{k+1} = exp(-dt / T_blend) offset_k
 
@@ -19,7 +21,10 @@ from gnc.errors import ArgumentError, check_positive
 
 __all__ = ["MODES", "Mux", "mux_function"]
 
-MODES = {"dp": 0, "velocity": 1, "manual": 2}
+#: Multiplexer mode codes (the bundle's ``meta["modes"]``). ``path`` passes the velocity
+#: controller's load like ``velocity``; the fused tick (`gnc.tick`) feeds that controller the
+#: LOS guidance's reference in it.
+MODES = {"dp": 0, "velocity": 1, "manual": 2, "path": 3}
 
 
 def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Function:
@@ -36,7 +41,8 @@ def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Funct
     Returns
     -------
     casadi.Function
-        Inputs ``m`` (7), ``mode`` (1: 0 DP, 1 velocity, 2 manual), ``tau_dp``, ``tau_vel``,
+        Inputs ``m`` (7), ``mode`` (1: 0 DP, 1 velocity, 2 manual, 3 path: ``tau_vel``),
+        ``tau_dp``, ``tau_vel``,
         ``tau_manual`` (3 each, body [N, N, N m]). Outputs ``m_next`` (7), ``tau`` (3).
     """
     dt = check_positive("dt", dt)
@@ -45,7 +51,8 @@ def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Funct
     mode = ca.SX.sym("mode", 1)
     tau_dp, tau_vel, tau_man = (ca.SX.sym(n, 3) for n in ("tau_dp", "tau_vel", "tau_manual"))
     sel = ca.floor(mode + 0.5)
-    tau_sel = ca.if_else(sel <= 0.5, tau_dp, ca.if_else(sel <= 1.5, tau_vel, tau_man))
+    manual = ca.logic_and(sel > 1.5, sel <= 2.5)
+    tau_sel = ca.if_else(sel <= 0.5, tau_dp, ca.if_else(manual, tau_man, tau_vel))
     changed = ca.fabs(sel - m[0]) > 0.5
     offset = ca.if_else(changed, m[4:7] - tau_sel, m[1:4])
     tau = tau_sel + offset
