@@ -37,7 +37,7 @@ from hardware.calibration import Calibration
 from hardware.interfaces import thrust_matrix_3dof
 from hardware.netproto import UdpPoseSender, decode_actuators, udp_socket
 
-__all__ = ["RuntimePlant", "VirtualVessel"]
+__all__ = ["BasinPlant", "RuntimePlant", "VirtualVessel"]
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,83 @@ class RuntimePlant:
         out = self.function(x=x, tau=tau, nu_c=self.nu_c)
         return np.array(out["x_next"], dtype=float).reshape(-1)
 
+    def advance(
+        self, x: np.ndarray, tau: np.ndarray, f: np.ndarray, angle: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One plant step under the decoded load ``tau = B f``: ``(x_next, f_act)``, the hull
+        getting exactly the commanded forces (instantaneous actuators)."""
+        return self.step(x, tau), f
+
+
+class BasinPlant:
+    """The compiled basin plant (`gnc.plant`) as the virtual vessel's plant: actuator states.
+
+    The same ``<vessel>_plant_basin_step`` that the harness's ``<tick>_period_basin`` calls,
+    one call per plant step: the decoded ESC forces and servo angles are the commands, the
+    servo slews and the thrust lags inside, and the hull gets the forces of the actual angles
+    and produced thrusts. The real pulses are already quantised, so ``p_plant`` should come
+    from a plant configuration without quantisation (``ActuatorOverride(quantise=False)``).
+
+    Parameters
+    ----------
+    function : callable
+        ``<vessel>_plant_basin_step`` of the vessel bundle (`gnc.runtime` function).
+    azimuths : sequence of int
+        Thruster indices (layout order) of the azimuths, whose decoded angles are the servo
+        commands.
+    p_plant : array_like
+        The plant parameters (`sim.plant.plant_vector`).
+    dt : float
+        The step the function integrates [s].
+    nu_c : array_like
+        Current ``[V_N, V_E]`` [m/s] held constant.
+    """
+
+    def __init__(
+        self,
+        function: Callable[..., Mapping[str, Any]],
+        *,
+        azimuths: list[int],
+        p_plant: np.ndarray,
+        dt: float,
+        nu_c: np.ndarray,
+    ) -> None:
+        self.function = function
+        self.dt = check_positive("dt", dt)
+        self.azimuths = list(azimuths)
+        self.p_plant = np.asarray(p_plant, dtype=float)
+        self.env = np.zeros(8)
+        self.env[6:8] = np.asarray(nu_c, dtype=float)
+        self.a = (
+            np.zeros(int(np.asarray(function.inputs["a"]).size))
+            if hasattr(function, "inputs")
+            else None
+        )
+
+    def advance(
+        self, x: np.ndarray, tau: np.ndarray, f: np.ndarray, angle: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One plant step from the decoded commands: ``(x_next, f_act)``."""
+        if x.size != 12:
+            raise ArgumentError(f"the basin plant is 6 DOF: x0 must be (12,), got {x.shape}")
+        alpha = np.nan_to_num(np.asarray(angle, dtype=float)[self.azimuths])
+        if self.a is None:
+            self.a = np.zeros(2 * np.asarray(angle).size)
+        out = self.function(
+            x=x,
+            a=self.a,
+            f_cmd=f,
+            alpha_cmd=alpha,
+            alpha_given=np.ones(1),
+            env=self.env,
+            p_plant=self.p_plant,
+        )
+        self.a = np.array(out["a_next"], dtype=float).reshape(-1)
+        return (
+            np.array(out["x_next"], dtype=float).reshape(-1),
+            np.array(out["f_act"], dtype=float).reshape(-1),
+        )
+
 
 def _eta6(x: np.ndarray) -> np.ndarray:
     """Pose ``[x, y, z, phi, theta, psi]`` of a 3 DOF (6,) or 6 DOF (12,) state."""
@@ -82,8 +159,8 @@ class VirtualVessel:
 
     Parameters
     ----------
-    plant : RuntimePlant
-        The plant step.
+    plant : RuntimePlant or BasinPlant
+        The plant step (``advance(x, tau, f, angle) -> (x_next, f_act)``).
     calibration : Calibration
         The same actuator calibration the loop uses (decodes pulses into forces).
     x0 : array_like
@@ -155,7 +232,8 @@ class VirtualVessel:
                 "t": ((), "s"),
                 "x": ((self.x.size,), "state (gnc convention)"),
                 "tau": ((n_tau,), "N, N, N m"),
-                "f": ((calibration.n_forces,), "N"),
+                "f": ((calibration.n_forces,), "N (decoded from the pulses)"),
+                "f_act": ((calibration.n_forces,), "N (on the hull: actual angles and thrusts)"),
                 "pulses_us": ((calibration.n_channels,), "us"),
             }
             self.writer = LogWriter(
@@ -177,12 +255,13 @@ class VirtualVessel:
         tau[[0, 1, 5]] = tau3
         return tau
 
-    def _advance(self, f: np.ndarray, pulses: np.ndarray, n: int) -> None:
+    def _advance(self, f: np.ndarray, angle: np.ndarray, pulses: np.ndarray, n: int) -> None:
         tau = self._tau(f)
         for _ in range(n):
+            x = self.x
+            self.x, f_act = self.plant.advance(x, tau, f, angle)
             if self.writer is not None:
-                self.writer.append(t=self.t, x=self.x, tau=tau, f=f, pulses_us=pulses)
-            self.x = self.plant.step(self.x, tau)
+                self.writer.append(t=self.t, x=x, tau=tau, f=f, f_act=f_act, pulses_us=pulses)
             self.t += self.plant.dt
 
     def _recv(self, timeout: float):
@@ -224,8 +303,8 @@ class VirtualVessel:
             started = True
             for pkt in packets:
                 self.n_packets += 1
-                f, _, _ = self.cal.decode(pkt.pulses_us)
-                self._advance(f, pkt.pulses_us, self.substeps)
+                f, _, angle = self.cal.decode(pkt.pulses_us)
+                self._advance(f, angle, pkt.pulses_us, self.substeps)
                 self._send_pose()
 
     def _run_realtime(self, duration_s: float | None, stop: Callable[[], bool] | None) -> None:
@@ -233,7 +312,7 @@ class VirtualVessel:
         t0 = time.monotonic()
         last_rx = -np.inf
         pulses = self.cal.neutral().pulses_us
-        f = np.zeros(self.cal.n_forces)
+        f, _, angle = self.cal.decode(pulses)
         k = 0
         while (duration_s is None or self.t < duration_s) and not (stop and stop()):
             due = t0 + k * dt
@@ -243,13 +322,13 @@ class VirtualVessel:
                 pkt = packets[-1]
                 self.n_packets += len(packets)
                 pulses = pkt.pulses_us
-                f, _, _ = self.cal.decode(pulses)
+                f, _, angle = self.cal.decode(pulses)
                 last_rx = now
             if now < due:
                 continue
             if now - last_rx > self.actuator_timeout_s:
                 f = np.zeros(self.cal.n_forces)
-            self._advance(f, pulses, 1)
+            self._advance(f, angle, pulses, 1)
             k += 1
             if k % self.mocap_every == 0:
                 self._send_pose()

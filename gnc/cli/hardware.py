@@ -292,6 +292,35 @@ def _plant_function(vessel: str, dt: float, kind: str):
     return step, {"plant": step.name(), "bundle_hash": "casadi"}
 
 
+def _basin_plant(args: argparse.Namespace, rt, vv, plant_dt: float, x0: np.ndarray):
+    """The bundle's basin plant step with the basin preset's hull and the fleet's actuators
+    (no quantisation: the decoded pulses are quantised already)."""
+    from gnc.errors import ArgumentError
+    from gnc.models import fleet
+    from hardware.virtual_vessel import BasinPlant
+    from sim.plant import ActuatorOverride, PlantConfig, plant_vector
+    from sim.presets import basin_hull
+
+    if rt is None:
+        raise ArgumentError("--tier basin needs --bundle (the vessel library with the basin plant)")
+    params = fleet.load(args.vessel)
+    cfg = PlantConfig(
+        kind="basin", hull=basin_hull(args.vessel), actuators=ActuatorOverride(quantise=False)
+    )
+    name = rt.meta["plant"]["basin_step"]
+    plant = BasinPlant(
+        rt[name],
+        azimuths=[i for i, t in enumerate(params.thrusters) if t.kind == "azimuth"],
+        p_plant=plant_vector(params, cfg, plant_dt),
+        dt=plant_dt,
+        nu_c=np.asarray(vv["nu_c"], float),
+    )
+    x12 = np.zeros(12)
+    x12[[0, 1, 5, 6, 7, 11]] = x0[:6] if x0.size == 6 else x0[[0, 1, 5, 6, 7, 11]]
+    meta = {"plant": name, "tier": "basin", "bundle_hash": rt.hash, "bundle": str(args.bundle)}
+    return plant, x12, meta
+
+
 def _virtual_vessel(args: argparse.Namespace) -> int:
     from hardware.config import build_calibration
     from hardware.virtual_vessel import RuntimePlant, VirtualVessel
@@ -308,11 +337,15 @@ def _virtual_vessel(args: argparse.Namespace) -> int:
     else:
         plant_dt = float(vv["plant_dt"])
         fn, meta = _plant_function(args.vessel, plant_dt, args.plant)
-    plant = RuntimePlant(fn, dt=plant_dt, nu_c=np.asarray(vv["nu_c"], float))
+    x0 = np.asarray(vv["x0"], float)
+    if args.tier == "basin":
+        plant, x0, meta = _basin_plant(args, rt, vv, plant_dt, x0)
+    else:
+        plant = RuntimePlant(fn, dt=plant_dt, nu_c=np.asarray(vv["nu_c"], float))
     vessel = VirtualVessel(
         plant=plant,
         calibration=cal,
-        x0=np.asarray(vv["x0"], float),
+        x0=x0,
         actuator_bind=vv["actuator_bind"],
         pose_target=vv["pose_target"],
         mode=vv["mode"],
@@ -372,4 +405,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v = sub.add_parser("virtual-vessel", help="plant behind the network protocols (HIL)")
     common(v)
     v.add_argument("--plant", choices=("auto", "compiled", "casadi"), default="auto")
+    v.add_argument(
+        "--tier",
+        choices=("ideal", "basin"),
+        default="ideal",
+        help="ideal: the 3 DOF model, the hull gets the decoded forces; basin: the bundle's "
+        "6 DOF basin plant with actuator states and the basin preset's hull (needs --bundle)",
+    )
     v.set_defaults(func=_virtual_vessel)
