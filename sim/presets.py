@@ -22,7 +22,10 @@
   (assumption: the lab's figures are not published).
 - **Basin**: a slow residual circulation of 0.01 m/s with +-0.005 m/s variation over 120 s,
   and a Gauss-Markov load of 0.02 N / 0.01 N m (tau 5 s) for reflected waves and the wake of
-  the vessel's own thrusters (assumption, scaled to a 14 kg hull).
+  the vessel's own thrusters (assumption, sized for C/S Voyager and scaled by mass, and mass
+  times length for the moment, to the other hulls).
+- **Round hull** (C/S Saucer): `ROUND_HULL`, only the disc's yaw inertia (the ship ratios
+  above do not transfer to a disc).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from gnc.models import fleet
 from sim.plant import HullMismatch, PlantConfig
 from sim.scenario import Disturbance, MocapConfig, Scenario
 
-__all__ = ["PRESETS", "BasinPreset", "apply_preset", "basin_hull"]
+__all__ = ["PRESETS", "ROUND_HULL", "BasinPreset", "apply_preset", "basin_hull"]
 
 
 @dataclass(frozen=True)
@@ -58,9 +61,28 @@ class BasinPreset:
     random_force_tau_s: float = 5.0
 
 
-def basin_hull(vessel: str, preset: BasinPreset = BasinPreset()) -> HullMismatch:
-    """The preset's hull differences for one vessel (its L, B, T and mass)."""
+#: The round hull (C/S Saucer, modelled as a shoebox with L = B): the CyberShip II ratios are
+#: a ship's and do not transfer; the one sourced difference is geometric, the yaw inertia of a
+#: uniform disc against the uniform square box of the same size (m L^2 / 8 against
+#: m L^2 / 6: x 0.75). No identified hydrodynamics of a disc-shaped model: the rest nominal.
+ROUND_HULL = BasinPreset(
+    inertia_scale=(1.0, 1.0, 0.75),
+    added_mass_scale=(1.0,) * 6,
+    damping_scale=(1.0,) * 6,
+    drag_coefficients=(0.0, 0.0, 0.0),
+    x_g_fraction_L=0.0,
+)
+
+
+def basin_hull(vessel: str, preset: BasinPreset | None = None) -> HullMismatch:
+    """The preset's hull differences for one vessel (its L, B, T and mass).
+
+    ``preset`` defaults to `BasinPreset` for ship-shaped hulls and `ROUND_HULL` for a round
+    one (a fleet entry with ``L == B``).
+    """
     p = fleet.load(vessel)
+    if preset is None:
+        preset = ROUND_HULL if p.L == p.B else BasinPreset()
     cd_x, cd_y, cd_n = preset.drag_coefficients
     rho = p.rho
     D_quad = (
@@ -85,12 +107,19 @@ def _ideal(scenario: Scenario) -> Scenario:
     return scenario
 
 
-def _basin(scenario: Scenario, preset: BasinPreset = BasinPreset()) -> Scenario:
+def _basin(scenario: Scenario, preset: BasinPreset | None = None) -> Scenario:
     d = scenario.disturbance
+    hull = basin_hull(scenario.vessel, preset)
+    preset = preset or BasinPreset()
+    # the random load is sized for C/S Voyager (13.7 kg, 0.99 m): scaled by mass (forces)
+    # and by mass x length (moment) for the other hulls
+    p = fleet.load(scenario.vessel)
+    k_f, k_n = p.m / 13.7, p.m * p.L / (13.7 * 0.99)
+    sx, sy, sn = preset.random_force_std
     return scenario.with_(
         plant=PlantConfig(
             kind="basin",
-            hull=basin_hull(scenario.vessel, preset),
+            hull=hull,
             actuators=scenario.plant.actuators,
         ),
         plant_dof=6,
@@ -99,7 +128,7 @@ def _basin(scenario: Scenario, preset: BasinPreset = BasinPreset()) -> Scenario:
             current_ned=preset.current_ned,
             current_variation=preset.current_variation,
             force_ned=d.force_ned,
-            random_force_std=preset.random_force_std,
+            random_force_std=(k_f * sx, k_f * sy, k_n * sn),
             random_force_tau_s=preset.random_force_tau_s,
         ),
     )
