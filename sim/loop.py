@@ -35,6 +35,7 @@ from gnc.sequencer import GoalSequencer
 from gnc.stack import ControlStack
 from gnc.tick import IDX6
 from sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
+from sim.mission import MissionSequencer
 from sim.plant import plant_vector
 from sim.scenario import Disturbance, Scenario
 from sim.sensors import Mocap
@@ -179,6 +180,70 @@ def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
     )
 
 
+def _state_slice(stack: ControlStack, port: str) -> slice:
+    """Where the tick state ``port`` lies in the packed state (`gnc.tick.tick_layout`)."""
+    off = 0
+    for name, size, _src in stack.tick_meta["state"]:
+        if name == port:
+            return slice(off, off + int(size))
+        off += int(size)
+    raise ArgumentError(f"{stack.tick_name} has no state {port!r}: rebuild the vessel bundle")
+
+
+def _mission_sequencer(scenario: Scenario) -> MissionSequencer:
+    mc = scenario.mocap
+    truth = scenario.observer == "truth"  # margins as `_goal_sequencer`
+    return MissionSequencer(
+        scenario.legs,
+        scenario.x0,
+        control_dt=scenario.control_dt,
+        basin=scenario.basin,
+        pos_margin_m=0.0 if truth else 3.0 * mc.pos_std_m,
+        yaw_margin_rad=0.0 if truth else 3.0 * mc.yaw_std_rad,
+    )
+
+
+def _mission_tick(
+    mission: MissionSequencer,
+    t: float,
+    x_hat: np.ndarray,
+    part: dict[str, np.ndarray],
+    codes: dict[str, float],
+    row: np.ndarray,
+) -> None:
+    """Let the mission set this tick's mode and references; note them in ``row``:
+    ``[mode, leg, goal (3), nu_d_dot (3), wp_from (2), wp_to (2), U_d]`` (NaN: not the
+    current leg's kind)."""
+    mission.update(t, x_hat)
+    mode = mission.mode
+    part["mode"][0] = codes[mode]
+    part["eta_r"][:] = mission.eta_r
+    part["nu_d"][:] = mission.nu_d
+    part["nu_d_dot"][:] = mission.nu_d_dot
+    part["wp_from"][:] = mission.wp_from
+    part["wp_to"][:] = mission.wp_to
+    part["U_d"][:] = mission.U_d
+    row[0], row[1] = codes[mode], mission.leg
+    if mode == "dp":
+        row[2:5] = mission.eta_r
+    row[5:8] = mission.nu_d_dot if mode == "velocity" else 0.0
+    if mode == "path":
+        row[8:10], row[10:12], row[12] = mission.wp_from, mission.wp_to, mission.U_d[0]
+
+
+def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Log channels of a mission from the `_mission_tick` rows."""
+    return {
+        "mode": rows[:, 0],
+        "leg": rows[:, 1],
+        "goal": rows[:, 2:5],
+        "nu_d_dot": rows[:, 5:8],
+        "wp_from": rows[:, 8:10],
+        "wp_to": rows[:, 10:12],
+        "U_d": rows[:, 12],
+    }
+
+
 def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     """Run one scenario on a runtime of the vessel bundle.
 
@@ -269,12 +334,17 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     rows = np.full((n_ticks, width), np.nan)
     poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
     poses[0:3] = x0[:3]
-    dp = scenario.mode == "dp"
+    mission = _mission_sequencer(scenario) if scenario.is_mission else None
+    dp = scenario.mode == "dp" and mission is None
     seq = _goal_sequencer(scenario) if dp else None
     legs = np.full(n_ticks, np.nan)
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
-    ref_series = None if dp else scenario.velocity_reference(n_ticks)
+    ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
+    if mission is not None:
+        codes = {name: float(v) for name, v in meta["modes"].items()}
+        y_int = _state_slice(stack, "y_int")  # the ILOS integral inside the packed state
+        mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0
     sample_step, noise = feed.step, feed.noise
     w8 = 8 * k
@@ -285,7 +355,11 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
     n = 0
     for n in range(n_ticks):
-        if seq is not None:
+        if mission is not None:
+            _mission_tick(mission, n * k * scenario.plant_dt, x_hat, part, codes, mission_log[n])
+            if mission.reset_integral:
+                s[y_int] = 0.0
+        elif seq is not None:
             goal = seq.update(n * k * scenario.plant_dt, x_hat)
             eta_r[:] = goal
             goals[n] = goal
@@ -315,7 +389,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         x_hat = rows[n, 6:12]
         if bar is not None:
             bar.update(1)
-        if seq is not None and seq.done:
+        if (seq is not None and seq.done) or (mission is not None and mission.done):
             break
         if n % _CHECK_EVERY == 0 and not math.isfinite(float(x.sum())):
             raise ArgumentError(
@@ -330,7 +404,9 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         )
     n_used = n + 1
     arrays = _log_arrays(rows[:n_used], row_layout, stack, scenario, feed, poses, n_used, k)
-    if dp:
+    if mission is not None:
+        arrays.update(_mission_arrays(mission_log[:n_used]))
+    elif dp:
         arrays["goal"] = goals[:n_used]
         arrays["leg"] = legs[:n_used]
     else:
@@ -354,15 +430,26 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         "thruster_names": thruster_names,
         "azimuth_names": stack.azimuth_names,
         "sequencer_legs": []
-        if seq is None
+        if seq is None and mission is None
         else [
             {"index": r.index, "t_start": r.t_start, "t_end": r.t_end, "passed": r.passed}
-            for r in seq.results
+            for r in (seq or mission).results  # type: ignore[union-attr]
         ],
         "pose_gated": gated if scenario.observer == "ekf" else 0,
         "pose_invalid": 0,
         "mocap_dropped": feed.n_dropped(n_used),
     }
+    if mission is not None:
+        meta_out["mission_legs"] = [
+            {
+                "index": r.index,
+                "kind": r.kind,
+                "t_start": r.t_start,
+                "t_end": r.t_end,
+                "passed": r.passed,
+            }
+            for r in mission.results
+        ]
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
     metrics = scenario_metrics(log, scenario_dict)
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)

@@ -279,11 +279,14 @@ def velocity_metrics(log: Mapping[str, np.ndarray], segments: list[dict]) -> Vel
     )
 
 
-def scenario_metrics(
-    log: Mapping[str, np.ndarray], scenario: Mapping[str, object]
-) -> RunMetrics | VelocityRunMetrics:
-    """`compute_metrics` (DP goals) or `velocity_metrics` (segments) for a scenario dict
+def scenario_metrics(log: Mapping[str, np.ndarray], scenario: Mapping[str, object]):
+    """`compute_metrics` (DP goals), `velocity_metrics` (segments) or
+    `sim.mission_metrics.mission_metrics` (mission legs) for a scenario dict
     (``Scenario.to_dict()``, as stored in every log's meta)."""
+    if scenario.get("legs"):
+        from sim.mission_metrics import mission_metrics  # it imports this module
+
+        return mission_metrics(log, list(scenario["legs"]))  # type: ignore[arg-type]
     if scenario.get("segments"):
         return velocity_metrics(log, list(scenario["segments"]))  # type: ignore[arg-type]
     return compute_metrics(log, list(scenario["goals"]))  # type: ignore[arg-type]

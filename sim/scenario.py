@@ -2,7 +2,11 @@
 
 A `Scenario` is a frozen dataclass validated once at construction, so a bad scenario fails
 before the run with a message that names the field. `four_corner` builds the lab's 4-corner
-DP test; `Scenario.from_toml` reads the same fields from a file.
+DP test; `Scenario.from_toml` reads the same fields from a file. The reference schedule is
+DP goals (``goals``), velocity segments (``segments``) or a mission (``legs``): DP goals,
+velocity segments and LOS path-following legs (`PathLeg`) in any order, each a ``[[legs]]``
+table with ``kind = "dp" | "velocity" | "path"`` and the fields of `Goal`,
+`VelocitySegment` or `PathLeg` (`sim.mission`).
 
 Frames and units: NED basin frame (x north along the basin, y east across it), metres,
 radians, seconds; 3 DOF poses ``[x, y, psi]``.
@@ -10,6 +14,7 @@ radians, seconds; 3 DOF poses ``[x, y, psi]``.
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
@@ -18,6 +23,8 @@ from typing import Literal
 
 import numpy as np
 
+from gnc import configfile
+from gnc.configfile import Spec
 from gnc.errors import ArgumentError
 from gnc.models import fleet
 from sim.plant import PlantConfig
@@ -27,6 +34,7 @@ __all__ = [
     "Disturbance",
     "Goal",
     "MocapConfig",
+    "PathLeg",
     "Scenario",
     "VelocitySegment",
     "four_corner",
@@ -150,6 +158,89 @@ class VelocitySegment:
 
 
 @dataclass(frozen=True)
+class PathLeg:
+    """A path-following leg: LOS guidance along straight segments between waypoints.
+
+    The fused tick's path mode (`gnc.tick`) steers with the bundle's ILOS along the active
+    segment at the surge speed ``U_d``; the mission sequencer (`sim.mission`) switches to the
+    next segment once the along-track distance on the current one reaches its length minus
+    ``acceptance_radius_m`` (the vessel is abeam of a point that close to the waypoint), and
+    the leg ends at the same condition on the last segment (or at ``timeout_s``: fails).
+
+    Parameters
+    ----------
+    waypoints : tuple of (float, float)
+        NED waypoints ``(x [m], y [m])``, at least two; consecutive ones at least
+        ``2 acceptance_radius_m`` apart (a shorter segment would be skipped at once).
+    speed_m_s : float
+        Surge speed reference ``U_d`` [m/s]; positive.
+    acceptance_radius_m : float
+        Waypoint acceptance distance [m]; positive.
+    timeout_s : float
+        The leg fails when the last waypoint is not reached within this time [s].
+    ramp_s : float
+        ``U_d`` goes from the speed the previous leg ended with to ``speed_m_s`` along a
+        quintic smoothstep of this length [s] (>= 0; 0: a step).
+    settle_s : float
+        Time from the leg's start and from each waypoint switch before the cross-track
+        tolerance applies [s] (>= 0).
+    cross_track_tol_m : float
+        The leg passes when it reaches the last waypoint in time and the true cross-track
+        error stays within this [m] wherever ``settle_s`` is over; positive.
+    """
+
+    waypoints: tuple[tuple[float, float], ...]
+    speed_m_s: float = 0.2
+    acceptance_radius_m: float = 0.5
+    timeout_s: float = 120.0
+    ramp_s: float = 2.0
+    settle_s: float = 15.0
+    cross_track_tol_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        try:
+            wp = tuple((float(p[0]), float(p[1])) for p in self.waypoints if len(p) == 2)
+            ok = len(wp) == len(self.waypoints) >= 2
+        except (TypeError, ValueError):
+            ok = False
+        if not ok or not all(math.isfinite(v) for p in wp for v in p):
+            raise ArgumentError(
+                f"path waypoints must be at least 2 pairs of finite numbers (x, y), "
+                f"got {self.waypoints!r}"
+            )
+        object.__setattr__(self, "waypoints", wp)
+        for name in ("speed_m_s", "acceptance_radius_m", "timeout_s", "cross_track_tol_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ArgumentError(f"path leg {wp[0]}...: {name} must be positive, got {v!r}")
+        for name in ("ramp_s", "settle_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ArgumentError(f"path leg {wp[0]}...: {name} must be non-negative, got {v!r}")
+        for k in range(len(wp) - 1):
+            d = math.hypot(wp[k + 1][0] - wp[k][0], wp[k + 1][1] - wp[k][1])
+            if d < 2.0 * self.acceptance_radius_m:
+                raise ArgumentError(
+                    f"path leg: waypoints {k} and {k + 1} are {d:.3g} m apart, less than twice "
+                    f"acceptance_radius_m = {self.acceptance_radius_m} m"
+                )
+
+
+#: Leg kinds of a mission (``[[legs]]`` tables) and their dataclasses.
+LEG_KINDS: dict[str, type] = {"dp": Goal, "velocity": VelocitySegment, "path": PathLeg}
+
+
+def leg_kind(leg: object) -> str:
+    """The ``kind`` of a mission leg (``dp``, ``velocity`` or ``path``)."""
+    for kind, cls in LEG_KINDS.items():
+        if isinstance(leg, cls):
+            return kind
+    raise ArgumentError(
+        f"a mission leg must be a Goal, VelocitySegment or PathLeg, got {type(leg).__name__}"
+    )
+
+
+@dataclass(frozen=True)
 class Disturbance:
     """Environmental loads on the plant.
 
@@ -241,8 +332,11 @@ class Scenario:
     goals : tuple of Goal
         DP legs in order (dynamic positioning, the ``dp`` mode).
     segments : tuple of VelocitySegment
-        Velocity-profile legs in order (PI-RFF velocity tracking, the ``velocity`` mode);
-        a scenario has either goals or segments.
+        Velocity-profile legs in order (PI-RFF velocity tracking, the ``velocity`` mode).
+    legs : tuple of Goal, VelocitySegment or PathLeg
+        A mission: legs of mixed kinds in order, each run in its mode (``dp``, ``velocity``,
+        ``path``) and switched by `sim.mission.MissionSequencer` through the bumpless
+        multiplexer. A scenario has exactly one of goals, segments and legs.
     x0 : tuple of 6 float
         Initial 3 DOF state ``[x, y, psi, u, v, r]`` (the 6 DOF plant starts level and at rest
         in heave, roll and pitch).
@@ -274,6 +368,7 @@ class Scenario:
     vessel: str
     goals: tuple[Goal, ...] = ()
     segments: tuple[VelocitySegment, ...] = ()
+    legs: tuple[Goal | VelocitySegment | PathLeg, ...] = ()
     x0: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     plant_dt: float = 0.01
     control_rate_hz: float = 50.0
@@ -299,17 +394,22 @@ class Scenario:
                 f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"
             )
         goals, segments = tuple(self.goals), tuple(self.segments)
-        if bool(goals) == bool(segments):
+        legs = tuple(self.legs)
+        given = [n for n, v in (("goals", goals), ("segments", segments), ("legs", legs)) if v]
+        if len(given) != 1:
             raise ArgumentError(
-                "a scenario needs either goals (DP) or velocity segments, not "
-                + ("both" if goals else "neither")
+                "a scenario needs exactly one of goals (DP), velocity segments or mission "
+                "legs, got " + (" and ".join(given) if given else "none")
             )
         if not all(isinstance(g, Goal) for g in goals) or not all(
             isinstance(g, VelocitySegment) for g in segments
         ):
             raise ArgumentError("goals must be Goal and segments VelocitySegment instances")
+        for leg in legs:
+            leg_kind(leg)
         object.__setattr__(self, "goals", goals)
         object.__setattr__(self, "segments", segments)
+        object.__setattr__(self, "legs", legs)
         for k, g in enumerate(goals):
             if not self.basin.contains(g.eta[0], g.eta[1]):
                 raise ArgumentError(
@@ -357,6 +457,10 @@ class Scenario:
             raise ArgumentError(f"seed must be a non-negative integer, got {self.seed!r}")
         if segments:
             self._check_velocity_path()
+        if legs:
+            from sim.mission import check_mission  # sim.mission imports this module
+
+            check_mission(self)
         self._check_failures()
 
     def _check_failures(self) -> None:
@@ -399,9 +503,17 @@ class Scenario:
         return mask
 
     @property
-    def mode(self) -> Literal["dp", "velocity"]:
-        """``dp`` (goals) or ``velocity`` (segments): the control mode of the run."""
+    def mode(self) -> Literal["dp", "velocity", "path"]:
+        """``dp`` (goals) or ``velocity`` (segments): the control mode of the run; for a
+        mission the mode of its first leg (`is_mission`)."""
+        if self.legs:
+            return leg_kind(self.legs[0])  # type: ignore[return-value]
         return "dp" if self.goals else "velocity"
+
+    @property
+    def is_mission(self) -> bool:
+        """True for a mission (``legs``): modes switch from leg to leg."""
+        return bool(self.legs)
 
     def velocity_reference(self, n_ticks: int) -> np.ndarray:
         """Reference ``[nu_d (3); nu_d_dot (3)]`` at the first ``n_ticks`` controller ticks.
@@ -473,6 +585,11 @@ class Scenario:
         (DP) or of the segments' durations (velocity)."""
         if self.max_duration_s is not None:
             return self.max_duration_s
+        if self.legs:
+            spans = [
+                g.duration_s if isinstance(g, VelocitySegment) else g.timeout_s for g in self.legs
+            ]
+            return float(sum(spans))
         if self.segments:
             return float(sum(seg.duration_s for seg in self.segments))
         return float(sum(g.timeout_s for g in self.goals))
@@ -482,8 +599,14 @@ class Scenario:
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """JSON-serialisable form (stored in every log)."""
-        return asdict(self)
+        """JSON-serialisable form (stored in every log); mission legs carry their ``kind``,
+        and a scenario without legs has no ``legs`` key."""
+        d = asdict(self)
+        if self.legs:
+            d["legs"] = [{"kind": leg_kind(g), **asdict(g)} for g in self.legs]
+        else:
+            del d["legs"]
+        return d
 
     @classmethod
     def from_dict(cls, data: dict) -> Scenario:
@@ -493,8 +616,13 @@ class Scenario:
         unknown = set(data) - allowed
         if unknown:
             raise ArgumentError(
-                f"unknown scenario keys {sorted(unknown)}; allowed: {sorted(allowed)}"
+                f"unknown scenario keys {sorted(unknown)}{_did_you_mean(unknown, allowed)}; "
+                f"allowed: {sorted(allowed)}"
             )
+        if "legs" in data:
+            from sim.mission import legs_from_dicts  # sim.mission imports this module
+
+            data["legs"] = legs_from_dicts(data["legs"])
         try:
             data["goals"] = tuple(Goal(**g) for g in data.get("goals", ()))
             data["segments"] = tuple(VelocitySegment(**g) for g in data.get("segments", ()))
@@ -511,6 +639,15 @@ class Scenario:
         return cls(**data)
 
     @classmethod
+    def file_schema(cls) -> Spec:
+        """The strict schema of a scenario file (`gnc.configfile`), typed from the fields;
+        ``[[legs]]`` tables are checked per ``kind`` against `Goal`, `VelocitySegment` or
+        `PathLeg`."""
+        from sim.mission import LegsSpec  # sim.mission imports this module
+
+        return configfile.schema_from_dataclass(cls, overrides={"legs": LegsSpec()})
+
+    @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables,
         velocity segments as ``[[segments]]``)."""
@@ -519,6 +656,15 @@ class Scenario:
         except (OSError, tomllib.TOMLDecodeError) as exc:
             raise ArgumentError(f"cannot read scenario file {path}: {exc}") from exc
         return cls.from_dict(data)
+
+
+def _did_you_mean(unknown: set[str], allowed: set[str]) -> str:
+    """`` (did you mean x?)`` for the first unknown key with a close allowed one."""
+    for key in sorted(unknown):
+        close = difflib.get_close_matches(str(key), sorted(allowed), 1, 0.6)
+        if close:
+            return f" (did you mean {close[0]} for {key}?)"
+    return ""
 
 
 #: The lab's 4-corner sequence: corners of a 3 m square centred on the basin origin.
