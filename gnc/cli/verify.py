@@ -135,7 +135,7 @@ def _scenario_file(args: argparse.Namespace) -> int:
     # then let the scenario check its fields; a wrong type it does not catch itself is still
     # the user's file, reported as such
     data = configfile.read_toml(args.file, what="scenario file")
-    schema = configfile.schema_from_dataclass(Scenario)  # typed from the fields
+    schema = Scenario.file_schema()  # typed from the fields (mission legs per kind)
     configfile.validate(data, schema, source=f"scenario file {args.file}")
     try:
         base = Scenario.from_dict(data)
@@ -197,7 +197,11 @@ def _verify(args: argparse.Namespace, base) -> int:
         f"plant {base.plant.kind}, seed {base.seed}, backend {args.backend}, "
         f"bundle {first.log.meta['bundle_hash']}"
     )
-    if base.mode == "dp":
+    if base.is_mission:
+        from sim.mission_metrics import mission_table
+
+        print(mission_table(first.metrics))
+    elif base.mode == "dp":
         print(metrics_table(first.metrics, vessel=base.vessel))
         print()
         print(legs_table(first.metrics))
@@ -208,8 +212,11 @@ def _verify(args: argparse.Namespace, base) -> int:
     print()
     print(actuator_table(first.log))
     if args.runs > 1:
+        from sim.mission_metrics import mission_summary
+
         print()
-        print(summary_table([r.metrics for r in results]))
+        runs = [r.metrics for r in results]
+        print(mission_summary(runs) if base.is_mission else summary_table(runs))
     if args.out:
         first.log.save(args.out, overwrite=True)
         print(f"wrote log {args.out}")
