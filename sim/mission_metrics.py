@@ -10,8 +10,10 @@ of its end, and passes when that happened before ``timeout_s`` and ``|e_y|`` sta
 ``cross_track_tol_m`` wherever ``settle_s`` had passed since the leg's start and since the
 last waypoint switch (right after a switch ``|e_y|`` is about the acceptance radius by
 construction: the vessel turns onto the next segment from that far before the corner).
-Mode switches: the largest change of any ``tau_cmd`` entry across each tick at which the
-mode changed (the multiplexer's bump).
+Mode switches: the largest change of any ``tau_cmd`` entry from one tick to the next over
+the tick at which the mode changed and the `SWITCH_WINDOW_S` after it (the multiplexer holds
+the output at the switch and lets the captured offset decay over its blend time, so a bump
+would show in that window).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from gnc.control.mux import MODES
 from sim.metrics import LegMetrics, SegmentMetrics, _thrust, legs_from_log, velocity_metrics
 
 __all__ = [
+    "SWITCH_WINDOW_S",
     "MissionMetrics",
     "ModeSwitch",
     "PathLegMetrics",
@@ -33,6 +36,11 @@ __all__ = [
     "mission_table",
     "path_cross_track",
 ]
+
+
+#: Window after a mode switch over which its bump is measured [s] (the multiplexer's blend
+#: time, `gnc.control.mux.mux_function`).
+SWITCH_WINDOW_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -53,7 +61,7 @@ class PathLegMetrics:
 @dataclass(frozen=True)
 class ModeSwitch:
     """A mode change at tick time ``t`` [s] into leg ``leg``, and the largest change of a
-    ``tau_cmd`` entry across it [N or N m]."""
+    ``tau_cmd`` entry from one tick to the next within `SWITCH_WINDOW_S` of it [N or N m]."""
 
     t: float
     leg: int
@@ -165,13 +173,14 @@ def mission_metrics(log: Mapping[str, np.ndarray], legs: Sequence[Mapping]) -> M
     names = {float(v): n for n, v in MODES.items()}
     mode = np.asarray(log["mode"])
     tau = np.asarray(log["tau_cmd"])
+    step = np.r_[0.0, np.abs(np.diff(tau, axis=0)).max(axis=1)] if t.size else np.zeros(0)
     switches = tuple(
         ModeSwitch(
             float(t[n]),
             int(leg[n]),
             names.get(float(mode[n - 1]), "?"),
             names.get(float(mode[n]), "?"),
-            float(np.abs(tau[n] - tau[n - 1]).max()),
+            float(step[(t >= t[n] - 1e-9) & (t <= t[n] + SWITCH_WINDOW_S + 1e-9)].max()),
         )
         for n in np.flatnonzero(np.diff(mode) != 0) + 1
     )
@@ -217,7 +226,7 @@ def mission_table(m: MissionMetrics) -> str:
     for s in m.switches:
         lines.append(
             f"  t = {s.t:8.2f} s  leg {s.leg}: {s.mode_from} -> {s.mode_to}, "
-            f"max |d tau_cmd| across the switch {s.tau_jump:.4f}"
+            f"max |d tau_cmd| per tick within {SWITCH_WINDOW_S:g} s {s.tau_jump:.4f}"
         )
     lines.append(
         f"thrust impulse {m.thrust_impulse_N_s:.2f} N s, mean total thrust "

@@ -522,8 +522,11 @@ def plot_run(
     meta = log_meta(log, meta)
     d = Path(directory)
     velocity = bool((meta.get("scenario") or {}).get("segments"))
+    errors = velocity_figure if velocity else errors_figure
+    if (meta.get("scenario") or {}).get("legs"):  # a mission: each leg judged by its kind
+        from sim.mission_plots import mission_figure as errors
     return [
         save_figure(trajectory_figure(log, meta), d / "trajectory.png"),
-        save_figure((velocity_figure if velocity else errors_figure)(log, meta), d / "errors.png"),
+        save_figure(errors(log, meta), d / "errors.png"),
         save_figure(thrusters_figure(log, meta), d / "thrusters.png"),
     ]
