@@ -7,9 +7,11 @@ Layers: the generated ``update_pose_recover`` against the formulas of `gnc.obser
 (counter, inflation, re-initialisation), the stack's observer-only path against the fused
 tick, a genuine 5 m motion-capture step through the stack and the compiled plant, and
 30-minute closed-loop DP runs on the compiled vessel bundle (a few seeds here, the 20-seed
-sweep over noise mismatches behind ``slow``). The pre-fix code (plain gate) locks out on the
-same runs: seeds 0, 1 and 6 below at 2x noise rejected every pose for 50 s, 29 s and 228 s
-(estimate 2.0, 0.7 and 6.8 m off).
+sweep over noise mismatches behind ``slow``). The pre-fix code (plain gate, commit 5ced068)
+locks out on the same runs: 1, 1 and 7 of the 20 seeds at 1, 1.5 and 2x noise (rejection runs
+up to 47, 47 and 228 s, estimates up to 2.8, 2.8 and 6.8 m off); seeds 0, 1 and 6 at 2x, the
+default-run check, rejected every pose for 50, 29 and 228 s. With the recovering gate: 0 of
+60, the longest rejection run 5 poses (1.4 s with dropouts), estimates within 0.1 m.
 """
 
 from __future__ import annotations

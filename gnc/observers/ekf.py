@@ -132,17 +132,20 @@ class GateRecovery:
         object.__setattr__(self, "velocity_std", sv)
 
 
-#: Default recovery of the pose gate (chosen on 30-minute DP runs, tests/test_ekf_lockout.py):
-#: inflate after 5 consecutive rejections (0.1 s at 50 Hz; a consistent filter rejects 5 in a
-#: row with probability 1e-20 at the 0.9999 gate, a 2x noise mismatch about once in 10^4
-#: samples), doubling ``P`` at most 4 times (16x variance: drifts up to about 4x the gate's
-#: radius get a Kalman update, a bigger jump cannot), and re-initialise the pose after 100 in a
-#: row (2 s at 50 Hz: well beyond the hardware watchdog's ``max_rejected_poses`` = 10, so a
-#: genuine mocap jump trips the watchdog to SAFE before the estimate follows it). At the
-#: re-initialisation the velocity variance grows by (0.1 m/s)^2, (0.1 rad/s)^2 (the start
-#: covariance of the vessel bundle).
+#: Default recovery of the pose gate, chosen on 30-minute DP runs (tests/test_ekf_lockout.py;
+#: 20 seeds, mocap noise 1, 1.5, 2x the filter's R, dropouts): inflate after 3 consecutive
+#: rejections (a consistent filter rejects 3 in a row with probability 1e-12 at the 0.9999
+#: gate, a 2x noise mismatch about once in 300 samples, each time a single doubling),
+#: doubling ``P`` at most 6 times (64x variance: drifts up to 8x the gate's radius get a
+#: Kalman update, a metre-sized jump cannot), and re-initialise the pose after 100 in a row
+#: (2 s at 50 Hz: a glitch burst shorter than that is rejected whole, and a genuine mocap
+#: jump trips the hardware watchdog's ``max_rejected_poses`` = 10 to SAFE long before the
+#: estimate follows it). Inflation alone removed every lock-out of those runs; re-initialisation
+#: alone left 7 of 60 (rejection runs up to 6.5 s, estimate errors up to 0.78 m), so it is
+#: only the bound for gross errors. At a re-initialisation the velocity variance grows by
+#: (0.1 m/s)^2, (0.1 rad/s)^2 (the start covariance of the vessel bundle).
 RECOVERY = GateRecovery(
-    n_inflate=5, inflation=2.0, max_inflations=4, n_reinit=100, velocity_std=(0.1,)
+    n_inflate=3, inflation=2.0, max_inflations=6, n_reinit=100, velocity_std=(0.1,)
 )
 
 
