@@ -4,10 +4,12 @@ Records the ``tau_cmd`` series of one closed-loop 4-corner run (the current bund
 replays it open loop through the dynamic allocator (the bundle's options) and the QP
 allocator, each with the azimuths' slew limit removed and set to ``--slew`` [rad/s]. Prints
 per azimuth the travel [deg] of the commanded angle (the allocator's ``alpha`` output; the
-angle a `CommandMapper` derives from the force in brackets), the count of jumps > 10 deg per
+angle a `CommandMapper` derives from the force in brackets; with a servo range that angle
+ignores the reversal), the count of jumps > 10 deg per
 tick (both azimuths), the largest jump [deg] and the RMS generalised-force error.
 
-Run: ``.venv/bin/python benchmarks/servo_travel.py [--slew 2.0] [--demand out/demand.npz]``
+Run: ``.venv/bin/python benchmarks/servo_travel.py [--slew 2.0] [--servo-range 90]
+[--demand out/demand.npz]``
 (not a ``bench_*`` file: ``make bench`` does not run it).
 """
 
@@ -51,18 +53,32 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--slew", type=float, default=2.0, help="slew rate [rad/s]; 0: none")
     ap.add_argument("--demand", type=Path, default=None, help="cache of the tau_cmd series")
+    ap.add_argument(
+        "--servo-range",
+        type=float,
+        default=None,
+        help="servo range +-R [deg] with thrust reversal (default: continuous rotation)",
+    )
     args = ap.parse_args()
     tau = _demand(args.demand)
     base = fleet.load("voyager")
     slew = args.slew if args.slew > 0 else None
+    r = None if args.servo_range is None else float(np.radians(args.servo_range))
+    rng = None if r is None else (-r, r)
     th = tuple(
-        dataclasses.replace(t, slew_rate_rad_s=slew) if t.kind == "azimuth" else t
+        dataclasses.replace(
+            t,
+            slew_rate_rad_s=slew,
+            actuator=dataclasses.replace(t.actuator, servo_range_rad=rng),
+        )
+        if t.kind == "azimuth"
+        else t
         for t in base.thrusters
     )
     p = dataclasses.replace(base, thrusters=th)
     B = np.asarray(layout_meta(p)["B"])
     dyn = DynamicAllocator(p, DynamicConfig(dt=0.02, default_rate_limit_N_s=2.0, zeta=0.05))
-    print(f"{len(tau)} ticks of 0.02 s, slew {slew} rad/s")
+    print(f"{len(tau)} ticks of 0.02 s, slew {slew} rad/s, servo range {rng}")
     for name, alloc in (("dynamic", dyn), ("qp", QpAllocator(p, QpConfig(dt=0.02)))):
         F, A = [], []
         for t in tau:

@@ -32,7 +32,11 @@ def _params(layout: str):
     base = fleet.load("voyager")
     th = tuple(
         dataclasses.replace(
-            t, rate_limit_N_s=RATE, slew_rate_rad_s=slew, forbidden_sectors_rad=sectors
+            t,
+            rate_limit_N_s=RATE,
+            slew_rate_rad_s=slew,
+            forbidden_sectors_rad=sectors,
+            actuator=dataclasses.replace(t.actuator, servo_range_rad=None),  # continuous
         )
         if t.kind == "azimuth"
         else dataclasses.replace(t, rate_limit_N_s=RATE)

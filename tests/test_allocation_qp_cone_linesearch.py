@@ -41,6 +41,7 @@ def _params(layout: str):
             dataclasses.replace(
                 base.thrusters[k],
                 slew_rate_rad_s=slew,
+                actuator=dataclasses.replace(base.thrusters[k].actuator, servo_range_rad=None),
                 forbidden_sectors_rad=sectors,
                 rate_limit_N_s=RATE,
             )

@@ -5,8 +5,9 @@ At every sample: the commanded servo angle (output ``alpha``) moves by at most s
 through zero force, failure-mask changes and sign reversals of the demand; above zero force
 the force points along it; at zero demand it holds. The same runs without a slew limit jump
 by far more (the checks are not vacuous). A reversed demand is not locked out: the steady
-state is still NumPy's minimum-norm solution with B f = tau. The outputs module takes the
-allocator's angles.
+state is still NumPy's minimum-norm solution with B f = tau. Servos with a range and thrust
+reversal (+-90 deg, as Voyager's calibration) stay in their range and reverse the thrust
+instead of turning by 180 deg. The outputs module takes the allocator's angles.
 """
 
 from __future__ import annotations
@@ -32,12 +33,20 @@ from gnc.models import fleet
 
 SLEW, DT = 2.0, 0.02  # rad/s, s
 W = SLEW * DT
+RANGE = (-np.pi / 2, np.pi / 2)  # rad, servo range with thrust reversal
+SERVOS = {"continuous": None, "ranged": RANGE}
 
 
-def _params(name: str, slew: float | None = SLEW):
+def _params(name: str, slew: float | None = SLEW, servo: str = "continuous"):
     base = fleet.load(name)
     th = tuple(
-        dataclasses.replace(t, slew_rate_rad_s=slew) if t.kind == "azimuth" else t
+        dataclasses.replace(
+            t,
+            slew_rate_rad_s=slew,
+            actuator=dataclasses.replace(t.actuator, servo_range_rad=SERVOS[servo]),
+        )
+        if t.kind == "azimuth"
+        else t
         for t in base.thrusters
     )
     return dataclasses.replace(base, thrusters=th)
@@ -89,19 +98,31 @@ def _jumps(A: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["dynamic", "qp"])
-@pytest.mark.parametrize("name", ["voyager", "saucer"])
-def test_servo_angle_moves_at_most_slew_dt_per_sample(kind: str, name: str) -> None:
-    p = _params(name)
+@pytest.mark.parametrize(
+    ("name", "servo"), [("voyager", "continuous"), ("saucer", "continuous"), ("voyager", "ranged")]
+)
+def test_servo_angle_moves_at_most_slew_dt_per_sample(kind: str, name: str, servo: str) -> None:
+    p = _params(name, servo=servo)
     taus, masks = _demands(len(p.thrusters))
     F, A = _run(_alloc(kind, p), taus, masks)
     assert _jumps(A).max() <= W * (1 + 1e-9)
-    # the force points along the servo above zero force; the limits hold
+    if kind == "dynamic":  # its force rate limit holds too (where the mask does not change)
+        steady = np.all(masks[1:] == masks[:-1], axis=1)
+        assert np.abs(np.diff(F, axis=0))[steady].max() <= 0.5 * DT * (1 + 1e-9)
+    # the force points along the servo (or against it: reversal) above zero force; limits hold
+    n_rev = 0
     for k, sl in enumerate(_az_slices(p)):
         mag = np.hypot(F[:, sl.start], F[:, sl.start + 1])
         assert mag.max() <= 1.0 + 1e-9
         on = mag >= 1e-6
         ang = np.arctan2(F[on, sl.start + 1], F[on, sl.start])
-        assert np.abs(np.angle(np.exp(1j * (ang - A[on, k])))).max() <= 1e-7
+        d = np.abs(np.angle(np.exp(1j * (ang - A[on, k]))))
+        n_rev += int(np.sum(d > np.pi / 2))
+        if servo == "ranged":
+            assert np.all((A[:, k] >= RANGE[0]) & (A[:, k] <= RANGE[1]))
+            d = np.minimum(d, np.pi - d)
+        assert d.max() <= 1e-7
+    assert (n_rev > 100) == (servo == "ranged")  # reversed thrust only with a servo range
     # the commanded angles are the allocator's (also at zero force)
     np.testing.assert_allclose(azimuth_angle_series(F, layout_meta(p), angles=A), A, atol=1e-12)
     # without a slew limit the same run jumps by far more than slew dt (non-vacuous)
@@ -114,7 +135,7 @@ def test_servo_angle_moves_at_most_slew_dt_per_sample(kind: str, name: str) -> N
 def test_servo_holds_at_zero_demand(kind: str) -> None:
     """After a demand, zero demand: the forces decay (the dynamic allocator's null space
     slowly); once they are below the zero-force threshold the servo angles hold exactly."""
-    p = _params("voyager")
+    p = _params("voyager", servo="ranged")
     alloc = _alloc(kind, p, **({"gamma": 0.5} if kind == "dynamic" else {}))
     for _ in range(200):
         alloc(np.array([0.4, 0.5, 0.05]))
@@ -130,25 +151,39 @@ def test_servo_holds_at_zero_demand(kind: str) -> None:
 
 
 @pytest.mark.parametrize("kind", ["dynamic", "qp"])
-@pytest.mark.parametrize("name", ["voyager", "drillship"])
-def test_reversed_demand_reaches_the_min_norm_solution(kind: str, name: str) -> None:
-    """A demand and its reverse in turn (the azimuths must turn by ~180 deg, through zero
-    force): no lock-out; each steady state is NumPy's minimum-norm solution, B f = tau."""
-    p = _params(name)
+@pytest.mark.parametrize(
+    ("name", "servo"),
+    [("voyager", "continuous"), ("drillship", "continuous"), ("voyager", "ranged")],
+)
+def test_reversed_demand_reaches_the_min_norm_solution(kind: str, name: str, servo: str) -> None:
+    """A demand and its reverse in turn (through zero force): no lock-out; each steady state
+    is NumPy's minimum-norm solution, B f = tau. A continuous servo turns by ~180 deg for
+    it; a ranged one reverses the thrust and hardly turns."""
+    p = _params(name, servo=servo)
     B = configuration_matrix(p)
     alloc = _alloc(kind, p, **({"gamma": 0.5} if kind == "dynamic" else {}))
     tau0 = np.array([0.5, -0.2, 0.05])
     prev = np.zeros(len(_az_slices(p)))
-    for tau in (tau0, -tau0, tau0):
+    for n, tau in enumerate((tau0, -tau0, tau0)):
         f_mn = np.linalg.pinv(B) @ tau
         for sl in _az_slices(p):
             assert np.hypot(*f_mn[sl]) < 0.9
+        travel = np.zeros(len(prev))
         for _ in range(2500 if kind == "dynamic" else 300):
             out = alloc(tau)
-            assert _jumps(np.vstack([prev, out["alpha"]]))[1:].max() <= W * (1 + 1e-9)
+            step = _jumps(np.vstack([prev, out["alpha"]]))[1:][0]
+            assert step.max() <= W * (1 + 1e-9)
+            travel += step
             prev = out["alpha"]
         np.testing.assert_allclose(out["f"], f_mn, atol=1e-6)
         np.testing.assert_allclose(B @ out["f"], tau, atol=1e-6)
+        if n > 0:  # after a reversal
+            if servo == "continuous":
+                assert travel.min() > 3.0  # half a turn and more
+            elif kind == "qp":
+                assert travel.max() < 0.1  # the thrust reverses where the servo is
+            else:  # the dynamic filter's rate-limited path swings the force angle on the way
+                assert travel.max() < 2.8
 
 
 def test_without_slew_limits_alpha_is_the_force_angle_and_f_unchanged() -> None:
@@ -185,3 +220,27 @@ def test_outputs_take_the_allocator_angles() -> None:
         azimuth_angle_series(np.zeros((3, 5)), meta, angles=np.zeros((2, 2)))
     series = azimuth_angle_series(np.zeros((2, 5)), meta, angles=[[4.0, 0.0], [-4.0, 1.0]])
     np.testing.assert_allclose(series, [[4.0 - 2 * np.pi, 0.0], [2 * np.pi - 4.0, 1.0]])
+
+
+@pytest.mark.parametrize("kind", ["dynamic", "qp"])
+def test_ranged_servo_with_rate_limits_is_never_locked(kind: str) -> None:
+    """Random constant demands in turn with force rate limits (0.5 N/s): a ranged servo
+    that has to swap thrust sign first drives its force to zero (it cannot switch at the end
+    of its range otherwise); every segment ends at NumPy's minimum-norm solution, and the
+    rate and slew limits hold at every sample."""
+    base = _params("voyager", servo="ranged")
+    p = dataclasses.replace(
+        base, thrusters=tuple(dataclasses.replace(t, rate_limit_N_s=0.5) for t in base.thrusters)
+    )
+    B = configuration_matrix(p)
+    alloc = _alloc(kind, p, **({"gamma": 0.5} if kind == "dynamic" else {}))
+    rng = np.random.default_rng(2)
+    n_seg = 400 if kind == "qp" else 2500
+    prev, f_prev = np.zeros(2), np.zeros(5)
+    for tau in rng.uniform(-0.6, 0.6, (8 if kind == "qp" else 4, 3)) * [1, 1, 0.2]:
+        for _ in range(n_seg):
+            out = alloc(tau)
+            assert _jumps(np.vstack([prev, out["alpha"]]))[1:].max() <= W * (1 + 1e-9)
+            assert np.abs(out["f"] - f_prev).max() <= 0.5 * DT * (1 + 1e-9)
+            prev, f_prev = out["alpha"], out["f"]
+        np.testing.assert_allclose(out["f"], np.linalg.pinv(B) @ tau, atol=1e-6)

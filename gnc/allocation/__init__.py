@@ -11,11 +11,17 @@ forces, ``nt`` DOF, ``n_thr`` thrusters, ``mask`` 1 = healthy)::
     <prefix>_alloc_pinv(state[nf], tau_cmd[nt], f_pref[nf], mask[n_thr])
         -> state_next[nf], f[nf], tau_ach[nt], tau_err[nt], f_unsat[nf]
     <prefix>_alloc_qp(state[ns_qp], tau_cmd[nt], mask[n_thr])
-        -> state_next[ns_qp], f[nf], tau_ach[nt], tau_err[nt], slack[nt]
+        -> state_next[ns_qp], f[nf], tau_ach[nt], tau_err[nt], slack[nt], alpha[n_az], fault[2]
     <prefix>_alloc_dynamic(state[ns_dyn], tau_cmd[nt], tau_dot[nt], use_tau_dot[1], mask[n_thr])
-        -> state_next[ns_dyn], f[nf], tau_ach[nt], tau_err[nt], xi_d[nf]
+        -> state_next[ns_dyn], f[nf], tau_ach[nt], tau_err[nt], xi_d[nf], alpha[n_az], fault[2]
 
-``tau_err = tau_cmd - tau_ach``; zero states are valid initial states.
+``ns_qp = nf + 2 nt + n_az``, ``ns_dyn = 2 nf + 3 nt + 1 + n_az`` (``n_az`` azimuths; the
+last ``n_az`` state entries are the servo angles). ``alpha`` [rad]: each azimuth's servo angle
+after the step (the angle to command, held at zero force; azimuths with ``slew_rate_rad_s``
+never move it by more than slew dt); ``fault``: ``[input replaced or clipped, state entry
+reset]``. ``tau_err = tau_cmd - tau_ach`` (the effective demand: a non-finite entry holds the
+last one); zero states are valid initial states; the forces ``f`` are clamped into the
+thruster limits inside the compiled function whatever the state.
 """
 
 from __future__ import annotations

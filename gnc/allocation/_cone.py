@@ -28,6 +28,21 @@ the cone is ``v = 0``), and held when the goal is below `GOAL_FRACTION` of the t
 force limit (near zero demand the direction holds instead of spinning). So the servo angle
 never moves more than ``slew dt`` per step and crosses a forbidden sector only at zero force.
 
+Servo range with thrust reversal (an azimuth with ``slew_rate_rad_s`` whose
+``actuator.servo_range_rad = (lo, hi)``, as the vessel's calibration maps commands): the servo
+angle ``theta`` stays in ``[lo, hi]`` and the force is ``T (cos theta, sin theta)`` with a
+signed thrust ``T``. One step's forces form the double cone of the servo arc
+``[max(theta - w, lo), min(theta + w, hi)]`` and its reverse; the allocators keep the half
+that holds the current force, or, when zero force is reachable in the step (the rate box
+holds the origin), the half of the servo angle that lines up with the goal, so a reversed
+demand reverses the thrust through zero instead of turning the servo by 180 deg,
+`ranged_cone`. When the goal lies on the other
+half (its aligned servo angle needs the other thrust sign) the force is also made to shrink
+toward zero by one rate step per step (`ranged_shrink`): otherwise a servo at the end of its
+range would keep pushing along the range's edge, the nearest direction to the goal, and
+never pass through zero to switch.
+`ranged_servo_next` moves ``theta`` like `servo_next`, inside the range.
+
 `project_cone` projects onto ``S ∩ C`` for a convex ``S`` with a known projection (the
 dynamic allocator's disc ∩ rate box); the QP adds the two half-planes to its polygon
 (`cone_lines`, `gnc.allocation._halfplanes`).
@@ -43,6 +58,7 @@ import numpy as np
 from gnc.allocation._core import clip
 from gnc.allocation._halfplanes import Line
 from gnc.allocation.outputs import ZERO_FORCE_N
+from gnc.errors import ArgumentError
 
 __all__ = [
     "GOAL_FRACTION",
@@ -50,8 +66,12 @@ __all__ = [
     "cone_lines",
     "nearest_allowed",
     "project_cone",
+    "ranged_cone",
+    "ranged_servo_next",
+    "ranged_shrink",
     "ray_interval",
     "servo_next",
+    "servo_range",
     "slew_half_width",
     "wrap_sx",
 ]
@@ -67,6 +87,95 @@ def slew_half_width(thruster: Any, dt: float) -> float | None:
     if thruster.slew_rate_rad_s is None:
         return None
     return min(float(thruster.slew_rate_rad_s) * dt, np.pi / 2.0)
+
+
+def servo_range(thruster: Any) -> tuple[float, float] | None:
+    """``(lo, hi)`` [rad] of a slew-limited azimuth's servo range with thrust reversal, or
+    ``None`` (continuous rotation, or no slew limit: the force angle is then free anyway).
+
+    Raises `ArgumentError` for a range combined with forbidden sectors (not modelled)."""
+    act = getattr(thruster, "actuator", None)
+    rng = getattr(act, "servo_range_rad", None)
+    if rng is None or thruster.slew_rate_rad_s is None:
+        return None
+    if thruster.forbidden_sectors_rad:
+        raise ArgumentError(
+            f"thruster {thruster.name}: a servo range together with forbidden sectors is not "
+            "modelled by the allocators"
+        )
+    return float(rng[0]), float(rng[1])
+
+
+def ranged_cone(
+    F, goal, theta, half_width: float, rng: tuple[float, float], step: float | None = None
+):
+    """Per-step cone of a servo with range and thrust reversal (module docstring), in the
+    `azimuth_cone` format ``(active, empty, u_lo, u_hi)``.
+
+    ``F``: previous force [N]; ``goal``: the allocator's unconstrained force [N] (when zero
+    force is reachable the half is the one of the servo angle aligned with it); ``theta``:
+    servo angle [rad] in ``rng``; ``step``: half-width [N] of the step's rate box around ``F``
+    (``None``: no rate limit, zero force is always reachable)."""
+    u = ca.vertcat(ca.cos(theta), ca.sin(theta))
+    near = ca.SX(1.0) if step is None else ca.mmax(ca.fabs(F)) <= step
+    forward = ca.if_else(near, _aligned(theta, goal, rng)[1], ca.dot(F, u) >= 0.0)
+    shift = ca.if_else(forward, 0.0, np.pi)
+    lo = ca.fmax(theta - half_width, rng[0]) + shift
+    hi = ca.fmin(theta + half_width, rng[1]) + shift
+    u_lo = ca.vertcat(ca.cos(lo), ca.sin(lo))
+    u_hi = ca.vertcat(ca.cos(hi), ca.sin(hi))
+    return ca.SX(1.0), ca.SX(0.0), u_lo, u_hi
+
+
+def _aligned(theta, goal, rng):
+    """The servo angle in ``rng`` that lines up with ``goal`` (its angle, or that + pi: the
+    one inside the range, else the nearer to it; a tie to the nearer to ``theta``), and
+    whether that is the forward one (the goal's own angle)."""
+    lo, hi = rng
+    a_g = ca.atan2(goal[1], goal[0])
+    a_r = wrap_sx(a_g + np.pi)
+
+    def out(a):
+        return ca.fmax(ca.fmax(lo - a, a - hi), 0.0)
+
+    d_g, d_r = out(a_g), out(a_r)
+    fwd = ca.logic_or(
+        d_g < d_r, ca.logic_and(d_g == d_r, ca.fabs(a_g - theta) <= ca.fabs(a_r - theta))
+    )
+    return clip(ca.if_else(fwd, a_g, a_r), lo, hi), fwd
+
+
+def ranged_shrink(F, goal, theta, thruster: Any, rng, step: float | None):
+    """Whether the force must shrink toward zero this step: the goal (above `GOAL_FRACTION`
+    of the limit) needs the other thrust sign than the current force ``F`` [N], and zero
+    force is not reachable in one rate step ``step`` [N] (``None``: always reachable)."""
+    if step is None:
+        return ca.SX(0.0)
+    u = ca.vertcat(ca.cos(theta), ca.sin(theta))
+    far = ca.mmax(ca.fabs(F)) > step
+    g_min = GOAL_FRACTION * float(thruster.force_max_N)
+    big = ca.sumsqr(goal) >= g_min**2
+    other = _aligned(theta, goal, rng)[1] != (ca.dot(F, u) >= 0.0)
+    return ca.logic_and(ca.logic_and(far, big), other)
+
+
+def ranged_servo_next(theta, v, goal, thruster: Any, half_width: float, rng):
+    """Servo angle [rad] in ``rng`` after commanding ``v`` [N] (thrust along ``+-theta``):
+    the servo angle of ``v`` (its angle, or that angle + pi when reversed) when ``v`` is not
+    zero, else toward the servo angle that lines up with the goal (of the two, the one inside
+    the range, or the nearer), held when the goal is below `GOAL_FRACTION` of the limit; by
+    at most ``half_width``, clipped to the range."""
+    lo, hi = rng
+    has_v = ca.sumsqr(v) >= ZERO_FORCE_N**2
+    u = ca.vertcat(ca.cos(theta), ca.sin(theta))
+    a_v = ca.atan2(v[1], v[0])
+    a_s = ca.if_else(ca.dot(v, u) >= 0.0, a_v, wrap_sx(a_v + np.pi))
+    g_min = GOAL_FRACTION * float(thruster.force_max_N)
+    target = ca.if_else(ca.sumsqr(goal) >= g_min**2, _aligned(theta, goal, rng)[0], theta)
+    # above zero force the step is the short way (inside the cone); else the way inside the
+    # range (the servo cannot pass through the range's gap)
+    d = ca.if_else(has_v, wrap_sx(a_s - theta), target - theta)
+    return clip(theta + clip(d, -half_width, half_width), lo, hi)
 
 
 def _offset(a, start: float, width: float):

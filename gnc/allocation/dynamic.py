@@ -31,8 +31,12 @@ force the one holding ``xi_d``'s angle). So ``|angle(v_i) - alpha_i| <= slew dt`
 ``angle(v_i)`` is never in a forbidden sector, and a sector is crossed only at zero force.
 The servo angle follows the force, at zero force it turns toward ``xi_d``'s angle by at most
 ``slew dt`` and holds near zero demand (`gnc.allocation._cone.servo_next`); it is the output
-``alpha``. Azimuths without these limits build the force graph they built before (their
-``alpha`` is the force's angle, held at zero force).
+``alpha``. A slew-limited servo with ``actuator.servo_range_rad`` (range with thrust
+reversal) keeps ``alpha_i`` in its range and ``v_i`` in the half of the double cone around it
+that holds the force, switching halves through zero force (`gnc.allocation._cone`,
+`ranged_cone`, `ranged_shrink`: the CBF disc then also shrinks by one rate step); its ``f``
+points along or against ``alpha_i``. Azimuths without these limits build the force graph they
+built before (their ``alpha`` is the force's angle, held at zero force).
 
 Hostile input. The compiled function cannot be poisoned: a non-finite demand entry holds the
 last finite one, a demand beyond ``DEMAND_FACTOR`` times what the thrusters can give is
@@ -70,8 +74,12 @@ import numpy as np
 from gnc.allocation._cone import (
     azimuth_cone,
     project_cone,
+    ranged_cone,
+    ranged_servo_next,
+    ranged_shrink,
     ray_interval,
     servo_next,
+    servo_range,
     slew_half_width,
     wrap_sx,
 )
@@ -133,6 +141,16 @@ def _rates(lay: Layout, cfg: DynamicConfig) -> np.ndarray:
     return U
 
 
+def _in_range(alpha, ranges: list) -> Any:
+    """Servo angles clipped into the ranges of the azimuths that have one."""
+    if not ranges:
+        return alpha
+    parts = ca.vertsplit(alpha)
+    return ca.vertcat(
+        *[a if r is None else clip(a, r[0], r[1]) for a, r in zip(parts, ranges, strict=True)]
+    )
+
+
 def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Function:
     """Build ``<prefix>_alloc_dynamic``.
 
@@ -181,6 +199,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     alpha_raw, al_ok = sane(state[o[6] :], 1e3)
     al_ok = al_ok if n_az else ca.SX(1.0)
     alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    ranges = [servo_range(t) for t in lay.thrusters]
+    alpha_prev = _in_range(alpha_prev, [ranges[i] for i in az_idx])
     tau_b = ca.DM(bounds["tau"])
     tau = ca.if_else(ca.fabs(tau_in) < ca.inf, clip(tau_in, -tau_b, tau_b), tau_prev)
     tau_dot_in, tdi_ok = sane(tau_dot_raw, ca.DM(bounds["tau_dot"]))
@@ -232,16 +252,42 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     ]
     cone_data = [
         ca.vertcat(
-            *azimuth_cone(
-                xi[lay.slices[i]],
-                xi_d[lay.slices[i]],
-                sectors[i],
-                slew[i],
-                alpha_prev[az_pos[i]] if slew[i] is not None else None,
+            *(
+                ranged_cone(
+                    xi[lay.slices[i]],
+                    xi_d[lay.slices[i]],
+                    alpha_prev[az_pos[i]],
+                    slew[i],
+                    ranges[i],
+                    float(U[i] * h),
+                )
+                if ranges[i] is not None
+                else azimuth_cone(
+                    xi[lay.slices[i]],
+                    xi_d[lay.slices[i]],
+                    sectors[i],
+                    slew[i],
+                    alpha_prev[az_pos[i]] if slew[i] is not None else None,
+                )
             )
         )
         for i in coned
     ]
+    # servos with a range: whether the force must shrink toward zero (switching thrust sign),
+    # after the cones in the same vector
+    ranged = [i for i in coned if ranges[i] is not None]
+    cone_data += [
+        ranged_shrink(
+            xi[lay.slices[i]],
+            xi_d[lay.slices[i]],
+            alpha_prev[az_pos[i]],
+            lay.thrusters[i],
+            ranges[i],
+            float(U[i] * h),
+        )
+        for i in ranged
+    ]
+    n_cone = 6 * len(coned) + len(ranged)
 
     # per-actuator feasible sets of v = xi_next: hard rate box and exact discrete CBF
     def project(p, xi, m_t, cone=None):
@@ -253,6 +299,11 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
             pi = p[sl.start : sl.stop]
             if t.kind == "azimuth":
                 R_k = lam_h * t.force_max_N + (1.0 - lam_h) * ca.sqrt(ca.sumsqr(F))
+                if i in ranged:  # shrink: |v| <= |F| - one rate step
+                    sh = cone[6 * len(coned) + ranged.index(i)]
+                    R_k = ca.if_else(
+                        sh, ca.fmin(R_k, ca.fmax(ca.sqrt(ca.sumsqr(F)) - step, 0.0)), R_k
+                    )
                 vi, Ji = project_box_disc(pi, F, step, R_k)
                 if i in coned:  # ∩ cone (empty: only v = 0; no cone: active = 0)
                     c = cone[6 * coned.index(i) : 6 * coned.index(i) + 6]
@@ -312,7 +363,11 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     v_s, a_s, g_s = ca.SX.sym("v", nf), ca.SX.sym("alpha", n_az), ca.SX.sym("xi_d", nf)
     f_fin = clamp_limits(lay, v_s)
     a_next = [
-        servo_next(
+        ranged_servo_next(
+            a_s[k], f_fin[lay.slices[i]], g_s[lay.slices[i]], lay.thrusters[i], slew[i], ranges[i]
+        )
+        if ranges[i] is not None
+        else servo_next(
             a_s[k], f_fin[lay.slices[i]], g_s[lay.slices[i]], lay.thrusters[i], sectors[i], slew[i]
         )
         for k, i in enumerate(az_idx)
@@ -322,7 +377,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
     ctx = [vn_s, xi_s, m_s, tau_s]
     if coned:  # only then: the graph of a layout without cones is unchanged
-        ctx.append(ca.SX.sym("cone", 6 * len(coned)))
+        ctx.append(ca.SX.sym("cone", n_cone))
     _, val, grad, curv = primal(l_s, *ctx)
     d = ca.solve(curv, grad)
     _, val1, _, _ = primal(l_s + d, *ctx)

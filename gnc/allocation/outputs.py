@@ -14,8 +14,9 @@ compiled bundle's manifest), so the hardware loop needs neither CasADi nor the f
 
 With ``angles`` (the allocator's output ``alpha``: its servo angle after the step, one per
 azimuth in layout order) the azimuth's ``angle`` is that angle, also at zero force, and its
-``force`` the component of ``(Fx, Fy)`` along it, at least 0 (equal to ``F`` whenever the
-force points along the servo, which the allocators guarantee above `ZERO_FORCE_N`).
+``force`` the component of ``(Fx, Fy)`` along it: ``F`` whenever the force points along the
+servo, ``-F`` when it points against it (thrust reversal of a servo with a limited range);
+the allocators guarantee one of the two above `ZERO_FORCE_N`.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def commands_from_forces(
                 angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
             else:
                 angle = _wrap(servo[k_az])
-                force = max(fl[i] * math.cos(angle) + fl[i + 1] * math.sin(angle), 0.0)
+                force = fl[i] * math.cos(angle) + fl[i + 1] * math.sin(angle)
                 rot = _wrap(angle - float(prev.get(name, 0.0)))
             k_az += 1
             out[name] = {"angle": angle, "force": force, "rotation": rot}

@@ -21,7 +21,10 @@ sector only at zero force). ``F = 0`` if the slew arc misses the piece or the ra
 the cone (only for a servo or previous force inside a forbidden sector, e.g. from a reset:
 the sector then wins over the rate limit). The new servo angle (output ``alpha``) follows the
 force, at zero force turns toward the unconstrained force's angle by at most ``slew dt`` and
-holds near zero demand (`gnc.allocation._cone.servo_next`).
+holds near zero demand (`gnc.allocation._cone.servo_next`). A servo with a range and thrust
+reversal (``actuator.servo_range_rad``) stays in it; its cone is the half of the double cone
+that holds the force, switched through zero force (with a rate limit, a half-plane
+``F^T v <= |F| (|F| - r)`` then drives the force toward zero, `ranged_shrink`).
 
 Hostile input (as `gnc.allocation.dynamic`): a non-finite demand entry holds the last
 effective one (``B f_prev - s_prev`` from the state), a demand beyond ``DEMAND_FACTOR`` times
@@ -76,7 +79,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.allocation._cone import azimuth_cone, cone_lines, servo_next, slew_half_width, wrap_sx
+from gnc.allocation._cone import (
+    azimuth_cone,
+    cone_lines,
+    ranged_cone,
+    ranged_servo_next,
+    ranged_shrink,
+    servo_next,
+    servo_range,
+    slew_half_width,
+    wrap_sx,
+)
 from gnc.allocation._core import (
     DEMAND_FACTOR,
     Layout,
@@ -87,7 +100,7 @@ from gnc.allocation._core import (
     sane,
     sane_mask,
 )
-from gnc.allocation._halfplanes import box_lines, polygon_lines, project_halfplanes, ratio
+from gnc.allocation._halfplanes import Line, box_lines, polygon_lines, project_halfplanes, ratio
 from gnc.allocation.config import QpConfig
 from gnc.allocation.layout import force_slices
 from gnc.allocation.outputs import ZERO_FORCE_N
@@ -201,7 +214,9 @@ def _interval_piece(p, dp, lo, hi):
     return clip(p, lo, hi), inside, ca.if_else(inside, a_in, a_out)
 
 
-def _azimuth_projection(R: float, r: float | None, coned: bool, n: int, name: str) -> ca.Function:
+def _azimuth_projection(
+    R: float, r: float | None, coned: bool, shrink: bool, n: int, name: str
+) -> ca.Function:
     """SX Function ``(p, dp, F[, cone]) -> (v, J, alpha, J_newton)``: the exact projection of
     ``p`` onto the n-gon of circumradius ``R`` [N] ∩ rate box (half-width ``r`` [N], centre
     ``F``, if ``r``) ∩ cone (``cone = [active, empty, u_lo, u_hi]``, `azimuth_cone`, if
@@ -216,9 +231,13 @@ def _azimuth_projection(R: float, r: float | None, coned: bool, n: int, name: st
         lines += box_lines(F, r)
     zero_out = ca.SX(0.0)
     if coned:
-        cone = ca.SX.sym("cone", 6)
+        cone = ca.SX.sym("cone", 7 if shrink else 6)
         ins.append(cone)
         lines += cone_lines(cone[2:4], cone[4:6], cone[0])
+        if shrink:  # servo range: the component along F at most |F| - r (toward zero)
+            nF = ca.sqrt(ca.sumsqr(F))
+            u = F / ca.fmax(nF, 1e-300)
+            lines.append(Line(u[0], u[1], ca.fmax(nF - r, 0.0), cone[6] > 0.5))
         zero_out = cone[1]
     v, J, a, nonempty, Jr = project_halfplanes(p, dp, lines, 1e-12 * (1.0 + R))
     zero_out = ca.logic_or(zero_out, ca.logic_not(nonempty))
@@ -230,6 +249,16 @@ def _azimuth_projection(R: float, r: float | None, coned: bool, n: int, name: st
     ]
     opts = {"cse": True, "never_inline": True}
     return ca.Function(name, ins, outs, opts)
+
+
+def _in_range(alpha, ranges: list) -> Any:
+    """Servo angles clipped into the ranges of the azimuths that have one."""
+    if not ranges:
+        return alpha
+    parts = ca.vertsplit(alpha)
+    return ca.vertcat(
+        *[a if r is None else clip(a, r[0], r[1]) for a, r in zip(parts, ranges, strict=True)]
+    )
 
 
 def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
@@ -270,6 +299,8 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     )
     alpha_raw, al_ok = sane(state[nf + 2 * nt :], 1e3) if n_az else (state[nz:], ca.SX(1.0))
     alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    ranges = [servo_range(t) for t in lay.thrusters]
+    alpha_prev = _in_range(alpha_prev, [ranges[i] for i in lay.az])
     tau_hold = clip(B @ f_st - s_st, -tau_b, tau_b)
     tau = ca.if_else(ca.fabs(tau_in) < ca.inf, clip(tau_in, -tau_b, tau_b), tau_hold)
     m_raw, mask_ok = sane_mask(mask)
@@ -295,7 +326,8 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     proj, made = {}, {}
     for i, t in enumerate(lay.thrusters):
         if t.kind == "azimuth" and (rated[i] or coned[i]):
-            key = (t.force_max_N, t.rate_limit_N_s * cfg.dt if rated[i] else None, coned[i])
+            shrink = rated[i] and ranges[i] is not None
+            key = (t.force_max_N, t.rate_limit_N_s * cfg.dt if rated[i] else None, coned[i], shrink)
             if key not in made:
                 made[key] = _azimuth_projection(*key, n_poly, f"qp_project_{len(made)}")
             proj[i] = made[key]
@@ -352,10 +384,21 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     lam_unc = -ca.solve(Bm @ ca.diag(Winv) @ Bm.T + floor, tau)
     p_unc = -Winv * (B.T @ lam_unc)
     az_pos = {i: k for k, i in enumerate(lay.az)}
+    t_rate = [
+        t.rate_limit_N_s * cfg.dt if r else None for t, r in zip(lay.thrusters, rated, strict=True)
+    ]
     for i, sl in enumerate(lay.slices):
         if coned[i]:
             a_i = alpha_prev[az_pos[i]] if slew[i] is not None else None
-            cones[i] = azimuth_cone(f_prev[sl], p_unc[sl], sectors[i], slew[i], a_i)
+            if ranges[i] is not None:
+                goal = p_unc[sl] * m_f[sl]
+                cones[i] = ranged_cone(f_prev[sl], goal, a_i, slew[i], ranges[i], t_rate[i])
+                if t_rate[i] is not None:
+                    th = lay.thrusters[i]
+                    sh = ranged_shrink(f_prev[sl], goal, a_i, th, ranges[i], t_rate[i])
+                    cones[i] = (*cones[i], sh)
+            else:
+                cones[i] = azimuth_cone(f_prev[sl], p_unc[sl], sectors[i], slew[i], a_i)
     zero = ca.DM.zeros(nt)
     v_warm = dual(lam_prev, pieces(lam_prev, zero)[0])[0]
     v_unc = dual(lam_unc, pieces(lam_unc, zero)[0])[0]
@@ -408,17 +451,20 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
     iterate = ca.Function("qp_iter", [lmb, curved, *args], [*line_search(d_step)], {"cse": True})
     # final forces clamped into the limits (whatever the state) and the new servo angles
     f_fin = clamp_limits(lay, f)
-    a_next = [
-        servo_next(
-            alpha_prev[k],
-            f_fin[lay.slices[i]],
-            p_unc[lay.slices[i]] * m_f[lay.slices[i]],
-            lay.thrusters[i],
-            sectors[i],
-            slew[i],
-        )
-        for k, i in enumerate(lay.az)
-    ]
+    a_next = []
+    for k, i in enumerate(lay.az):
+        sl = lay.slices[i]
+        goal = p_unc[sl] * m_f[sl]
+        if ranges[i] is not None:
+            a_next.append(
+                ranged_servo_next(
+                    alpha_prev[k], f_fin[sl], goal, lay.thrusters[i], slew[i], ranges[i]
+                )
+            )
+        else:
+            a_next.append(
+                servo_next(alpha_prev[k], f_fin[sl], goal, lay.thrusters[i], sectors[i], slew[i])
+            )
     f_out = ca.Function(
         "qp_forces", [lmb, *args], [f_fin, ca.vertcat(*a_next), tau, fault], {"cse": True}
     )
@@ -466,7 +512,7 @@ class QpAllocator:
         self.nf = self.function.size1_out(1)
         self.n_az = self.function.size1_out(5)
         self._az = [
-            sl.start
+            (sl.start, servo_range(t))
             for t, sl in zip(params.thrusters, force_slices(params), strict=True)
             if t.kind == "azimuth"
         ]
@@ -484,14 +530,18 @@ class QpAllocator:
 
     def reset(self, f: np.ndarray | None = None) -> None:
         """Clear the warm start; optionally set the previous forces [N] of the rate limits
-        (the servo angles then point along them; 0 where an azimuth's force is zero)."""
+        (the servo angles then point along them, or against them where a servo range needs
+        reversed thrust; 0 where an azimuth's force is zero)."""
         self.state = np.zeros(self.ns)
         if f is not None:
             f = check_shape("f", f, (self.nf,))
             self.state[: self.nf] = f
-            for k, i in enumerate(self._az):
+            for k, (i, rng) in enumerate(self._az):
                 if np.hypot(f[i], f[i + 1]) >= ZERO_FORCE_N:
-                    self.state[self.ns - self.n_az + k] = np.arctan2(f[i + 1], f[i])
+                    a = float(np.arctan2(f[i + 1], f[i]))
+                    if rng is not None and not rng[0] <= a <= rng[1]:  # reversed thrust
+                        a = float(np.angle(np.exp(1j * (a + np.pi))))
+                    self.state[self.ns - self.n_az + k] = a
 
     def __call__(self, tau_cmd, mask=None) -> dict[str, np.ndarray]:
         """Allocate ``tau_cmd``; returns ``f``, ``tau_ach``, ``tau_err``, ``slack``, ``alpha``,
