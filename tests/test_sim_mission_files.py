@@ -49,27 +49,38 @@ def test_a_mission_file_reads_and_round_trips(tmp_path: Path) -> None:
     configfile.validate(d, Scenario.file_schema(), source="d")
 
 
-@pytest.mark.parametrize("name", ["four_corner", "four_corner_basin", "transit_then_dp", "path_lap"])
+EXAMPLE_NAMES = ["four_corner", "four_corner_basin", "transit_then_dp", "path_lap"]
+
+
+@pytest.mark.parametrize("name", EXAMPLE_NAMES)
 def test_example_files_pass_the_strict_schema(name: str) -> None:
     f = EXAMPLES / f"{name}.toml"
     configfile.validate(configfile.read_toml(f), Scenario.file_schema(), source=str(f))
     Scenario.from_toml(f)
 
 
+P = '[[legs]]\nkind = "path"\n'
+W = "waypoints = [[0.0, 0.0], [5.0, 0.0]]\n"
+V = '[[legs]]\nkind = "velocity"\nnu = [0.2, 0.0, 0.0]\n'
+D = '[[legs]]\nkind = "dp"\neta = [0.0, 0.0, 0.0]\n'
 BAD = [
-    ('[[legs]]\nkind = "pth"\nwaypoints = [[0.0, 0.0], [5.0, 0.0]]\n', r"kind must be one of 'dp', 'velocity', 'path', got 'pth' \(did you mean path\?\)"),
-    ('[[legs]]\nkind = "path"\nwaypionts = [[0.0, 0.0], [5.0, 0.0]]\n', r"unknown key 'waypionts' \(did you mean waypoints\?\)"),
-    ('[[legs]]\nkind = "path"\n', r"legs\[0\] \(path\): .*waypoints"),
-    ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0]]\n', "at least 2 pairs"),
-    ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [0.5, 0.0]]\n', "less than twice acceptance_radius_m"),
-    ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [5.0, 9.0]]\n', r"legs\[0\] \(path\): waypoint 1 at \(5.0, 9.0\) m lies outside the basin"),
-    ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [5.0, 0.0]]\nspeed_m_s = -0.1\n', "speed_m_s must be positive"),
-    ('[[legs]]\nkind = "dp"\neta = [0.0, 0.0, 0.0]\npos_tol = 0.1\n', r"unknown key 'pos_tol' \(did you mean pos_tol_m\?\)"),
-    ('[[legs]]\nkind = "velocity"\nnu = [0.3, 0.0, 0.0]\nduration_s = 100.0\n', r"legs\[0\] \(velocity\) leaves the basin"),
+    ('[[legs]]\nkind = "pth"\n' + W, r"kind must be one of 'dp', 'velocity', 'path', got 'pth' "
+     r"\(did you mean path\?\)"),
+    (P + W.replace("waypoints", "waypionts"),
+     r"unknown key 'waypionts' \(did you mean waypoints\?\)"),
+    (P, r"legs\[0\] \(path\): .*waypoints"),
+    (P + "waypoints = [[0.0, 0.0]]\n", "at least 2 pairs"),
+    (P + "waypoints = [[0.0, 0.0], [0.5, 0.0]]\n", "less than twice acceptance_radius_m"),
+    (P + "waypoints = [[0.0, 0.0], [5.0, 9.0]]\n",
+     r"legs\[0\] \(path\): waypoint 1 at \(5.0, 9.0\) m lies outside the basin"),
+    (P + W + "speed_m_s = -0.1\n", "speed_m_s must be positive"),
+    (D + "pos_tol = 0.1\n", r"unknown key 'pos_tol' \(did you mean pos_tol_m\?\)"),
+    (V.replace("0.2", "0.3") + "duration_s = 100.0\n", r"legs\[0\] \(velocity\) leaves the basin"),
     # a velocity leg dead-reckoned from where the path leg before it ends (x = 10, heading 0)
-    ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [10.0, 0.0]]\n[[legs]]\nkind = "velocity"\nnu = [0.2, 0.0, 0.0]\nduration_s = 40.0\n', r"legs\[1\] \(velocity\) leaves the basin"),
-    ('[[goals]]\neta = [0.0, 0.0, 0.0]\n[[legs]]\nkind = "dp"\neta = [0.0, 0.0, 0.0]\n', "exactly one of goals .* got goals and legs"),
-    ('legs = 3\n', "legs must be an array of tables"),
+    (P + "waypoints = [[0.0, 0.0], [10.0, 0.0]]\n" + V + "duration_s = 40.0\n",
+     r"legs\[1\] \(velocity\) leaves the basin"),
+    ("[[goals]]\neta = [0.0, 0.0, 0.0]\n" + D, "exactly one of goals .* got goals and legs"),
+    ("legs = 3\n", "legs must be an array of tables"),
 ]  # fmt: skip
 
 
@@ -85,11 +96,14 @@ def test_bad_mission_files_fail_in_one_line(tmp_path: Path, body: str, message: 
 @pytest.mark.parametrize(
     ("body", "message"),
     [
-        ('[[legs]]\nkind = "pth"\n', "kind must be one of 'dp', 'velocity', 'path', got 'pth' (did you mean path?)"),
-        ('[[legs]]\nkind = "path"\nwaypionts = [[0.0, 0.0], [5.0, 0.0]]\n', "unknown key [legs[0]] waypionts (did you mean waypoints?)"),
-        ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [5.0, "a"]]\n', "[legs[0]] waypoints"),
+        ('[[legs]]\nkind = "pth"\n',
+         "kind must be one of 'dp', 'velocity', 'path', got 'pth' (did you mean path?)"),
+        (P + W.replace("waypoints", "waypionts"),
+         "unknown key [legs[0]] waypionts (did you mean waypoints?)"),
+        (P + 'waypoints = [[0.0, 0.0], [5.0, "a"]]\n', "[legs[0]] waypoints"),
         ('[[legs]]\nkind = "dp"\neta = [0.0, 0.0, nan]\n', "[legs[0]] eta"),
-        ('[[legs]]\nkind = "path"\nwaypoints = [[0.0, 0.0], [5.0, 9.0]]\n', "waypoint 1 at (5.0, 9.0) m lies outside the basin"),
+        (P + "waypoints = [[0.0, 0.0], [5.0, 9.0]]\n",
+         "waypoint 1 at (5.0, 9.0) m lies outside the basin"),
     ],
 )  # fmt: skip
 def test_gnc_verify_rejects_bad_mission_files_in_one_line(
@@ -106,7 +120,8 @@ def test_gnc_verify_rejects_bad_mission_files_in_one_line(
 def test_schema_errors_are_config_errors_naming_the_leg() -> None:
     doc = Scenario.from_toml(EXAMPLES / "path_lap.toml").to_dict()
     doc["legs"][1] = {**doc["legs"][1], "hold": 2.0}
-    with pytest.raises(ConfigError, match=r"unknown key \[legs\[1\]\] hold \(did you mean hold_s\?\)"):
+    want = r"unknown key \[legs\[1\]\] hold \(did you mean hold_s\?\)"
+    with pytest.raises(ConfigError, match=want):
         configfile.validate(doc, Scenario.file_schema(), source="x")
 
 
