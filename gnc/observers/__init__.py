@@ -12,6 +12,7 @@ Typical 3 DOF use (motion capture at 50 Hz)::
     ekf = make_ekf(fleet.load("voyager"), dt=0.02)      # or runtime=runtime.load(lib.path)
     ekf.predict(tau)            # every tick, tau = [X, Y, N] commanded [N, N m]
     ekf.update_pose(z)          # when a pose [x, y, psi] arrives; returns accepted
+                                # (recover=True: the tick's recovering gate, GateRecovery)
     ekf.x_hat, ekf.P            # [x, y, psi, u, v, r], (6, 6)
 """
 
@@ -21,10 +22,12 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "RECOVERY",
     "CasadiCalls",
     "Ekf",
     "EkfFunctions",
     "EkfNoise",
+    "GateRecovery",
     "MeasurementWarning",
     "PassiveGains",
     "PassiveObserver",
@@ -43,6 +46,8 @@ _LAZY = {
     "CasadiCalls": "ekf",
     "EkfFunctions": "ekf",
     "ekf_functions": "ekf",
+    "GateRecovery": "ekf",
+    "RECOVERY": "ekf",
     "Ekf": "filters",
     "MeasurementWarning": "filters",
     "PassiveObserver": "filters",

@@ -37,7 +37,8 @@ A recovering gate (``update_pose_recover``, the one the fused control tick uses)
 gate locks itself out once the estimate has drifted a few sigma from the truth faster than the
 prediction widens ``P`` (mocap noisier than assumed, dropouts, unmodelled loads: every later
 pose is rejected and the controller holds a phantom vessel). ``c`` counts the consecutive
-rejected poses (a missing pose leaves it as it is, an accepted one clears it)::
+rejected poses (the callers call it only with a pose: a missing one leaves ``c`` as it is, an
+accepted one clears it)::
 
     rejected, c + 1 <  n_inflate:                 P+ = P,            c+ = c + 1
     rejected, n_inflate <= c + 1 < n_inflate + m:  P+ = lambda P,     c+ = c + 1  (inflation)
@@ -48,9 +49,10 @@ rejected poses (a missing pose leaves it as it is, an accepted one clears it)::
 (innovations a few times the gate); the bounded inflation (``lambda^m``) keeps a gross outlier
 out of the Kalman update, where the cross-covariance would turn a metres-sized innovation into
 a velocity spike; the re-initialisation takes the pose from the measurement (heading kept
-continuous), keeps the velocity with a widened variance ``s_v^2`` and drops the pose
-correlations. A re-initialised sample counts as accepted (``reinit`` = 1). The defaults are
-the module constants `RECOVERY`.
+continuous), keeps the velocity with its variance widened by ``s_v^2`` (``P_rest``: the
+velocity and bias block, ``I`` on the velocity entries) and drops the pose correlations. A
+re-initialised sample counts as accepted (``reinit`` = 1). The defaults are the module
+constants `RECOVERY`.
 """
 
 from __future__ import annotations
