@@ -36,6 +36,7 @@ from pathlib import Path
 from gnc.errors import CodegenError
 
 __all__ = [
+    "CACHE_MARKER",
     "KEY_ENV",
     "canonical_sha256",
     "check_private",
@@ -48,6 +49,9 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
+#: File that `gnc.codegen.build` writes into every cache root it uses: a library whose folder
+#: sits in a marked root must carry this user's signature.
+CACHE_MARKER = ".gnc-cache"
 #: Environment variable naming the signing-key file.
 KEY_ENV = "GNC_KEY_FILE"
 _KEY_BYTES = 32

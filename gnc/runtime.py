@@ -392,9 +392,10 @@ def _verify_trust(lib_path: Path, manifest: Mapping[str, object], trust: str) ->
         state = cachetrust.verify_signature(manifest)  # raises on a broken local signature
     except CodegenError as exc:
         raise CodegenError(f"{lib_path}: {exc}") from None
-    # this user's cache, or any folder named like a cache entry (<bundle>-<hash[:16]>)
-    in_cache = _inside(lib_path, default_cache_dir()) or folder.name == (
-        f"{manifest.get('bundle')}-{str(manifest.get('hash'))[:16]}"
+    # this user's cache, or any cache root the builder has used (it leaves a marker file)
+    in_cache = (
+        _inside(lib_path, default_cache_dir())
+        or (folder.parent / cachetrust.CACHE_MARKER).is_file()
     )
     if state != "valid" and (trust == "signed" or (trust == "auto" and in_cache)):
         raise CodegenError(
@@ -483,8 +484,8 @@ def load(
         Thread policy of every function (see `CompiledFunction`).
     trust : {"auto", "signed", "any"}
         ``signed``: require this user's signature. ``auto`` (default): require it inside this
-        user's cache (`default_cache_dir`) and in any folder named like a cache entry
-        (``<bundle>-<hash[:16]>``), accept a library signed elsewhere (e.g. built for
+        user's cache (`default_cache_dir`) and in any cache root `gnc.codegen.build` has used
+        (marked by a ``.gnc-cache`` file), accept a library signed elsewhere (e.g. built for
         the Pi on another machine) outside it. ``any``: skip the signature (not the other
         checks). A signature made with this user's key that no longer matches is always
         refused.

@@ -141,6 +141,12 @@ def test_exported_library_signed_elsewhere_loads_outside_the_cache(tmp_path: Pat
     assert runtime.load(out).tiny_f(x=X)["y"][0] == pytest.approx(2.0 * np.sin(0.1))
     with pytest.raises(CodegenError, match="foreign manifest"):
         runtime.load(out, trust="signed")
+    # the same folder back in a cache root (marked by the builder) needs this user's signature
+    planted = lib.directory.parent / "tiny-0123456789abcdef"
+    shutil.copytree(out, planted)
+    assert (lib.directory.parent / cachetrust.CACHE_MARKER).is_file()
+    with pytest.raises(CodegenError, match="foreign manifest in this user's cache"):
+        runtime.load(planted)
 
 
 def test_driver_runs_only_a_trusted_library_and_executable(tmp_path: Path) -> None:

@@ -259,6 +259,12 @@ def build(
             f"cannot create the cache folder {root}: {exc.strerror or exc}"
         ) from None
     cachetrust.check_private(root, "cache folder")
+    marker = root / cachetrust.CACHE_MARKER
+    if not marker.is_file():
+        try:
+            marker.write_text("gnc build cache: libraries here must be signed by their user\n")
+        except OSError as exc:
+            raise CodegenError(f"cannot write {marker}: {exc.strerror or exc}") from None
     t0 = time.perf_counter()
     prefix = f"gnc_{bundle.name}"
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{bundle.name}-", dir=root))
