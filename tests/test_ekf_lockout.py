@@ -11,7 +11,8 @@ sweep over noise mismatches behind ``slow``). The pre-fix code (plain gate, comm
 locks out on the same runs: 1, 1 and 7 of the 20 seeds at 1, 1.5 and 2x noise (rejection runs
 up to 47, 47 and 228 s, estimates up to 2.8, 2.8 and 6.8 m off); seeds 0, 1 and 6 at 2x, the
 default-run check, rejected every pose for 50, 29 and 228 s. With the recovering gate: 0 of
-60, the longest rejection run 5 poses (1.4 s with dropouts), estimates within 0.1 m.
+60, the longest rejection run 5 poses (1.4 s with dropouts), estimates within 0.1 m. The
+default run checks seeds 1 and 6 at 2x.
 """
 
 from __future__ import annotations
@@ -287,7 +288,7 @@ def _sweep(rt, seeds, mismatch) -> list[tuple[int, bool, float, float]]:
 def test_no_lockout_on_runs_that_locked_out_before(voyager_library) -> None:
     from gnc import runtime
 
-    res = _sweep(runtime.load(voyager_library), (0, 1, 6), 2.0)
+    res = _sweep(runtime.load(voyager_library), (1, 6), 2.0)
     assert [r for r in res if r[1]] == [], res
     assert max(r[2] for r in res) < 3.0  # rejection runs end within the re-init bound
 
