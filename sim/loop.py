@@ -36,6 +36,7 @@ from gnc.stack import ControlStack
 from gnc.tick import IDX6
 from sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
 from sim.mission import MissionSequencer
+from sim.mission_metrics import MissionMetrics
 from sim.plant import plant_vector
 from sim.scenario import Disturbance, Scenario
 from sim.sensors import Mocap
@@ -50,10 +51,11 @@ _CHECK_EVERY = 25
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished run: its log (with meta) and the metrics computed from it."""
+    """A finished run: its log (with meta) and the metrics computed from it (DP goals,
+    velocity segments, or a mission's legs: `sim.mission_metrics.MissionMetrics`)."""
 
     log: RunLog
-    metrics: RunMetrics | VelocityRunMetrics
+    metrics: RunMetrics | VelocityRunMetrics | MissionMetrics
 
     @property
     def passed(self) -> bool:

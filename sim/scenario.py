@@ -397,9 +397,10 @@ class Scenario:
         legs = tuple(self.legs)
         given = [n for n, v in (("goals", goals), ("segments", segments), ("legs", legs)) if v]
         if len(given) != 1:
+            why = {0: "neither", 2: f"both (got {' and '.join(given)})", 3: "all three"}
             raise ArgumentError(
                 "a scenario needs exactly one of goals (DP), velocity segments or mission "
-                "legs, got " + (" and ".join(given) if given else "none")
+                f"legs, not {why[len(given)]}"
             )
         if not all(isinstance(g, Goal) for g in goals) or not all(
             isinstance(g, VelocitySegment) for g in segments

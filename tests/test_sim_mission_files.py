@@ -79,7 +79,7 @@ BAD = [
     # a velocity leg dead-reckoned from where the path leg before it ends (x = 10, heading 0)
     (P + "waypoints = [[0.0, 0.0], [10.0, 0.0]]\n" + V + "duration_s = 40.0\n",
      r"legs\[1\] \(velocity\) leaves the basin"),
-    ("[[goals]]\neta = [0.0, 0.0, 0.0]\n" + D, "exactly one of goals .* got goals and legs"),
+    ("[[goals]]\neta = [0.0, 0.0, 0.0]\n" + D, r"exactly one .* not both \(got goals and legs\)"),
     ("legs = 3\n", "legs must be an array of tables"),
 ]  # fmt: skip
 
@@ -129,7 +129,7 @@ def test_legacy_scenarios_are_unchanged_by_the_legs_field() -> None:
     s = four_corner("voyager")
     d = s.to_dict()
     assert "legs" not in d and Scenario.from_dict(d) == s and s.mode == "dp"
-    with pytest.raises(ArgumentError, match="got none"):
+    with pytest.raises(ArgumentError, match="not neither"):
         s.with_(goals=())
     # unknown top-level keys: the nearest valid one is named
     with pytest.raises(ArgumentError, match=r"did you mean legs for leg\?"):
