@@ -341,7 +341,9 @@ class ControlStack:
         if valid is self._valid and not out.pose_accepted and self.observer_kind == "ekf":
             self.n_gated += 1
         if commands:
-            out.commands = self._mapper(out.f)
+            # the allocator's own servo angles (held at zero force, kept in the servo range)
+            angles = np.asarray(r["alpha"]).reshape(-1) if "alpha" in r else None
+            out.commands = self._mapper(out.f, angles=angles)
             for i, name in enumerate(self._azimuths):
                 out.alpha[i] = out.commands[name]["angle"]
         return out

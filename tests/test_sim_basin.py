@@ -66,3 +66,25 @@ def test_hull_mismatch_changes_the_motion(rt):
     mism = run(base.with_(plant=PlantConfig(kind="basin", hull=basin_hull("voyager"))), rt).log
     n = min(len(nominal["t"]), len(mism["t"]))
     assert np.abs(nominal["x"][:n] - mism["x"][:n]).max() > 1e-3
+
+
+def test_stack_commands_the_allocators_servo_angles(rt):
+    """The hardware commands of the stack take the allocator's servo angles: never a jump of
+    more than slew x dt per tick, always inside the servo range."""
+    from gnc.stack import ControlStack
+
+    stack = ControlStack(rt, observer="truth", mode="dp")
+    stack.reset(np.zeros(3), np.zeros(3))
+    slew = fleet.load("voyager").thruster("port").slew_rate_rad_s
+    x = np.zeros(6)
+    prev = None
+    worst = 0.0
+    for k in range(300):
+        eta_r = np.array([0.3, -0.2, 0.5]) if k < 150 else np.array([-0.2, 0.3, -0.4])
+        out = stack.tick(pose=None, x_true=x, eta_r=eta_r)
+        if prev is not None:
+            d = np.abs((out.alpha - prev + np.pi) % (2 * np.pi) - np.pi)
+            worst = max(worst, float(d.max()))
+        prev = out.alpha.copy()
+        assert np.all(np.abs(out.alpha) <= np.pi / 2 + 1e-12)
+    assert worst <= slew * 0.02 + 1e-9
