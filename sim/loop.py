@@ -481,5 +481,9 @@ def _log_arrays(
     meas[has] = poses.reshape(-1, 3)[step[has]] + feed.noise[:n_used][has]
     meas[has, 2] = wrap_angle(meas[has, 2])
     arrays["pose_meas"] = meas
-    arrays["alpha"] = azimuth_angle_series(arrays["f"], stack.layout)
+    # the servo angles the hardware would command: the allocator's own where it has them
+    # (held at zero force, kept in the servo range), else derived from the forces
+    arrays["alpha"] = azimuth_angle_series(
+        arrays["f"], stack.layout, angles=arrays.get("alpha_cmd")
+    )
     return arrays
