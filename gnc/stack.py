@@ -227,7 +227,8 @@ class ControlStack:
 
     @property
     def reference_names(self) -> tuple[str, ...]:
-        """Reference inputs of `tick`: ``eta_r``, ``nu_d``, ``nu_d_dot``, ``tau_manual``."""
+        """Reference inputs of `tick`: ``eta_r``, ``nu_d``, ``nu_d_dot``, ``tau_manual`` and
+        the path-following ``wp_from``, ``wp_to`` (2 each) and ``U_d`` (1)."""
         return tuple(self._ref)
 
     def set_mode(self, mode: ControlMode) -> None:
@@ -304,13 +305,15 @@ class ControlStack:
         commands : bool
             Also convert the forces into per-thruster hardware commands (`TickOutput.commands`,
             `TickOutput.alpha`).
-        **reference : (3,) arrays
+        **reference : arrays
             References (`reference_names`) to update; the others keep their last values
             (after `reset`: ``eta_r`` the initial pose, ``nu_d`` the initial velocity, zero
             ``nu_d_dot`` and ``tau_manual``). ``eta_r`` target pose (NED) for DP; ``nu_d``
             body velocity and ``nu_d_dot`` for velocity tracking; ``tau_manual`` the manual
-            body load [N, N, N m]. A value that is not finite or lies outside `envelope` is
-            rejected (counted in `n_rejected`, logged) and the previous one kept.
+            body load [N, N, N m]; ``wp_from``, ``wp_to`` (2,) the NED segment [m] and ``U_d``
+            (1,) the surge speed [m/s] of path following (mode ``path``, `gnc.tick`). A value
+            that is not finite or lies outside `envelope` is rejected (counted in
+            `n_rejected`, logged) and the previous one kept.
 
         Returns
         -------

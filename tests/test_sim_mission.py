@@ -283,3 +283,14 @@ def test_sequencer_path_timeout_and_velocity_ramp_from_the_plan() -> None:
     np.testing.assert_allclose(seq.nu_d_dot[0], -0.15 * 30 / 16 / 4.0, atol=1e-12)
     seq.update(15.0, np.zeros(6))
     assert seq.done and seq.results[1].passed
+
+
+def test_a_mission_log_plots(mixed_run, tmp_path: Path) -> None:
+    from sim.mission_plots import mission_figure
+    from sim.plots import plot_run
+
+    paths = plot_run(mixed_run.log, None, tmp_path)
+    assert [p.name for p in paths] == ["trajectory.png", "errors.png", "thrusters.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    fig = mission_figure(mixed_run.log)
+    assert fig.axes[0].get_ylabel() == "mode" and len(fig.axes) == 4
