@@ -113,6 +113,9 @@ class ControlStack:
         Pose measurements rejected at the boundary for NaN/inf entries (each also warns).
     n_gated : int
         Valid pose measurements rejected by the EKF's NIS gate.
+    n_state_faults : int
+        Ticks whose compiled tick found a corrupted (non-finite or absurd) state port and
+        reset it to its safe state (`gnc.tick` ``state_fault``).
     n_rejected : dict of str to int
         References rejected at the entry of `tick`, by ``"<name>:<reason>"`` (reasons
         ``non_finite``, ``envelope``, ``type``).
@@ -207,6 +210,7 @@ class ControlStack:
         self._copies = [(getattr(self.out, a), port) for a, port in _TICK_OUTPUTS if port in outs]
         self.n_invalid = 0
         self.n_gated = 0
+        self.n_state_faults = 0
         self.envelope = envelope or ReferenceEnvelope.for_layout(self.layout)
         self.n_rejected: dict[str, int] = {}
         self.reset(np.zeros(3))
@@ -343,6 +347,9 @@ class ControlStack:
         out.pose_accepted = bool(r["accepted"] > 0.5)
         if valid is self._valid and not out.pose_accepted and self.observer_kind == "ekf":
             self.n_gated += 1
+        if "state_fault" in r and float(np.asarray(r["state_fault"]).reshape(-1)[0]) > 0.5:
+            self.n_state_faults += 1
+            log.warning("%s: corrupted state reset to the safe state", self.tick_name)
         if commands:
             # the allocator's own servo angles (held at zero force, kept in the servo range)
             angles = np.asarray(r["alpha"]).reshape(-1) if "alpha" in r else None

@@ -86,6 +86,7 @@ _ROW_OUTPUTS = (
     "alpha",
     "e_y",
     "psi_d",
+    "state_fault",
 )
 
 #: Outputs of the dynamic allocator passed on by the tick, and their names there.
@@ -310,7 +311,61 @@ def control_tick_function(
     }
     # The allocator's servo-angle commands and fault flag, where it has them.
     outs.update({_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS})
-    return _named_function(f"{prefix}_tick_{observer}", ins, outs)
+    core = _named_function(f"{prefix}_tick_{observer}_core", ins, outs)
+    return _guard_states(core, f"{prefix}_tick_{observer}", observer)
+
+
+#: Entries of a state port beyond this magnitude count as corrupted (no state of the stack
+#: is legitimately this large: poses in m, rates, integrals under anti-windup, covariances).
+STATE_BOUND = 1e9
+
+#: The tick's own state ports that `_guard_states` checks (the allocator checks its own).
+_GUARDED = ("obs", "x_d", "z_pid", "z_pi", "y_int", "m_mux", "tau_prev")
+
+
+def _guard_states(core: ca.Function, name: str, observer: str) -> ca.Function:
+    """The tick with every state port checked before use (issue 18: a corrupted state must not
+    stay corrupted).
+
+    A state port holding a NaN, an inf or an entry beyond `STATE_BOUND` is replaced by its
+    safe state for this tick: the observer restarts at the measured pose (zero where that is
+    not finite) at rest with a unit covariance (EKF: the next pose is then accepted and the
+    gate counter restarts), the DP reference filter holds that pose, integrators, the
+    multiplexer's blend memory and the previous load restart at zero. The output
+    ``state_fault`` (1) reports the reset; the loop counts it. The allocator, the last stage,
+    sanitises its own state and clamps the final forces to the thruster limits.
+    """
+    ins = {n: ca.MX.sym(n, core.size_in(n)) for n in core.name_in()}
+    pose = ins["pose"]
+    pose_ok = ca.logic_and(_sane(pose), ins["pose_valid"] > 0.5)
+    pose_s = ca.if_else(pose_ok, pose, ca.DM.zeros(3))
+    n_obs = int(core.numel_in("obs"))
+    if observer == "ekf":
+        safe_obs = ca.vertcat(pose_s, ca.DM.zeros(3), ca.vec(ca.DM.eye(6)), ca.DM.zeros(n_obs - 42))
+    elif observer == "passive":
+        safe_obs = ca.vertcat(ca.DM.zeros(6), pose_s, ca.DM.zeros(n_obs - 9))
+    else:
+        safe_obs = ca.DM.zeros(n_obs)
+    safe = {"obs": safe_obs, "x_d": ca.vertcat(pose_s, ca.DM.zeros(6))}
+    args, faults = dict(ins), []
+    for port in _GUARDED:
+        if port not in ins or ins[port].numel() == 0:
+            continue
+        v = ins[port]
+        ok = _sane(v)
+        args[port] = ca.if_else(ok, v, safe.get(port, ca.DM.zeros(v.numel())))
+        faults.append(1 - ok)
+    outs = core.call(args)
+    outs["state_fault"] = ca.fmin(sum(faults[1:], faults[0]), 1) if faults else ca.MX(0)
+    return _named_function(name, ins, outs)
+
+
+def _sane(v: ca.MX) -> ca.MX:
+    """1 if every entry of ``v`` is finite and within `STATE_BOUND`, else 0.
+
+    Per entry ``|v_i| <= STATE_BOUND``: false for NaN (every comparison with NaN is) and inf.
+    """
+    return ca.sum1(ca.if_else(ca.fabs(v) <= STATE_BOUND, 0, 1)) < 0.5
 
 
 def tick_layout(tick: ca.Function) -> dict:

@@ -125,6 +125,7 @@ _UNITS = {
     "f_act": "N (force the hull got at the tick, layout order; basin plant)",
     "alpha_act": "rad (servo angle per azimuth at the tick; basin plant)",
     "alpha_cmd": "rad (servo angle commanded per azimuth; basin plant)",
+    "state_fault": "1 where the tick found a corrupted state port and reset it",
     "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
     "psi_d": "rad (LOS heading reference; 0 off path mode)",
     "mode": "- (multiplexer mode code set this tick, gnc.control.mux.MODES)",

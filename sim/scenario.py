@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Literal
@@ -243,6 +242,10 @@ class MocapConfig:
     latency_s: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in ("rate_hz", "pos_std_m", "yaw_std_rad", "dropout_prob", "latency_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ArgumentError(f"mocap.{name} must be a finite number, got {v!r}")
         if not self.rate_hz > 0:
             raise ArgumentError(f"mocap.rate_hz must be positive, got {self.rate_hz!r}")
         if self.pos_std_m < 0 or self.yaw_std_rad < 0 or self.latency_s < 0:
@@ -584,11 +587,11 @@ class Scenario:
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables,
         velocity segments as ``[[segments]]``)."""
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ArgumentError(f"cannot read scenario file {path}: {exc}") from exc
-        return cls.from_dict(data)
+        from gnc import configfile
+
+        # safe reading (not a regular file, non-UTF-8, too deep or too large: one-line errors);
+        # the fields are checked by `from_dict` (the CLI also applies `file_schema` first)
+        return cls.from_dict(configfile.read_toml(path, what="scenario file"))
 
 
 def _did_you_mean(unknown: set[str], allowed: set[str]) -> str:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gnc.errors import ArgumentError
+from gnc.errors import ArgumentError, ParameterError
 from gnc.sequencer import GoalSequencer
 from sim.scenario import Goal, MocapConfig, Scenario, four_corner, four_corner_distinct_headings
 
@@ -64,6 +64,11 @@ def test_scenario_round_trips_through_dict_and_toml(tmp_path) -> None:
     f.write_text('name = "x"\nvessel = "voyager"\ncolour = "red"\n[[goals]]\neta = [0, 0, 0]\n')
     with pytest.raises(ArgumentError, match="unknown scenario keys \\['colour'\\]"):
         Scenario.from_toml(f)
+    f.write_bytes(b'name = "\xff"\n')
+    with pytest.raises(ParameterError, match="UTF-8"):
+        Scenario.from_toml(f)
+    with pytest.raises(ArgumentError, match="latency_s must be a finite number"):
+        MocapConfig(latency_s=float("nan"))
 
 
 def test_sequencer_holds_then_advances_and_times_out() -> None:
