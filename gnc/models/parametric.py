@@ -23,7 +23,7 @@ import numpy as np
 
 from gnc.errors import ArgumentError, check_choice
 from gnc.models.params import DOF3_INDEX, VesselParams
-from gnc.models.vessel import Hydrodynamics, state_derivative
+from gnc.models.vessel import Hydrodynamics, embed_6dof, model_symbols, state_derivative
 
 __all__ = [
     "HULL_LAYOUT",
@@ -118,19 +118,10 @@ def parametric_dynamics(name: str, dof: int = 6) -> ca.Function:
     current [m/s]; 3 DOF: 6, 3, 2) plus ``p_hull`` (`HULL_LAYOUT`).
     """
     check_choice("dof", dof, (3, 6))
-    x = ca.SX.sym("x", 2 * dof)
-    tau = ca.SX.sym("tau", dof)
-    nu_c = ca.SX.sym("nu_c", 3 if dof == 6 else 2)
+    x, tau, nu_c = model_symbols(dof)
     p = ca.SX.sym("p_hull", hull_parameter_size())
     hull = _unpack(p)
-    if dof == 6:
-        eta6, nu6, tau6, vc_n = x[0:6], x[6:12], tau, nu_c
-    else:
-        z = ca.SX(0)
-        eta6 = ca.vertcat(x[0], x[1], z, z, z, x[2])
-        nu6 = ca.vertcat(x[3], x[4], z, z, z, x[5])
-        tau6 = ca.vertcat(tau[0], tau[1], z, z, z, tau[2])
-        vc_n = ca.vertcat(nu_c[0], nu_c[1], z)
+    eta6, nu6, tau6, vc_n = embed_6dof(x, tau, nu_c)
     n = len(_idx(dof))
     M_inv = hull.M_inv[0:n, 0:n]
     x_dot = state_derivative(
@@ -154,9 +145,7 @@ def parametric_rk4(name: str, dt: float, dof: int = 6) -> ca.Function:
     if not dt > 0.0:
         raise ArgumentError(f"dt must be positive, got {dt!r}")
     f = parametric_dynamics(name, dof)
-    x = ca.SX.sym("x", 2 * dof)
-    tau = ca.SX.sym("tau", dof)
-    nu_c = ca.SX.sym("nu_c", 3 if dof == 6 else 2)
+    x, tau, nu_c = model_symbols(dof)
     p = ca.SX.sym("p_hull", hull_parameter_size())
     k1 = f(x, tau, nu_c, p)
     k2 = f(x + 0.5 * dt * k1, tau, nu_c, p)

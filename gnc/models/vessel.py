@@ -51,9 +51,11 @@ __all__ = [
     "check_input",
     "check_state",
     "coriolis_kirchhoff",
+    "embed_6dof",
     "fossen_C_A",
     "fossen_C_RB",
     "fossen_D",
+    "model_symbols",
     "potential_restoring",
     "state_derivative",
 ]
@@ -156,6 +158,27 @@ class Hydrodynamics:
     g: Callable[[VesselParams, ca.SX], ca.SX] = potential_restoring
 
 
+def model_symbols(dof: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Symbols ``x`` (2 dof), ``tau`` (dof) and ``nu_c`` (3 or 2: NED current) of a model."""
+    return (
+        ca.SX.sym("x", 2 * dof),
+        ca.SX.sym("tau", dof),
+        ca.SX.sym("nu_c", 3 if dof == 6 else 2),
+    )
+
+
+def embed_6dof(x: ca.SX, tau: ca.SX, nu_c: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """``(eta6, nu6, tau6, v_c^n)`` of a 6 DOF (x: 12) or 3 DOF (x: 6) model's symbols; the 3
+    DOF set has ``z = phi = theta = w = p = q = 0`` and no heave, roll or pitch load."""
+    if x.numel() == 12:
+        return x[0:6], x[6:12], tau, nu_c
+    zero = ca.SX(0)
+    eta6 = ca.vertcat(x[0], x[1], zero, zero, zero, x[2])
+    nu6 = ca.vertcat(x[3], x[4], zero, zero, zero, x[5])
+    tau6 = ca.vertcat(tau[0], tau[1], zero, zero, zero, tau[2])
+    return eta6, nu6, tau6, ca.vertcat(nu_c[0], nu_c[1], zero)
+
+
 def state_derivative(
     p: object,
     hydro: Hydrodynamics,
@@ -238,17 +261,8 @@ class VesselModel:
         check_choice("dof", self.dof, (3, 6))
         p = self.params
         n = self.dof
-        x = ca.SX.sym("x", 2 * n)
-        tau = ca.SX.sym("tau", n)
-        nu_c = ca.SX.sym("nu_c", 3 if n == 6 else 2)
-        if n == 6:
-            eta6, nu6, tau6, vc_n = x[0:6], x[6:12], tau, nu_c
-        else:
-            zero = ca.SX(0)
-            eta6 = ca.vertcat(x[0], x[1], zero, zero, zero, x[2])
-            nu6 = ca.vertcat(x[3], x[4], zero, zero, zero, x[5])
-            tau6 = ca.vertcat(tau[0], tau[1], zero, zero, zero, tau[2])
-            vc_n = ca.vertcat(nu_c[0], nu_c[1], zero)
+        x, tau, nu_c = model_symbols(n)
+        eta6, nu6, tau6, vc_n = embed_6dof(x, tau, nu_c)
         idx = list(range(6)) if n == 6 else list(DOF3_INDEX)
         M = p.M[np.ix_(idx, idx)]
         x_dot = state_derivative(
