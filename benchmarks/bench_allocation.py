@@ -11,6 +11,7 @@ ratios against the targets (dynamic >= 20x faster than skadipy, QP >= 100x faste
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import cvxpy as cp
@@ -92,8 +93,40 @@ def _cvxpy_problem(p, cfg: QpConfig):
     return cp.Problem(cp.Minimize(obj), cons), tau
 
 
-def main() -> None:
+def _without_servo_limits(p):
+    """The layout without azimuth slew and servo range: the problem cvxpy and skadipy solve
+    (neither has an angle cone), so that the ratios compare one problem."""
+    ths = tuple(
+        dataclasses.replace(
+            t, slew_rate_rad_s=None, actuator=dataclasses.replace(t.actuator, servo_range_rad=None)
+        )
+        for t in p.thrusters
+    )
+    return dataclasses.replace(p, thrusters=ths)
+
+
+def _servo_limited_times(dt: float) -> dict[str, float]:
+    """Per-call time [us] of the fleet Voyager's allocators (slew cones and servo range)."""
     p = fleet.load("voyager")
+    funcs = bundle_functions(p, dt=dt)
+    rt = runtime.load(build(Bundle("voyager_alloc", funcs, params=p)).path)
+    out = {}
+    tau, ones = np.array([0.8, 0.1, 0.05]), np.ones(3)
+    for f in funcs:
+        if f.name().endswith("_pinv"):
+            continue
+        args = {"state": np.zeros(f.size1_in(0)), "tau_cmd": tau, "mask": ones}
+        if "tau_dot" in f.name_in():
+            args.update(tau_dot=np.zeros(3), use_tau_dot=np.zeros(1))
+        g = rt[f.name()]
+        for _ in range(200):
+            args["state"] = np.asarray(g(**args)["state_next"]).ravel()
+        out[f.name()] = _per_call(lambda g=g, a=args: g(**a), 3000)
+    return out
+
+
+def main() -> None:
+    p = _without_servo_limits(fleet.load("voyager"))
     dt = 0.02
     funcs = bundle_functions(p, dt=dt)
     lib = build(Bundle("voyager_alloc", funcs, params=p, meta={"layout": layout_meta(p)}))
@@ -197,7 +230,7 @@ def main() -> None:
         prob.solve(solver=cp.CLARABEL)
     res["cvxpy + clarabel QP (random demands)"] = (time.perf_counter() - t0) / 200 * 1e6
 
-    print("µs per call (Voyager, 3 DOF, best of 3 runs)")
+    print("µs per call (Voyager layout without servo limits, 3 DOF, best of 3 runs)")
     for k, v in res.items():
         print(f"  {k:45s} {v:10.2f}")
     dyn = res["voyager_3dof_alloc_dynamic"]
@@ -232,6 +265,9 @@ def main() -> None:
         if k in res:
             ref = res["skadipy MinimumMagnitude"] if "dynamic" in k else res["cvxpy + clarabel QP"]
             print(f"  (C loop) {k.split('_alloc_')[1]:20s} {ref / res[k]:8.1f}x")
+    print("the fleet Voyager (azimuth slew 2 rad/s, servo range +-90 deg), runtime call [us]")
+    for name, us in _servo_limited_times(dt).items():
+        print(f"  {name:45s} {us:10.2f}")
 
 
 if __name__ == "__main__":
