@@ -511,19 +511,8 @@ class CompiledFunction:
         """
         if self._exclusive and _get_ident() != self._owner:
             self._workspace()  # raises ConcurrencyError
-        lock = self._lock
-        lock.acquire()
-        try:
-            ws = self._ws
-            for port in ws.pack:  # dense vectors are views of their buffers: nothing to pack
-                port.pack()
-            if self._fn(*ws.cargs) != 0:
-                self._fail()
-            for port in ws.unpack:
-                port.unpack()
-            return ws.outputs
-        finally:
-            lock.release()
+        with self._lock:
+            return self._run(self._ws)
 
     def _run(self, ws: _Workspace) -> Mapping[str, np.ndarray]:
         """Pack the inputs, run the C function, unpack the outputs (the caller holds the lock)."""

@@ -59,8 +59,19 @@ class LegMetrics:
     passed: bool
 
 
+class AllLegsPass:
+    """``passed``: a run passes when it has legs and every leg passed (mixin of the metrics)."""
+
+    legs: tuple
+
+    @property
+    def passed(self) -> bool:
+        """True if every leg passed."""
+        return bool(self.legs) and all(leg.passed for leg in self.legs)
+
+
 @dataclass(frozen=True)
-class RunMetrics:
+class RunMetrics(AllLegsPass):
     """Everything `compute_metrics` derives from a log."""
 
     vs_reference: ErrorMetrics
@@ -69,11 +80,6 @@ class RunMetrics:
     thrust_impulse_N_s: float
     mean_total_thrust_N: float
     duration_s: float
-
-    @property
-    def passed(self) -> bool:
-        """True if every leg passed."""
-        return bool(self.legs) and all(leg.passed for leg in self.legs)
 
 
 def _sample_widths(t: np.ndarray) -> np.ndarray:
@@ -202,7 +208,7 @@ class SegmentMetrics:
 
 
 @dataclass(frozen=True)
-class VelocityRunMetrics:
+class VelocityRunMetrics(AllLegsPass):
     """Everything `velocity_metrics` derives from the log of a velocity-profile run."""
 
     speed_rmse_m_s: float
@@ -214,11 +220,6 @@ class VelocityRunMetrics:
     thrust_impulse_N_s: float
     mean_total_thrust_N: float
     duration_s: float
-
-    @property
-    def passed(self) -> bool:
-        """True if every segment passed."""
-        return bool(self.legs) and all(leg.passed for leg in self.legs)
 
 
 def _thrust(t: np.ndarray, f: np.ndarray) -> tuple[float, float]:

@@ -24,7 +24,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gnc.control.mux import MODES
-from sim.metrics import LegMetrics, SegmentMetrics, _thrust, legs_from_log, velocity_metrics
+from sim.metrics import (
+    AllLegsPass,
+    LegMetrics,
+    SegmentMetrics,
+    _thrust,
+    legs_from_log,
+    velocity_metrics,
+)
 
 __all__ = [
     "SWITCH_WINDOW_S",
@@ -71,7 +78,7 @@ class ModeSwitch:
 
 
 @dataclass(frozen=True)
-class MissionMetrics:
+class MissionMetrics(AllLegsPass):
     """Everything `mission_metrics` derives from a mission log."""
 
     legs: tuple[LegMetrics | SegmentMetrics | PathLegMetrics, ...]
@@ -80,11 +87,6 @@ class MissionMetrics:
     thrust_impulse_N_s: float
     mean_total_thrust_N: float
     duration_s: float
-
-    @property
-    def passed(self) -> bool:
-        """True if every leg passed."""
-        return bool(self.legs) and all(leg.passed for leg in self.legs)
 
 
 def path_cross_track(

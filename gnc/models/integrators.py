@@ -13,7 +13,17 @@ import numpy as np
 from gnc.errors import ArgumentError, check_positive
 from gnc.models.vessel import VesselModel, check_input, check_state
 
-__all__ = ["LinearModel", "dynamics_jacobian", "linearize", "rk4", "step_jacobian"]
+__all__ = ["LinearModel", "dynamics_jacobian", "linearize", "rk4", "rk4_stage", "step_jacobian"]
+
+
+def rk4_stage(f: ca.Function, x: ca.SX, inputs: tuple, h: float) -> ca.SX:
+    """One classical RK4 step ``x -> x_next`` of ``x_dot = f(x, *inputs)`` over ``h`` [s],
+    the inputs held constant (zero-order hold); the one RK4 of the package."""
+    k1 = f(x, *inputs)
+    k2 = f(x + 0.5 * h * k1, *inputs)
+    k3 = f(x + 0.5 * h * k2, *inputs)
+    k4 = f(x + h * k3, *inputs)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def rk4(model: VesselModel, dt: float, *, substeps: int = 1) -> ca.Function:
@@ -43,15 +53,10 @@ def rk4(model: VesselModel, dt: float, *, substeps: int = 1) -> ca.Function:
     dt = check_positive("dt", dt)
     if not isinstance(substeps, int) or substeps < 1:
         raise ArgumentError(f"substeps must be a positive integer, got {substeps!r}")
-    f = model.dynamics
     h = dt / substeps
     xk = model.x
     for _ in range(substeps):
-        k1 = f(xk, model.tau, model.nu_c)
-        k2 = f(xk + 0.5 * h * k1, model.tau, model.nu_c)
-        k3 = f(xk + 0.5 * h * k2, model.tau, model.nu_c)
-        k4 = f(xk + h * k3, model.tau, model.nu_c)
-        xk = xk + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk = rk4_stage(model.dynamics, xk, (model.tau, model.nu_c), h)
     return ca.Function(
         f"{model.prefix}_rk4_step",
         [model.x, model.tau, model.nu_c],

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from gnc.errors import ArgumentError, check_choice
+from gnc.models.integrators import rk4_stage
 from gnc.models.params import DOF3_INDEX, VesselParams
 from gnc.models.vessel import Hydrodynamics, embed_6dof, model_symbols, state_derivative
 
@@ -147,11 +148,7 @@ def parametric_rk4(name: str, dt: float, dof: int = 6) -> ca.Function:
     f = parametric_dynamics(name, dof)
     x, tau, nu_c = model_symbols(dof)
     p = ca.SX.sym("p_hull", hull_parameter_size())
-    k1 = f(x, tau, nu_c, p)
-    k2 = f(x + 0.5 * dt * k1, tau, nu_c, p)
-    k3 = f(x + 0.5 * dt * k2, tau, nu_c, p)
-    k4 = f(x + dt * k3, tau, nu_c, p)
-    x_next = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = rk4_stage(f, x, (tau, nu_c, p), dt)
     prefix = name if dof == 6 else f"{name}_3dof"
     return ca.Function(
         f"{prefix}_plant_rk4_step",

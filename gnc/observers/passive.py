@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from gnc.errors import ArgumentError, ParameterError, check_positive
+from gnc.models.integrators import rk4_stage
 from gnc.models.params import VesselParams
 from gnc.observers.ekf import wrap_angle_sx
 from gnc.observers.noise import load_config
@@ -191,11 +192,7 @@ def passive_observer(
         nu_dot = Minv @ (-D @ nu + R.T @ b + tau + R.T @ (K4 @ e))
         return ca.vertcat(xi_dot, eta_dot, nu_dot, b_dot)
 
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    xn = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    xn = rk4_stage(f, x, (), dt)
     return ca.Function(
         f"{params.name}_3dof_passive_observer",
         [x, y, tau, valid],
