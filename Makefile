@@ -12,7 +12,7 @@ OUT ?= out
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,hardware]'
+	$(BIN)/python -m pip install --quiet -e '.[design,vessel,dds,test]'
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -2,7 +2,7 @@
 
 Run as ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_allocation.py``. Prints, in
 one run, the µs per call of each compiled allocator (C Voyager 3 DOF bundle) through
-`gnc.runtime` (called by keyword, and with its inputs written in place before ``evaluate()``,
+`gnc.rt.runtime` (called by keyword, and with its inputs written in place before ``evaluate()``,
 the form of the simulation and hardware loops) and in the C driver loop, of skadipy's
 MinimumMagnitude reference filter, and of
 the same QP (same polygon) in cvxpy + clarabel (a parametrised problem, re-solved), and the
@@ -18,12 +18,12 @@ import cvxpy as cp
 import numpy as np
 from targets import target
 
-from gnc import runtime
 from gnc.allocation import CommandMapper, bundle_functions, configuration_matrix, layout_meta
 from gnc.allocation.config import QpConfig
 from gnc.allocation.qp import polygon_normals, qp_problem_data
 from gnc.codegen import Bundle, bench_with_driver, build
 from gnc.models import fleet
+from gnc.rt import runtime
 
 
 def _per_call(fn, n: int) -> float:

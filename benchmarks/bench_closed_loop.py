@@ -18,13 +18,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from targets import target
 
-from gnc import runtime
 from gnc.bundles import vessel_bundle
 from gnc.codegen import build, casadi_runtime
 from gnc.models import fleet
-from sim.loop import run
-from sim.presets import apply_preset
-from sim.scenario import four_corner, velocity_profile
+from gnc.rt import runtime
+from gnc.sim.loop import run
+from gnc.sim.presets import apply_preset
+from gnc.sim.scenario import four_corner, velocity_profile
 
 
 def real_time_factor(scenario, rt, repeat: int = 3) -> tuple[float, float]:

@@ -1,7 +1,7 @@
 """Time per 6 DOF Voyager RK4 step (dt = 0.01 s) of:
 
 (a) the CasADi Function called from Python with NumPy arguments,
-(b) the compiled library through `gnc.runtime` from Python (by name; and positional),
+(b) the compiled library through `gnc.rt.runtime` from Python (by name; and positional),
 (c) a C loop of 1e6 steps over the generated function (the generated test driver),
 (d) shoeboxpy's ``Shoebox.step`` on the same box (L, B, T of Voyager),
 plus (e) the batched entry point (``Function.map``) per vessel. Prints the ratios and the
@@ -22,9 +22,9 @@ import numpy as np
 from shoeboxpy.model6dof import Shoebox
 from targets import target
 
-from gnc import runtime
 from gnc.codegen import Bundle, batched, bench_with_driver, build
 from gnc.models import VesselModel, fleet, rk4
+from gnc.rt import runtime
 
 DT = 0.01
 N_BATCH = 64
@@ -87,8 +87,8 @@ def main() -> None:
     us = 1e6
     print(f"6 DOF Voyager RK4 step (dt = {DT} s), time per step; |compiled - casadi| = {err:.1e}")
     print(f"  (a) casadi Function, NumPy args     {t_a * us:10.3f} us")
-    print(f"  (b) gnc.runtime from Python (names) {t_b * us:10.3f} us")
-    print(f"      gnc.runtime positional .call()  {t_b_pos * us:10.3f} us")
+    print(f"  (b) gnc.rt.runtime from Python (names) {t_b * us:10.3f} us")
+    print(f"      gnc.rt.runtime positional .call()  {t_b_pos * us:10.3f} us")
     print(
         f"  (c) C loop, 1e6 steps (best chunk)  {t_c * us:10.3f} us   (mean {t_c_mean * us:.3f} us)"
     )

@@ -17,15 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
+from gnc.hardware.actuators import UdpActuatorSink
+from gnc.hardware.calibration import setpoints_from_f
+from gnc.hardware.clock import MonotonicClock, set_realtime_priority
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack, ScriptedPoseSource
+from gnc.hardware.interfaces import Command, thrust_matrix_3dof
+from gnc.hardware.loop import HardwareLoop, LoopConfig
+from gnc.hardware.netproto import udp_socket
 from gnc.models import fleet
-from hardware.actuators import UdpActuatorSink
-from hardware.calibration import setpoints_from_f
-from hardware.clock import MonotonicClock, set_realtime_priority
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.fake import FakeStack, ScriptedPoseSource
-from hardware.interfaces import Command, thrust_matrix_3dof
-from hardware.loop import HardwareLoop, LoopConfig
-from hardware.netproto import udp_socket
 
 RATE = 100.0
 
@@ -43,9 +43,9 @@ def _stack(kind: str, cal):
         return FakeStack(thrust_matrix_3dof(cal.specs), dt=1.0 / RATE)
     # the real stack on a compiled vessel bundle; its control_dt may differ from 10 ms, which
     # does not change the cost of a tick (timing only, the poses are scripted)
-    from gnc import runtime
-    from gnc.stack import ControlStack
-    from hardware.gnc_stack import GncStackAdapter
+    from gnc.hardware.gnc_stack import GncStackAdapter
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     return GncStackAdapter(ControlStack(runtime.load(BUNDLE), observer="ekf"))
 

@@ -17,13 +17,13 @@ import numpy as np
 from scipy.signal import welch
 from scipy.stats import chi2
 
-from gnc import runtime
 from gnc.codegen import Bundle, bench_with_driver, build
 from gnc.models import VesselModel, fleet, rk4
 from gnc.models.waves import fit_wave_model, jonswap, realise
 from gnc.observers import ekf_functions, load_ekf_noise, passive_gains, passive_observer
 from gnc.observers.baseline import cv_filter
 from gnc.observers.consistency import monte_carlo_3dof
+from gnc.rt import runtime
 
 DT = 0.02
 CACHE = Path(__file__).resolve().parents[1] / ".gnc_cache"

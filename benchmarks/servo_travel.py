@@ -29,11 +29,11 @@ from gnc.models import fleet
 def _demand(path: Path | None) -> np.ndarray:
     if path is not None and path.exists():
         return np.load(path)["tau_cmd"]
-    from gnc import runtime
     from gnc.bundles import vessel_bundle
     from gnc.codegen import build
-    from sim.loop import run
-    from sim.scenario import four_corner
+    from gnc.rt import runtime
+    from gnc.sim.loop import run
+    from gnc.sim.scenario import four_corner
 
     rt = runtime.load(build(vessel_bundle(fleet.load("voyager"))).path)
     tau = np.asarray(run(four_corner("voyager"), rt).log["tau_cmd"])

@@ -2,7 +2,7 @@
 
 One symbolic CasADi vessel model; every artefact (integrator, Jacobians, allocation,
 controllers, observers) derived from it, code-generated to C and compiled.
-``gnc.runtime`` loads the compiled library without CasADi.
+``gnc.rt.runtime`` loads the compiled library without CasADi.
 """
 
 __version__ = "0.1.0"

@@ -4,7 +4,7 @@ Every function here is an MX graph of calls to the bundle's Functions (nothing r
 the generated C calls the same compiled sub-functions that the bundle exports (no code is
 duplicated) and computes exactly what the separate calls compute, in one call.
 
-Control tick (the vessel's hot path: `gnc.stack.ControlStack`, hardware loop and harness),
+Control tick (the vessel's hot path: `gnc.rt.stack.ControlStack`, hardware loop and harness),
 ``<prefix>_tick_<observer>`` for observer ``ekf``, ``passive`` or ``truth``: observer ->
 controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> multiplexer
 (``mode`` 0 DP, 1 velocity, 2 manual, 3 path; bumpless; codes in `gnc.control.mux.MODES`)

@@ -34,6 +34,6 @@ def _session_codegen_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def voyager_library(_session_codegen_cache: Path) -> Path:
     """Path of the compiled C/S Voyager vessel bundle (plant 100 Hz, control 50 Hz)."""
-    from sim.verify import build_vessel_library
+    from gnc.sim.verify import build_vessel_library
 
     return build_vessel_library("voyager", plant_dt=0.01, control_dt=0.02)

@@ -7,11 +7,11 @@ import csv
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.allocation import bundle_functions, commands_from_forces, layout_meta
 from gnc.cli import main
 from gnc.codegen import Bundle, build
 from gnc.models import fleet
+from gnc.rt import runtime
 
 
 @pytest.fixture(scope="module")

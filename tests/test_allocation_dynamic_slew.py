@@ -158,9 +158,9 @@ def test_forbidden_previous_force_gives_zero_then_recovers() -> None:
 
 
 def test_compiled_equals_casadi_with_slew_and_sectors(tmp_path) -> None:
-    from gnc import runtime
     from gnc.allocation.dynamic import dynamic_function
     from gnc.codegen import Bundle, build
+    from gnc.rt import runtime
 
     p = _params("slew+sectors")
     fn = dynamic_function(p, DynamicConfig(dt=DT))

@@ -17,7 +17,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.allocation import (
     DynamicConfig,
     QpConfig,
@@ -29,6 +28,7 @@ from gnc.allocation.dynamic import dynamic_function
 from gnc.allocation.qp import qp_function
 from gnc.codegen import Bundle, build
 from gnc.models import fleet
+from gnc.rt import runtime
 
 VESSELS = ("voyager", "enterprise", "drillship", "saucer")
 DT = 0.02

@@ -183,9 +183,9 @@ def test_previous_force_in_a_forbidden_sector_gives_zero_then_recovers() -> None
 
 
 def test_compiled_equals_casadi_with_sectors(tmp_path) -> None:
-    from gnc import runtime
     from gnc.allocation.qp import qp_function
     from gnc.codegen import Bundle, build
+    from gnc.rt import runtime
 
     p = _params()
     fn = qp_function(p, QpConfig(dt=DT))

@@ -6,10 +6,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.codegen import Bundle, batched, build, casadi_runtime
 from gnc.errors import ArgumentError, CodegenError, DimensionError
 from gnc.models import VesselModel, dynamics_jacobian, fleet, rk4, step_jacobian
+from gnc.rt import runtime
 
 N_SAMPLES = 1000
 RTOL = 1e-12

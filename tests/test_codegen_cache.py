@@ -14,10 +14,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.codegen import Bundle, build
 from gnc.errors import CodegenError
 from gnc.models import VesselModel, fleet, rk4, step_jacobian
+from gnc.rt import runtime
 
 
 def voyager_bundle(params=None, meta=None) -> Bundle:

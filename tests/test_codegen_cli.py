@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc import runtime
 from gnc.cli import main
 from gnc.models import VesselModel, fleet, rk4
+from gnc.rt import runtime
 
 
 def test_codegen_cli_exports_library(tmp_path: Path, capsys) -> None:

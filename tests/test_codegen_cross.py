@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from test_codegen import assert_rel_close, random_inputs, toy_functions, vessel_functions
 
-from gnc import runtime
 from gnc.codegen import Bundle, build, evaluate_with_driver
 from gnc.errors import CodegenError
 from gnc.models import fleet
+from gnc.rt import runtime
 
 pytestmark = pytest.mark.cross
 

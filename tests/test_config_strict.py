@@ -1,4 +1,4 @@
-"""The strict configuration loader (`gnc.configfile`) and its use by fleet, noise and gains files.
+"""The strict configuration loader (`gnc.rt.configfile`) and its use by fleet, noise, gains.
 
 Oracles: the messages must name the file, the table and the nearest valid key; every failure is
 a `ConfigError` (never a traceback of another type); a typo never changes a number silently.
@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from gnc import configfile as cf
 from gnc.design.gains import default_gains, load_gains, save_gains
 from gnc.errors import ArgumentError, ConfigError
 from gnc.models import fleet
 from gnc.observers.noise import load_config
+from gnc.rt import configfile as cf
 
 FLEET_DIR = Path(fleet.__file__).parent / "fleet"
 
@@ -156,7 +156,12 @@ def test_schema_specs_directly() -> None:
 
 
 def test_scenario_schema_from_the_dataclass_accepts_every_preset() -> None:
-    from sim.scenario import Scenario, four_corner, four_corner_distinct_headings, velocity_profile
+    from gnc.sim.scenario import (
+        Scenario,
+        four_corner,
+        four_corner_distinct_headings,
+        velocity_profile,
+    )
 
     schema = cf.schema_from_dataclass(Scenario)
     for sc in (

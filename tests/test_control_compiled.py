@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.codegen import Bundle, build
 from gnc.control import DpPid, RefFilter, bundle_functions
 from gnc.design import default_gains
 from gnc.errors import ArgumentError
 from gnc.models import fleet
+from gnc.rt import runtime
 
 PORTS = {
     "ref_filter": (["x_d", "eta_r"], ["x_d_next", "eta_d", "eta_d_dot", "eta_d_ddot"]),

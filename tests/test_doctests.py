@@ -9,13 +9,11 @@ import pkgutil
 import pytest
 
 import gnc
-import hardware
-import sim
 
 
 def _modules() -> list[str]:
     names = []
-    for pkg in (gnc, sim, hardware):
+    for pkg in (gnc,):
         names.append(pkg.__name__)
         for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg.__name__ + "."):
             if not info.name.rsplit(".", 1)[-1].startswith("__"):

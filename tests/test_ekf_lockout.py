@@ -157,8 +157,8 @@ def test_recovery_tuning_is_validated() -> None:
 
 
 def test_state_layout_carries_the_count(voyager_library) -> None:
-    from gnc import runtime
-    from gnc.stack import ControlStack
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     rt = runtime.load(voyager_library)
     stack = ControlStack(rt, observer="ekf")
@@ -170,7 +170,7 @@ def test_state_layout_carries_the_count(voyager_library) -> None:
 def _step_run(rt, *, n_ticks: int, step_at: int):
     """DP hold at the origin on the compiled 3 DOF plant; from tick ``step_at`` on the mocap
     reads 5 m further east (a genuine, persistent glitch). Returns per-tick records."""
-    from gnc.stack import ControlStack
+    from gnc.rt.stack import ControlStack
 
     stack = ControlStack(rt, observer="ekf")
     plant = rt["voyager_3dof_rk4_step"]
@@ -195,7 +195,7 @@ def test_genuine_5m_step_is_accepted_after_the_bound(voyager_library) -> None:
     """Time to accept: exactly ``n_reinit`` samples (2 s at 50 Hz), long after the hardware
     watchdog's 10-pose rejection threshold; then the estimate jumps by 5 m and DP drives the
     vessel (here 5 m the wrong way, as the glitch says): the reason the watchdog trips first."""
-    from gnc import runtime
+    from gnc.rt import runtime
 
     rt = runtime.load(voyager_library)
     r = _step_run(rt, n_ticks=1500, step_at=50)
@@ -212,8 +212,8 @@ def test_genuine_5m_step_is_accepted_after_the_bound(voyager_library) -> None:
 def test_observe_runs_the_ticks_observer(voyager_library) -> None:
     """`ControlStack.observe` with the tick's achieved load gives the tick's observer state,
     rejection count and re-initialisation included."""
-    from gnc import runtime
-    from gnc.stack import ControlStack
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     rt = runtime.load(voyager_library)
     a, b = ControlStack(rt, observer="ekf"), ControlStack(rt, observer="ekf")
@@ -242,7 +242,7 @@ def hold_scenario(seed: int, mismatch: float, *, duration_s: float = 1800.0, dro
     half the samples lost); a slowly varying current and a Gauss-Markov load (0.3 N, 0.03 N m,
     5 s) the filter does not model.
     """
-    from sim.scenario import Disturbance, Goal, MocapConfig, Scenario
+    from gnc.sim.scenario import Disturbance, Goal, MocapConfig, Scenario
 
     sd = np.sqrt(np.diag(R))
     return Scenario(
@@ -276,7 +276,7 @@ def lockout(log) -> tuple[bool, float, float]:
 
 
 def _sweep(rt, seeds, mismatch) -> list[tuple[int, bool, float, float]]:
-    from sim.loop import run
+    from gnc.sim.loop import run
 
     out = []
     for seed in seeds:
@@ -286,7 +286,7 @@ def _sweep(rt, seeds, mismatch) -> list[tuple[int, bool, float, float]]:
 
 
 def test_no_lockout_on_runs_that_locked_out_before(voyager_library) -> None:
-    from gnc import runtime
+    from gnc.rt import runtime
 
     res = _sweep(runtime.load(voyager_library), (1, 6), 2.0)
     assert [r for r in res if r[1]] == [], res
@@ -296,7 +296,7 @@ def test_no_lockout_on_runs_that_locked_out_before(voyager_library) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("mismatch", [1.0, 1.5, 2.0])
 def test_no_lockout_20_seeds(voyager_library, mismatch: float) -> None:
-    from gnc import runtime
+    from gnc.rt import runtime
 
     res = _sweep(runtime.load(voyager_library), range(20), mismatch)
     assert [r for r in res if r[1]] == [], res

@@ -365,10 +365,10 @@ def test_design_creates_the_gains_folder(tmp_path) -> None:
 
 def test_parallel_exports_into_one_folder(tmp_path) -> None:
     """Four exports of one bundle into one folder at once: no error, a loadable result."""
-    from gnc import runtime
     from gnc.cli.codegen import _bundle_for, export
     from gnc.codegen import build
     from gnc.models import fleet
+    from gnc.rt import runtime
 
     lib = build(_bundle_for(fleet.load("voyager"), 3, 0.01))
     out = tmp_path / "export"

@@ -3,10 +3,10 @@
 Fixed-seed hypothesis (``derandomize=True``) with a bounded budget in the default run; the
 same properties with a large budget under ``-m fuzz``. Properties:
 
-- `gnc.configfile.read_toml` / `validate` and `gnc.models.fleet.load` on arbitrary bytes and on
+- `gnc.rt.configfile.read_toml` / `validate` and `gnc.models.fleet.load` on arbitrary bytes and on
   mutated vessel documents raise `ConfigError` / `ParameterError` only (never another type),
   and a document that loads keeps the numbers it was given (no silent default);
-- `gnc.runtime.load` on a manifest mutated at random (also by an attacker who recomputes every
+- `gnc.rt.runtime.load` on a manifest mutated at random (also by an attacker who recomputes every
   digest and the hash, and drops the signature) is refused with `CodegenError` or loads a
   library whose calls return finite, correctly shaped outputs -- never a crash;
 - `gnc.cli.main` on random argument lists of every cheap command returns an exit code
@@ -28,11 +28,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gnc import cachetrust, runtime
-from gnc import configfile as cf
 from gnc.codegen import Bundle, build
 from gnc.errors import ConfigError, GncError, ParameterError
 from gnc.models import fleet
+from gnc.rt import cachetrust, runtime
+from gnc.rt import configfile as cf
 
 FLEET = Path(fleet.__file__).parent / "fleet"
 

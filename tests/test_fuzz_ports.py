@@ -19,9 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gnc.reference_guard import ReferenceEnvelope
-from hardware.interfaces import Command, PoseSample
-from hardware.netproto import (
+from gnc.hardware.interfaces import Command, PoseSample
+from gnc.hardware.netproto import (
     POSE_PACKET,
     POSE_SIZE,
     UdpCommandSender,
@@ -32,7 +31,8 @@ from hardware.netproto import (
     encode_command,
     encode_pose,
 )
-from hardware.portguard import DROP_REASONS, SequenceWindow, command_key, sign_command
+from gnc.hardware.portguard import DROP_REASONS, SequenceWindow, command_key, sign_command
+from gnc.rt.reference_guard import ReferenceEnvelope
 
 FUZZ = settings(
     max_examples=300,

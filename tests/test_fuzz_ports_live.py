@@ -22,13 +22,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gnc.hardware.calibration import Calibration
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack
+from gnc.hardware.interfaces import thrust_matrix_3dof
+from gnc.hardware.loop import HardwareLoop, LoopConfig
+from gnc.hardware.netproto import UdpCommandSource, UdpPoseSource, encode_command, encode_pose
 from gnc.models import fleet
-from hardware.calibration import Calibration
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.fake import FakeStack
-from hardware.interfaces import thrust_matrix_3dof
-from hardware.loop import HardwareLoop, LoopConfig
-from hardware.netproto import UdpCommandSource, UdpPoseSource, encode_command, encode_pose
 
 RATE = 50.0
 DT = 1.0 / RATE

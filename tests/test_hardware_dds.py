@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from hardware.dds import (
+from gnc.hardware.dds import (
     DdsBridge,
     Odometry,
     Wrench,
@@ -28,7 +28,7 @@ PEER = textwrap.dedent(
     """
     import sys, time
     import numpy as np
-    from hardware.dds import DdsBridge, state_from_odometry
+    from gnc.hardware.dds import DdsBridge, state_from_odometry
     b = DdsBridge(["tunnel", "port"], namespace=sys.argv[1], subscribe=True)
     print("ready", flush=True)
     deadline = time.monotonic() + 40.0

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError, ParameterError, SafetyError
+from gnc.hardware.actuators import PwmActuatorSink
+from gnc.hardware.bno055 import Bno055
+from gnc.hardware.calibration import Calibration, ThrusterCalibration, setpoints_from_f
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.i2c import FakeI2CBus
+from gnc.hardware.interfaces import ThrusterSetpoint, ThrusterSpec
+from gnc.hardware.pca9685 import LED0_ON_L, MODE1, PRE_SCALE, Pca9685
 from gnc.models import fleet
-from hardware.actuators import PwmActuatorSink
-from hardware.bno055 import Bno055
-from hardware.calibration import Calibration, ThrusterCalibration, setpoints_from_f
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.i2c import FakeI2CBus
-from hardware.interfaces import ThrusterSetpoint, ThrusterSpec
-from hardware.pca9685 import LED0_ON_L, MODE1, PRE_SCALE, Pca9685
 
 ADDR = 0x40
 OSC = 25e6
@@ -194,14 +194,14 @@ def test_hardware_imports_no_casadi():
     code = (
         "import sys, hardware, hardware.config, hardware.netproto, hardware.qualisys, "
         "hardware.bno055, hardware.pca9685, hardware.actuators, hardware.virtual_vessel, "
-        "hardware.fake, hardware.dds, gnc.runlog; print('casadi' in sys.modules)"
+        "hardware.fake, hardware.dds, gnc.rt.runlog; print('casadi' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
 def test_scalar_interpolation_matches_numpy():
-    from hardware.calibration import _interp
+    from gnc.hardware.calibration import _interp
 
     rng = np.random.default_rng(3)
     xp = np.sort(rng.normal(size=6))

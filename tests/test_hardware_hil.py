@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gnc.hardware.calibration import setpoints_from_f
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack
+from gnc.hardware.hil import merge_hil_logs
+from gnc.hardware.interfaces import Command, thrust_matrix_3dof
 from gnc.models import VesselModel, fleet, rk4
-from gnc.runlog import RunLog
-from hardware.calibration import setpoints_from_f
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.fake import FakeStack
-from hardware.hil import merge_hil_logs
-from hardware.interfaces import Command, thrust_matrix_3dof
+from gnc.rt.runlog import RunLog
 
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1")
 RATE = 50.0
@@ -230,7 +230,7 @@ def test_log_survives_a_killed_loop_process(tmp_path, bundle):
     assert n >= 200 and n % 50 == 0
     np.testing.assert_allclose(lg["t"], np.arange(n) / RATE)
     assert np.isfinite(lg["x_hat"]).all() and lg["armed"].all()
-    assert lg.meta["vessel"] == "voyager" and lg.meta["stack"] == "hardware.fake.FakeStack"
+    assert lg.meta["vessel"] == "voyager" and lg.meta["stack"] == "gnc.hardware.fake.FakeStack"
 
 
 @pytest.mark.parametrize("bad", ["loop.rate_hz=0", "pose.nonsense=1", "actuators.sink='i2c'"])
@@ -256,11 +256,11 @@ def test_realtime_vessel_and_loop_in_threads(tmp_path):
     every 2nd step); the loop keeps receiving fresh poses and drives the vessel."""
     import threading
 
-    from hardware.actuators import UdpActuatorSink
-    from hardware.clock import MonotonicClock
-    from hardware.loop import HardwareLoop, LoopConfig
-    from hardware.netproto import UdpPoseSource
-    from hardware.virtual_vessel import RuntimePlant, VirtualVessel
+    from gnc.hardware.actuators import UdpActuatorSink
+    from gnc.hardware.clock import MonotonicClock
+    from gnc.hardware.loop import HardwareLoop, LoopConfig
+    from gnc.hardware.netproto import UdpPoseSource
+    from gnc.hardware.virtual_vessel import RuntimePlant, VirtualVessel
 
     p = fleet.load("voyager")
     cfg = load_config(default_config_path("voyager"))
@@ -321,10 +321,10 @@ def test_four_corner_hil_matches_the_simulation(tmp_path, vessel_lib):
     vessel (separate processes, UDP on loopback, lock-step) gives the metrics of the pure
     simulation run (`sim.loop.run`) within 10 %; noise-free mocap on both sides so that the
     comparison is not one of two noise realisations."""
-    from gnc import runtime
-    from sim.loop import run
-    from sim.metrics import compute_metrics
-    from sim.scenario import MocapConfig, four_corner
+    from gnc.rt import runtime
+    from gnc.sim.loop import run
+    from gnc.sim.metrics import compute_metrics
+    from gnc.sim.scenario import MocapConfig, four_corner
 
     sc = four_corner("voyager").with_(mocap=MocapConfig(pos_std_m=0.0, yaw_std_rad=0.0))
     sim = run(sc, runtime.load(vessel_lib))

@@ -10,15 +10,15 @@ import time
 import numpy as np
 import pytest
 
-from gnc import runtime
+from gnc.hardware.actuators import UdpActuatorSink
+from gnc.hardware.calibration import setpoints_from_f
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.netproto import UdpPoseSource
+from gnc.hardware.virtual_vessel import BasinPlant, VirtualVessel
 from gnc.models import fleet
-from gnc.runlog import RunLog
-from hardware.actuators import UdpActuatorSink
-from hardware.calibration import setpoints_from_f
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.netproto import UdpPoseSource
-from hardware.virtual_vessel import BasinPlant, VirtualVessel
-from sim.plant import ActuatorOverride, PlantConfig, plant_vector
+from gnc.rt import runtime
+from gnc.rt.runlog import RunLog
+from gnc.sim.plant import ActuatorOverride, PlantConfig, plant_vector
 
 
 @pytest.fixture(scope="module")

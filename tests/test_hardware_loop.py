@@ -7,15 +7,15 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
+from gnc.hardware.actuators import RecordingSink
+from gnc.hardware.clock import SteppedClock
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack, ScriptedCommandSource, ScriptedPoseSource
+from gnc.hardware.interfaces import Command, thrust_matrix_3dof
+from gnc.hardware.loop import HardwareLoop, LoopConfig
+from gnc.hardware.watchdog import SafetyReason
 from gnc.models import fleet
-from gnc.runlog import RunLog
-from hardware.actuators import RecordingSink
-from hardware.clock import SteppedClock
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.fake import FakeStack, ScriptedCommandSource, ScriptedPoseSource
-from hardware.interfaces import Command, thrust_matrix_3dof
-from hardware.loop import HardwareLoop, LoopConfig
-from hardware.watchdog import SafetyReason
+from gnc.rt.runlog import RunLog
 
 RATE = 50.0
 DT = 1.0 / RATE
@@ -187,7 +187,7 @@ def test_config_validation():
 
 
 def test_stack_extras_are_logged_in_sim_names(tmp_path):
-    from hardware.interfaces import TickOutput
+    from gnc.hardware.interfaces import TickOutput
 
     class WithExtras(FakeStack):
         log_units: ClassVar[dict[str, str]] = {"eta_d": "m, m, rad", "leg": "-"}
@@ -209,8 +209,8 @@ def test_stack_extras_are_logged_in_sim_names(tmp_path):
 
 
 def test_imu_on_the_fake_bus_reaches_the_stack_and_the_log(tmp_path):
-    from hardware.bno055 import Bno055
-    from hardware.i2c import FakeI2CBus
+    from gnc.hardware.bno055 import Bno055
+    from gnc.hardware.i2c import FakeI2CBus
 
     bus = FakeI2CBus([0x28])
     bus.regs[0x28][0x00] = 0xA0
@@ -238,7 +238,7 @@ def test_imu_on_the_fake_bus_reaches_the_stack_and_the_log(tmp_path):
 
 
 def test_nan_in_the_stack_output_trips_safe():
-    from hardware.interfaces import TickOutput
+    from gnc.hardware.interfaces import TickOutput
 
     class NanStack(FakeStack):
         def tick(self, t, pose, imu, command):
@@ -255,14 +255,14 @@ def test_nan_in_the_stack_output_trips_safe():
 
 
 def test_gnc_stack_adapter_modes_and_rearm_reset():
-    """The adapter of gnc.stack.ControlStack: zero thrust outside 'dp', a controller restart
+    """The adapter of gnc.rt.stack.ControlStack: zero thrust outside 'dp', a controller restart
     from the estimate on every entry into 'dp', goals from a GoalSequencer."""
     from types import SimpleNamespace
 
-    from gnc.sequencer import GoalSequencer
-    from hardware.gnc_stack import GncStackAdapter
+    from gnc.hardware.gnc_stack import GncStackAdapter
+    from gnc.rt.sequencer import GoalSequencer
 
-    class StubStack:  # the interface of gnc.stack.ControlStack used by the adapter
+    class StubStack:  # the interface of gnc.rt.stack.ControlStack used by the adapter
         def __init__(self):
             self.resets, self.goals, self.observed = [], [], []
             z = np.zeros(3)
@@ -323,9 +323,9 @@ def test_gnc_stack_adapter_modes_and_rearm_reset():
 
 def test_gnc_stack_adapter_velocity_mode_and_bumpless_switch(voyager_library):
     """Operator velocity commands on the real stack; dp <-> velocity while armed is bumpless."""
-    from gnc import runtime
-    from gnc.stack import ControlStack
-    from hardware.gnc_stack import GncStackAdapter
+    from gnc.hardware.gnc_stack import GncStackAdapter
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     rt = runtime.load(voyager_library)
     plant = rt["voyager_3dof_rk4_step"]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError
-from hardware.actuators import UdpActuatorSink
-from hardware.netproto import (
+from gnc.hardware.actuators import UdpActuatorSink
+from gnc.hardware.netproto import (
     UdpCommandSource,
     UdpPoseSender,
     UdpPoseSource,
@@ -22,7 +22,7 @@ from hardware.netproto import (
     encode_pose,
     udp_socket,
 )
-from hardware.qualisys import (
+from gnc.hardware.qualisys import (
     PacketReader,
     QualisysPoseSource,
     body_names_from_xml,

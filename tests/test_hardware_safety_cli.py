@@ -8,7 +8,7 @@ import time
 import pytest
 
 from gnc.cli import main
-from hardware.netproto import UdpCommandSource
+from gnc.hardware.netproto import UdpCommandSource
 
 RUN = ["hardware", "run", "--vessel", "voyager", "--stack", "fake"]
 
@@ -65,7 +65,7 @@ def test_command_cli_sends_typed_and_signed_commands(capsys, monkeypatch):
 
 def test_open_ports_without_an_allow_list_are_reported(caplog):
     from gnc.cli.hardware import _check_exposure
-    from hardware.config import default_config_path, load_config
+    from gnc.hardware.config import default_config_path, load_config
 
     cfg = load_config(default_config_path("voyager"))
     _check_exposure(cfg)

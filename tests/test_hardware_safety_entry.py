@@ -16,13 +16,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gnc.errors import ArgumentError
-from gnc.reference_guard import ReferenceEnvelope, attainable_load_box
+from gnc.rt.reference_guard import ReferenceEnvelope, attainable_load_box
 
 
 @pytest.fixture(scope="module")
 def stack_factory(voyager_library):
-    from gnc import runtime
-    from gnc.stack import ControlStack
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     rt = runtime.load(voyager_library)
 

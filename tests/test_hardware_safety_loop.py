@@ -21,13 +21,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from gnc.hardware.clock import MonotonicClock, SteppedClock
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack, ScriptedCommandSource, ScriptedPoseSource
+from gnc.hardware.interfaces import Command, thrust_matrix_3dof
+from gnc.hardware.loop import HardwareLoop, LoopConfig
+from gnc.hardware.watchdog import SafetyReason
 from gnc.models import fleet
-from hardware.clock import MonotonicClock, SteppedClock
-from hardware.config import build_calibration, default_config_path, load_config
-from hardware.fake import FakeStack, ScriptedCommandSource, ScriptedPoseSource
-from hardware.interfaces import Command, thrust_matrix_3dof
-from hardware.loop import HardwareLoop, LoopConfig
-from hardware.watchdog import SafetyReason
 
 RATE = 50.0
 DT = 1.0 / RATE
@@ -172,9 +172,9 @@ def test_a_run_of_rejected_poses_is_a_fault_of_its_own():
 
 
 def test_a_mocap_step_through_the_ekf_stack_goes_safe(voyager_library):
-    from gnc import runtime
-    from gnc.stack import ControlStack
-    from hardware.gnc_stack import GncStackAdapter
+    from gnc.hardware.gnc_stack import GncStackAdapter
+    from gnc.rt import runtime
+    from gnc.rt.stack import ControlStack
 
     cal = _cal()
     stack = GncStackAdapter(ControlStack(runtime.load(voyager_library), observer="ekf"))

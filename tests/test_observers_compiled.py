@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.codegen import Bundle, build, casadi_runtime
 from gnc.models import VesselModel, fleet
 from gnc.observers import Ekf, bundle_functions, ekf_functions, load_ekf_noise, passive_observer
 from gnc.observers.filters import PassiveObserver
+from gnc.rt import runtime
 
 P = fleet.load("voyager")
 DT = 0.02

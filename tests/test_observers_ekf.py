@@ -13,7 +13,7 @@ from gnc.models import VesselModel, fleet, rk4
 from gnc.observers import MeasurementWarning, ekf_functions, load_ekf_noise, make_ekf
 from gnc.observers.baseline import cv_filter
 from gnc.observers.consistency import monte_carlo_3dof
-from sim.sensors import specific_force
+from gnc.sim.sensors import specific_force
 
 P = fleet.load("voyager")
 DT = 0.02

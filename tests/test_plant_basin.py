@@ -14,8 +14,8 @@ from gnc.models import VesselModel, fleet, rk4
 from gnc.models.actuators import ActuatorDynamics, actuator_parameter_vector
 from gnc.models.parametric import hull_parameter_vector, parametric_rk4
 from gnc.plant import basin_step_function
-from sim.plant import ActuatorOverride, HullMismatch, PlantConfig, plant_params, plant_vector
-from sim.scenario import Scenario
+from gnc.sim.plant import ActuatorOverride, HullMismatch, PlantConfig, plant_params, plant_vector
+from gnc.sim.scenario import Scenario
 
 DT = 0.01
 

@@ -1,4 +1,4 @@
-"""Tests of gnc.runlog: round trip, validation, crash safety (SIGKILL of a writer process)."""
+"""Tests of gnc.rt.runlog: round trip, validation, crash safety (SIGKILL of a writer process)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError, DimensionError
-from gnc.runlog import LogWriter, RunLog
+from gnc.rt.runlog import LogWriter, RunLog
 
 CHANNELS = {
     "t": ((), "s"),
@@ -128,7 +128,7 @@ _WRITER = textwrap.dedent(
     """
     import sys, time
     import numpy as np
-    from gnc.runlog import LogWriter
+    from gnc.rt.runlog import LogWriter
     w = LogWriter(sys.argv[1], {"k": ((), "-", "int64"), "v": ((4,), "m")}, meta={"pid": 1},
                   flush_every=int(sys.argv[2]))
     k = 0

@@ -22,7 +22,7 @@ CHILD = textwrap.dedent(
     import sys
     sys.modules["casadi"] = None  # any 'import casadi' now raises ImportError
     import numpy as np
-    from gnc import runtime
+    from gnc.rt import runtime
     assert "casadi" not in [m for m in sys.modules if sys.modules[m] is not None]
     lib, out, name, n = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
     rt = runtime.load(lib)

@@ -16,9 +16,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gnc import cachetrust, runtime
 from gnc.codegen import Bundle, build
 from gnc.errors import CodegenError
+from gnc.rt import cachetrust, runtime
 
 X = np.array([0.1, -0.7, 1.3])
 

@@ -12,10 +12,10 @@ import threading
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.codegen import Bundle, build
 from gnc.errors import ConcurrencyError
 from gnc.models import VesselModel, fleet, rk4
+from gnc.rt import runtime
 
 N_THREADS = 6
 N_INPUTS = 150

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError
-from sim.sensors import Imu, Mocap, specific_force
+from gnc.sim.sensors import Imu, Mocap, specific_force
 
 DT = 0.005
 

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.models import fleet
-from sim.loop import run
-from sim.plant import ActuatorOverride, PlantConfig
-from sim.presets import apply_preset, basin_hull
-from sim.scenario import four_corner
+from gnc.rt import runtime
+from gnc.sim.loop import run
+from gnc.sim.plant import ActuatorOverride, PlantConfig
+from gnc.sim.presets import apply_preset, basin_hull
+from gnc.sim.scenario import four_corner
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_hull_mismatch_changes_the_motion(rt):
 def test_stack_commands_the_allocators_servo_angles(rt):
     """The hardware commands of the stack take the allocator's servo angles: never a jump of
     more than slew x dt per tick, always inside the servo range."""
-    from gnc.stack import ControlStack
+    from gnc.rt.stack import ControlStack
 
     stack = ControlStack(rt, observer="truth", mode="dp")
     stack.reset(np.zeros(3), np.zeros(3))

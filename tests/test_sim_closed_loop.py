@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
-from gnc.runlog import RunLog
-from sim.loop import run
-from sim.metrics import compute_metrics
-from sim.report import metrics_table
-from sim.scenario import Disturbance, four_corner, four_corner_distinct_headings
-from sim.verify import build_vessel_library, run_many
+from gnc.rt import runtime
+from gnc.rt.runlog import RunLog
+from gnc.sim.loop import run
+from gnc.sim.metrics import compute_metrics
+from gnc.sim.report import metrics_table
+from gnc.sim.scenario import Disturbance, four_corner, four_corner_distinct_headings
+from gnc.sim.verify import build_vessel_library, run_many
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_every_fleet_vessel_completes_the_test(vessel: str) -> None:
 
 def test_stack_rejects_nan_pose_and_observes_alone(voyager_rt) -> None:
     from gnc.observers.filters import MeasurementWarning
-    from gnc.stack import ControlStack
+    from gnc.rt.stack import ControlStack
 
     stack = ControlStack(voyager_rt, observer="ekf")
     stack.reset(np.zeros(3))

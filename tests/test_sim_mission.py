@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.control.mux import MODES
 from gnc.design import default_gains
 from gnc.models import fleet
-from gnc.stack import ControlStack
-from sim.loop import run
-from sim.mission import MissionSequencer
-from sim.mission_metrics import path_cross_track
-from sim.presets import apply_preset
-from sim.scenario import Basin, Goal, MocapConfig, PathLeg, Scenario, VelocitySegment
+from gnc.rt import runtime
+from gnc.rt.stack import ControlStack
+from gnc.sim.loop import run
+from gnc.sim.mission import MissionSequencer
+from gnc.sim.mission_metrics import path_cross_track
+from gnc.sim.presets import apply_preset
+from gnc.sim.scenario import Basin, Goal, MocapConfig, PathLeg, Scenario, VelocitySegment
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "scenarios"
 TOL = dict(rtol=0, atol=1e-12)
@@ -228,7 +228,7 @@ def test_path_leg_cross_track_within_the_los_bound(mixed_run) -> None:
 
 
 def test_legacy_scenarios_have_no_mission_channels(rt) -> None:
-    from sim.scenario import four_corner
+    from gnc.sim.scenario import four_corner
 
     s = four_corner("voyager", max_duration_s=2.0)
     assert "legs" not in s.to_dict() and not s.is_mission
@@ -286,8 +286,8 @@ def test_sequencer_path_timeout_and_velocity_ramp_from_the_plan() -> None:
 
 
 def test_a_mission_log_plots(mixed_run, tmp_path: Path) -> None:
-    from sim.mission_plots import mission_figure
-    from sim.plots import plot_run
+    from gnc.sim.mission_plots import mission_figure
+    from gnc.sim.plots import plot_run
 
     paths = plot_run(mixed_run.log, None, tmp_path)
     assert [p.name for p in paths] == ["trajectory.png", "errors.png", "thrusters.png"]

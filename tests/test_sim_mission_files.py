@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from gnc import configfile
 from gnc.cli import main
 from gnc.errors import ArgumentError, ConfigError
-from sim.scenario import Goal, PathLeg, Scenario, VelocitySegment, four_corner
+from gnc.rt import configfile
+from gnc.sim.scenario import Goal, PathLeg, Scenario, VelocitySegment, four_corner
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "scenarios"
 

@@ -2,7 +2,7 @@
 
 `sim.loop.run` advances one control period per call of the bundle's
 ``<tick>_period_<n>dof``. These tests rebuild the same closed loop from the separate
-compiled functions -- `gnc.stack.ControlStack` (the hardware loop's stack), the plant RK4
+compiled functions -- `gnc.rt.stack.ControlStack` (the hardware loop's stack), the plant RK4
 step, the streaming `sim.sensors.Mocap`, a step-by-step Gauss-Markov load -- and require the
 same log; and they check each fused tick against its sub-functions called one by one.
 """
@@ -14,13 +14,13 @@ import math
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.allocation.outputs import CommandMapper, azimuth_angle_series
-from gnc.sequencer import GoalSequencer
-from gnc.stack import ControlStack
-from sim.loop import run
-from sim.scenario import Disturbance, MocapConfig, VelocitySegment, four_corner
-from sim.sensors import Mocap
+from gnc.rt import runtime
+from gnc.rt.sequencer import GoalSequencer
+from gnc.rt.stack import ControlStack
+from gnc.sim.loop import run
+from gnc.sim.scenario import Disturbance, MocapConfig, VelocitySegment, four_corner
+from gnc.sim.sensors import Mocap
 
 IDX6 = [0, 1, 5, 6, 7, 11]
 
@@ -342,7 +342,7 @@ def test_thruster_failure_mid_run_is_allocated_around(rt) -> None:
     assert np.all(f[after, 0] == 0.0) and np.abs(f[~after, 0]).max() > 0.05
     np.testing.assert_array_equal(log["health"][after], [[0.0, 1.0, 1.0]] * int(after.sum()))
     assert res.passed
-    from sim.scenario import Scenario
+    from gnc.sim.scenario import Scenario
 
     assert Scenario.from_dict(log.meta["scenario"]) == s  # the log reproduces the scenario
     with pytest.raises(ArgumentError, match="no thruster 'bow'"):

@@ -13,12 +13,12 @@ import math
 import numpy as np
 import pytest
 
-from gnc.angles import wrap_angle
 from gnc.models import fleet
-from sim import plots
-from sim.metrics import compute_metrics, legs_from_log
-from sim.thruster_plots import SATURATION_GID
-from sim.thruster_series import (
+from gnc.rt.angles import wrap_angle
+from gnc.sim import plots
+from gnc.sim.metrics import compute_metrics, legs_from_log
+from gnc.sim.thruster_plots import SATURATION_GID
+from gnc.sim.thruster_series import (
     NEAR_ZERO_FORCE_FRACTION,
     azimuth_motion,
     masked_angles,
@@ -379,7 +379,7 @@ def test_azimuth_motion_closed_form() -> None:
 
 
 def test_actuator_table_counts_jumps_and_lag() -> None:
-    from sim.report import actuator_table
+    from gnc.sim.report import actuator_table
 
     arrays, meta = _dp_log(basin=True)
     lines = actuator_table(arrays, meta).splitlines()
@@ -463,9 +463,9 @@ def test_save_figure_refuses_other_formats(tmp_path) -> None:
 
 @pytest.fixture(scope="module")
 def real_log(voyager_library):
-    from gnc import runtime
-    from sim.loop import run
-    from sim.scenario import four_corner
+    from gnc.rt import runtime
+    from gnc.sim.loop import run
+    from gnc.sim.scenario import four_corner
 
     rt = runtime.load(voyager_library)
     return run(four_corner("voyager", max_duration_s=12.0), rt).log

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError, ParameterError
-from gnc.sequencer import GoalSequencer
-from sim.scenario import Goal, MocapConfig, Scenario, four_corner, four_corner_distinct_headings
+from gnc.rt.sequencer import GoalSequencer
+from gnc.sim.scenario import Goal, MocapConfig, Scenario, four_corner, four_corner_distinct_headings
 
 
 def test_four_corner_matches_the_lab_sequence() -> None:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.errors import ArgumentError
-from gnc.runlog import RunLog
-from sim.loop import run
-from sim.metrics import scenario_metrics
-from sim.report import segments_table, summary_table, velocity_table
-from sim.scenario import Goal, Scenario, VelocitySegment, velocity_profile
+from gnc.rt import runtime
+from gnc.rt.runlog import RunLog
+from gnc.sim.loop import run
+from gnc.sim.metrics import scenario_metrics
+from gnc.sim.report import segments_table, summary_table, velocity_table
+from gnc.sim.scenario import Goal, Scenario, VelocitySegment, velocity_profile
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gnc import runtime
 from gnc.models import fleet
-from gnc.stack import ControlStack
+from gnc.rt import runtime
+from gnc.rt.stack import ControlStack
 
 POISON = (np.nan, np.inf, -np.inf, 1e200, -1e200, 1e10)
 

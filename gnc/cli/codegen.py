@@ -16,7 +16,7 @@ from gnc.codegen import TARGETS, BuiltLibrary, Bundle, build
 from gnc.codegen.notes import linking_note
 from gnc.errors import ArgumentError
 from gnc.models import VesselModel, VesselParams, dynamics_jacobian, fleet, rk4, step_jacobian
-from gnc.runtime import MANIFEST_NAME
+from gnc.rt.runtime import MANIFEST_NAME
 
 __all__ = ["export", "register"]
 
@@ -55,7 +55,7 @@ def export(lib: BuiltLibrary, out: Path) -> list[Path]:
     Every file is written under a unique temporary name in ``out`` and renamed into place,
     the manifest last, so parallel exports into one folder never leave a half-written file
     (exports of different bundles into one folder leave the last manifest, and a library
-    that does not match it is refused by `gnc.runtime.load`).
+    that does not match it is refused by `gnc.rt.runtime.load`).
 
     Raises
     ------

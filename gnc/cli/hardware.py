@@ -18,11 +18,11 @@ import ipaddress
 import logging
 import signal
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from gnc.errors import ArgumentError
 
@@ -47,7 +47,7 @@ def _overrides(items: list[str]) -> dict[str, dict[str, Any]]:
 
 
 def _load(args: argparse.Namespace):
-    from hardware.config import default_config_path, load_config
+    from gnc.hardware.config import default_config_path, load_config
 
     path = Path(args.config) if args.config else default_config_path(args.vessel)
     cfg = load_config(path)
@@ -59,14 +59,14 @@ def _load(args: argparse.Namespace):
 def _runtime(args: argparse.Namespace):
     if not args.bundle:
         return None
-    from gnc import runtime
+    from gnc.rt import runtime
 
     return runtime.load(args.bundle)
 
 
 def _specs(cfg, vessel: str, rt=None):
     if rt is not None and "layout" in rt.meta:
-        from hardware.interfaces import ThrusterSpec
+        from gnc.hardware.interfaces import ThrusterSpec
 
         return [ThrusterSpec.from_layout(e) for e in rt.meta["layout"]["thrusters"]]
     if all("kind" in t for t in cfg.thrusters.values()):
@@ -89,7 +89,7 @@ def _stop_flag() -> list[bool]:
 
 def _check_exposure(cfg) -> None:
     """Warn about a port bound beyond the loopback without a sender allow-list (or key)."""
-    from hardware.netproto import parse_address
+    from gnc.hardware.netproto import parse_address
 
     for sec, keyed in (("pose", False), ("commands", True)):
         host = parse_address(cfg[sec]["bind"])[0]
@@ -118,24 +118,24 @@ def _reference(name: str, text: str | None, ref: str, envelope) -> np.ndarray:
 
 def _make_stack(args: argparse.Namespace, specs, dt: float, rt=None):
     if args.stack == "fake":
-        from hardware.fake import FakeStack
-        from hardware.interfaces import thrust_matrix_3dof
+        from gnc.hardware.fake import FakeStack
+        from gnc.hardware.interfaces import thrust_matrix_3dof
 
-        return FakeStack(thrust_matrix_3dof(specs), dt=dt), {"stack": "hardware.fake.FakeStack"}
+        return FakeStack(thrust_matrix_3dof(specs), dt=dt), {"stack": "gnc.hardware.fake.FakeStack"}
     if rt is None:
         raise ArgumentError("--stack gnc needs --bundle (the compiled vessel bundle)")
-    from gnc.sequencer import GoalSequencer
-    from gnc.stack import ControlStack
-    from hardware.gnc_stack import GncStackAdapter
+    from gnc.hardware.gnc_stack import GncStackAdapter
+    from gnc.rt.sequencer import GoalSequencer
+    from gnc.rt.stack import ControlStack
 
     control_dt = float(rt.meta["control_dt"])
     if abs(control_dt - dt) > 1e-12:
         raise ArgumentError(f"the bundle's control_dt is {control_dt} s, the loop's period {dt} s")
     stack = ControlStack(rt, observer=args.observer)
-    meta: dict[str, Any] = {"stack": "gnc.stack.ControlStack", "observer": args.observer}
+    meta: dict[str, Any] = {"stack": "gnc.rt.stack.ControlStack", "observer": args.observer}
     sequencer = None
     if args.scenario:
-        from sim import scenario as scenarios  # the goal list of a named scenario
+        from gnc.sim import scenario as scenarios  # the goal list of a named scenario
 
         sc = getattr(scenarios, args.scenario)(args.vessel)
         goals = sc.goals
@@ -156,16 +156,16 @@ def _log_dir(base: str, explicit: str | None, kind: str, vessel: str) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hardware.clock import MonotonicClock, SteppedClock, set_realtime_priority
-    from hardware.config import (
+    from gnc.hardware.clock import MonotonicClock, SteppedClock, set_realtime_priority
+    from gnc.hardware.config import (
         build_actuator_sink,
         build_calibration,
         build_command_source,
         build_imu,
         build_pose_source,
     )
-    from hardware.interfaces import Command
-    from hardware.loop import HardwareLoop
+    from gnc.hardware.interfaces import Command
+    from gnc.hardware.loop import HardwareLoop
 
     cfg = _load(args)
     lc = cfg.loop
@@ -177,7 +177,7 @@ def _run(args: argparse.Namespace) -> int:
         stack_meta = {**stack_meta, "bundle_hash": rt.hash, "bundle": str(args.bundle)}
     hooks = []
     if cfg["dds"]["enabled"]:
-        from hardware.dds import DdsBridge, use_loopback
+        from gnc.hardware.dds import DdsBridge, use_loopback
 
         if args.dds_loopback:
             use_loopback()
@@ -241,8 +241,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from hardware.netproto import UdpCommandSender
-    from hardware.portguard import command_key
+    from gnc.hardware.netproto import UdpCommandSender
+    from gnc.hardware.portguard import command_key
 
     fields: dict[str, Any] = {}
     if args.mode:
@@ -279,8 +279,8 @@ def _plant_function(vessel: str, dt: float, kind: str):
     step = rk4(VesselModel(params, dof=3), dt=dt)
     if kind in ("auto", "compiled"):
         try:
-            from gnc import runtime
             from gnc.codegen import Bundle, build
+            from gnc.rt import runtime
 
             lib = build(Bundle(name=vessel, functions=(step,), params=params), target="native")
             rt = runtime.load(lib.path)
@@ -288,7 +288,7 @@ def _plant_function(vessel: str, dt: float, kind: str):
         except ImportError:
             if kind == "compiled":
                 raise
-            log.warning("gnc.codegen / gnc.runtime unavailable: plant runs as casadi Function")
+            log.warning("gnc.codegen / gnc.rt.runtime unavailable: plant runs as casadi Function")
     return step, {"plant": step.name(), "bundle_hash": "casadi"}
 
 
@@ -296,10 +296,10 @@ def _basin_plant(args: argparse.Namespace, rt, vv, plant_dt: float, x0: np.ndarr
     """The bundle's basin plant step with the basin preset's hull and the fleet's actuators
     (no quantisation: the decoded pulses are quantised already)."""
     from gnc.errors import ArgumentError
+    from gnc.hardware.virtual_vessel import BasinPlant
     from gnc.models import fleet
-    from hardware.virtual_vessel import BasinPlant
-    from sim.plant import ActuatorOverride, PlantConfig, plant_vector
-    from sim.presets import basin_hull
+    from gnc.sim.plant import ActuatorOverride, PlantConfig, plant_vector
+    from gnc.sim.presets import basin_hull
 
     if rt is None:
         raise ArgumentError("--tier basin needs --bundle (the vessel library with the basin plant)")
@@ -322,8 +322,8 @@ def _basin_plant(args: argparse.Namespace, rt, vv, plant_dt: float, x0: np.ndarr
 
 
 def _virtual_vessel(args: argparse.Namespace) -> int:
-    from hardware.config import build_calibration
-    from hardware.virtual_vessel import RuntimePlant, VirtualVessel
+    from gnc.hardware.config import build_calibration
+    from gnc.hardware.virtual_vessel import RuntimePlant, VirtualVessel
 
     cfg = _load(args)
     vv = cfg["virtual_vessel"]
@@ -372,12 +372,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         q.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
         q.add_argument("--duration", type=float, default=None, help="seconds of loop/plant time")
         q.add_argument("--log", default=None, help="run-log directory (default: under log_dir)")
-        q.add_argument("--bundle", default=None, help="compiled vessel library (gnc.runtime)")
+        q.add_argument("--bundle", default=None, help="compiled vessel library (gnc.rt.runtime)")
 
     r = sub.add_parser("run", help="the fixed-rate loop")
     common(r)
     r.add_argument("--stack", choices=("gnc", "fake"), default="gnc",
-                   help="gnc: gnc.stack.ControlStack on --bundle; fake: tests only")  # fmt: skip
+                   help="gnc: gnc.rt.stack.ControlStack on --bundle; fake: tests only")  # fmt: skip
     r.add_argument("--observer", choices=("ekf", "passive"), default="ekf")
     r.add_argument("--scenario", default=None,
                    help="goal sequence of a sim.scenario factory, e.g. four_corner")  # fmt: skip

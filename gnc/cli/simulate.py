@@ -65,7 +65,7 @@ def plot_trajectory(path: Path, t: np.ndarray, x: np.ndarray, dof: int, title: s
     n = dof
     ipsi = 2 if dof == 3 else 5
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    from sim.plot_style import heading_arrows, ned_axes  # the package's north-up convention
+    from gnc.sim.plot_style import heading_arrows, ned_axes  # the package's north-up convention
 
     ax1.plot(x[:, 1], x[:, 0], label="track")
     step = max(1, len(t) // 12)

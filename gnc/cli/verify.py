@@ -94,7 +94,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _options(args: argparse.Namespace) -> dict:
     from gnc.cli.simulate import current_ned, parse_floats
     from gnc.errors import ArgumentError
-    from sim.scenario import Disturbance
+    from gnc.sim.scenario import Disturbance
 
     opts: dict = {"observer": args.observer, "seed": args.seed or 0}
     failures = []
@@ -114,22 +114,22 @@ def _options(args: argparse.Namespace) -> dict:
 
 
 def _four_corner(args: argparse.Namespace) -> int:
-    from sim.scenario import four_corner, four_corner_distinct_headings
+    from gnc.sim.scenario import four_corner, four_corner_distinct_headings
 
     make = four_corner if args.variant == "lab" else four_corner_distinct_headings
     return _verify(args, make(args.vessel, **_options(args)))
 
 
 def _velocity(args: argparse.Namespace) -> int:
-    from sim.scenario import velocity_profile
+    from gnc.sim.scenario import velocity_profile
 
     return _verify(args, velocity_profile(args.vessel, ramp_s=args.ramp, **_options(args)))
 
 
 def _scenario_file(args: argparse.Namespace) -> int:
-    from gnc import configfile
     from gnc.errors import ArgumentError, GncError
-    from sim.scenario import Scenario
+    from gnc.rt import configfile
+    from gnc.sim.scenario import Scenario
 
     # read with the strict reader (directories, FIFOs, non-UTF-8, deep nesting: one line),
     # then let the scenario check its fields; a wrong type it does not catch itself is still
@@ -166,8 +166,8 @@ def _check_run_budget(args: argparse.Namespace, scenario, runs: int) -> None:
 
 def _verify(args: argparse.Namespace, base) -> int:
     from gnc.errors import ArgumentError
-    from sim.plots import plot_run
-    from sim.report import (
+    from gnc.sim.plots import plot_run
+    from gnc.sim.report import (
         actuator_table,
         legs_table,
         metrics_table,
@@ -175,12 +175,12 @@ def _verify(args: argparse.Namespace, base) -> int:
         summary_table,
         velocity_table,
     )
-    from sim.verify import run_many, run_one
+    from gnc.sim.verify import run_many, run_one
 
     if args.runs < 1:
         raise ArgumentError(f"--runs must be at least 1, got {args.runs}")
     if getattr(args, "plant", None):
-        from sim.presets import apply_preset
+        from gnc.sim.presets import apply_preset
 
         base = apply_preset(base, args.plant)
     _check_run_budget(args, base, args.runs)
@@ -198,7 +198,7 @@ def _verify(args: argparse.Namespace, base) -> int:
         f"bundle {first.log.meta['bundle_hash']}"
     )
     if base.is_mission:
-        from sim.mission_metrics import mission_table
+        from gnc.sim.mission_metrics import mission_table
 
         print(mission_table(first.metrics))
     elif base.mode == "dp":
@@ -212,7 +212,7 @@ def _verify(args: argparse.Namespace, base) -> int:
     print()
     print(actuator_table(first.log))
     if args.runs > 1:
-        from sim.mission_metrics import mission_summary
+        from gnc.sim.mission_metrics import mission_summary
 
         print()
         runs = [r.metrics for r in results]

@@ -2,7 +2,7 @@
 
 >>> from gnc.codegen import Bundle, build, casadi_runtime     # doctest: +SKIP
 >>> lib = build(Bundle("voyager", [step, jac], params=p))    # doctest: +SKIP
->>> from gnc import runtime                                   # doctest: +SKIP
+>>> from gnc.rt import runtime                                   # doctest: +SKIP
 >>> rt = runtime.load(lib.path)                               # doctest: +SKIP
 """
 

@@ -29,10 +29,10 @@ from typing import Literal
 import casadi as ca
 
 import gnc
-from gnc import cachetrust
 from gnc.codegen.bundle import Bundle, describe_function
 from gnc.errors import ArgumentError, CodegenError, check_choice
-from gnc.runtime import (
+from gnc.rt import cachetrust
+from gnc.rt.runtime import (
     MANIFEST_FORMAT,
     MANIFEST_NAME,
     composite_hash,

@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from gnc.errors import ArgumentError, CodegenError
-from gnc.runtime import Port, machine
+from gnc.rt.runtime import Port, machine
 
 __all__ = [
     "QEMU_LD_PREFIX",
@@ -221,8 +221,8 @@ def driver_source(manifest: Mapping[str, object]) -> str:
 def build_driver(directory: str | Path) -> Path:
     """Compile the driver of the library in ``directory`` (cached beside it); return its path."""
 
-    from gnc import cachetrust, runtime
     from gnc.codegen.builder import toolchain
+    from gnc.rt import cachetrust, runtime
 
     directory = Path(directory)
     _, manifest = runtime.verify(directory)  # the driver links and runs this library

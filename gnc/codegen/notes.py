@@ -61,7 +61,7 @@ sparsity in `manifest.json` for sparse ports). Vectors are plain arrays.
 ## From Python (sim, hardware; NumPy only, no CasADi)
 
 ```python
-from gnc import runtime
+from gnc.rt import runtime
 rt = runtime.load("{lib}")            # validates manifest, sha256, architecture
 out = rt.{fname}(...)     # inputs by port name; dense row-major outputs (reused buffers)
 ```

@@ -2,7 +2,7 @@
 
 The closed-loop harness runs the same loop through CasADi and through the compiled library
 and compares; both return dense row-major arrays by output name, converted by the same
-`gnc.runtime.Port` code.
+`gnc.rt.runtime.Port` code.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from gnc.codegen.bundle import Bundle, describe_function
 from gnc.errors import ArgumentError, CodegenError
-from gnc.runtime import FunctionInfo, FunctionMap, Port, check_inputs
+from gnc.rt.runtime import FunctionInfo, FunctionMap, Port, check_inputs
 
 __all__ = ["CasadiFunction", "CasadiRuntime", "casadi_runtime"]
 
@@ -74,7 +74,7 @@ class CasadiFunction:
 
 
 class CasadiRuntime(FunctionMap):
-    """The same interface as `gnc.runtime.Runtime`, backed by CasADi (``hash`` is None)."""
+    """The same interface as `gnc.rt.runtime.Runtime`, backed by CasADi (``hash`` is None)."""
 
     _holder = "bundle"
 
@@ -93,7 +93,7 @@ class CasadiRuntime(FunctionMap):
         }
 
     def close(self) -> None:
-        """No-op (interface parity with `gnc.runtime.Runtime`)."""
+        """No-op (interface parity with `gnc.rt.runtime.Runtime`)."""
 
     def __repr__(self) -> str:
         return f"<CasadiRuntime {self.name} ({len(self)} functions)>"

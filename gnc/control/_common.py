@@ -4,19 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 
-import casadi as ca
 import numpy as np
 
-from gnc.angles import ssa, wrap_angle
 from gnc.errors import check_finite, check_shape
+from gnc.rt.angles import wrap_angle
+from gnc.symbolic import Rz, ssa
 
 __all__ = ["Rz", "Stateful", "ssa", "wrap_angle"]
-
-
-def Rz(psi: ca.SX) -> ca.SX:
-    """3 DOF rotation ``R(psi)`` (body -> NED) acting on ``[x, y, psi]``."""
-    c, s = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
 class Stateful:

@@ -40,7 +40,6 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc import configfile as cf
 from gnc.design._common import check_hurwitz, check_schur, per_dof
 from gnc.design.capacity import load_capacity
 from gnc.design.dp import DpGains, design_dp_pid, dp_plant
@@ -51,6 +50,7 @@ from gnc.design.velocity import (
 )
 from gnc.errors import ArgumentError, ParameterError, check_finite, check_positive, check_shape
 from gnc.models.params import VesselParams
+from gnc.rt import configfile as cf
 
 __all__ = [
     "SCHEMA",

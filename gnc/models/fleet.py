@@ -24,10 +24,10 @@ from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 
-from gnc import configfile as cf
 from gnc.errors import ConfigError, ParameterError
 from gnc.models.params import Thruster, VesselParams
 from gnc.models.shoebox import shoebox
+from gnc.rt import configfile as cf
 
 __all__ = ["SCHEMA", "actuator_hook", "load", "load_file", "names"]
 

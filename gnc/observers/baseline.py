@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gnc.angles import wrap_angle
 from gnc.errors import check_positive, check_shape
+from gnc.rt.angles import wrap_angle
 
 __all__ = ["cv_filter"]
 

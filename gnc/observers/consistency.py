@@ -12,12 +12,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from gnc.angles import wrap_angle
 from gnc.models.integrators import rk4
 from gnc.models.params import VesselParams
 from gnc.models.vessel import VesselModel
 from gnc.observers.ekf import ekf_functions, nis_gate
 from gnc.observers.noise import load_ekf_noise
+from gnc.rt.angles import wrap_angle
 
 __all__ = ["MonteCarlo", "monte_carlo_3dof"]
 

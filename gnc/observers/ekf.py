@@ -63,10 +63,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from gnc.angles import ssa
 from gnc.errors import ArgumentError, check_positive
 from gnc.models.integrators import rk4, step_jacobian
 from gnc.models.vessel import R_zyx, VesselModel
+from gnc.symbolic import ssa
 
 __all__ = [
     "RECOVERY",

@@ -2,7 +2,7 @@
 
 The wrappers call the Functions through the runtime call interface
 ``runtime[name](**inputs) -> mapping of output arrays``, so they work unchanged with the
-compiled library (`gnc.runtime.load`), with ``gnc.codegen.casadi_runtime(bundle)`` and with
+compiled library (`gnc.rt.runtime.load`), with ``gnc.codegen.casadi_runtime(bundle)`` and with
 `gnc.observers.ekf.CasadiCalls`. Outputs are copied (runtime buffers are reused).
 
 Measurements holding NaN or inf are rejected with a `MeasurementWarning` and counted, never

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc import configfile as cf
 from gnc.errors import ParameterError, check_choice
 from gnc.models.params import DOF3_INDEX, VesselParams
+from gnc.rt import configfile as cf
 
 __all__ = ["SCHEMA", "EkfNoise", "load_config", "load_ekf_noise"]
 

@@ -1,0 +1,490 @@
+"""The closed loop: plant -> sensors -> observer -> controllers -> mux -> allocation -> plant.
+
+Everything that runs on the vessel runs here as the vessel bundle's compiled functions (or
+its CasADi Functions, for comparison): each control period is one call of the bundle's
+simulation period ``<vessel>_3dof_tick_<observer>_period_<n>dof`` (`gnc.tick`), i.e. the
+fused control tick that `gnc.rt.stack.ControlStack` calls on the vessel, followed by the
+period's plant RK4 steps (6 or 3 DOF) under the allocated thruster load plus the scenario's
+disturbances. The tick state is the stack's own packed `ControlStack.state`, so the harness
+and the hardware loop run one control law on one state layout.
+
+Nothing of the run that does not depend on the state is computed in the loop: the
+disturbance time series and every motion-capture sample's noise (`sim.sensors.Mocap.plan`)
+are drawn before it, and the hardware commands (azimuth angles) are derived from the logged
+forces after it. The loop itself adds the noise to the true pose, runs the goal sequencer and
+writes one log row per period. The log (`gnc.rt.runlog.RunLog`) holds named arrays with units,
+the scenario and the bundle's manifest hash, so its metrics can be recomputed from it alone.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.signal import lfilter
+
+from gnc.allocation.outputs import azimuth_angle_series
+from gnc.errors import ArgumentError
+from gnc.models import fleet
+from gnc.rt.angles import wrap_angle
+from gnc.rt.runlog import RunLog
+from gnc.rt.sequencer import GoalSequencer
+from gnc.rt.stack import ControlStack
+from gnc.sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
+from gnc.sim.mission import MissionSequencer
+from gnc.sim.mission_metrics import MissionMetrics
+from gnc.sim.plant import plant_vector
+from gnc.sim.scenario import Disturbance, Scenario
+from gnc.sim.sensors import Mocap
+from gnc.tick import IDX6
+
+__all__ = ["RunResult", "disturbance_series", "run"]
+
+_log = logging.getLogger(__name__)
+
+#: Ticks between checks that the plant state is finite.
+_CHECK_EVERY = 25
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run: its log (with meta) and the metrics computed from it (DP goals,
+    velocity segments, or a mission's legs: `sim.mission_metrics.MissionMetrics`)."""
+
+    log: RunLog
+    metrics: RunMetrics | VelocityRunMetrics | MissionMetrics
+
+    @property
+    def passed(self) -> bool:
+        """True if every leg passed."""
+        return self.metrics.passed
+
+
+def disturbance_series(
+    d: Disturbance, rng: np.random.Generator, n_steps: int, plant_dt: float
+) -> np.ndarray:
+    """External loads and current at every plant step, the ``env`` rows of a period.
+
+    Parameters
+    ----------
+    d : Disturbance
+    rng : numpy.random.Generator
+        Stream of the random load (drawn only when ``d.random_force_std`` is non-zero).
+    n_steps : int
+        Plant steps.
+    plant_dt : float
+        Plant step [s].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_steps, 8)
+        Per step ``s`` (time ``s plant_dt``): ``[F_N, F_E, N_z]`` the constant NED load [N, N,
+        N m], ``[w_X, w_Y, w_N]`` the first-order Gauss-Markov body load (stationary,
+        ``w_s = phi w_(s-1) + sqrt(1 - phi^2) std n_s``, ``w_(-1) = 0``), ``[V_N, V_E]`` the
+        current [m/s] with its slow sinusoidal speed variation.
+    """
+    env = np.zeros((n_steps, 8))
+    env[:, 0:3] = d.force_ned
+    std = np.asarray(d.random_force_std, dtype=float)
+    if np.any(std > 0):
+        phi = math.exp(-plant_dt / d.random_force_tau_s)
+        white = rng.standard_normal((n_steps, 3)) * (math.sqrt(1.0 - phi**2) * std)
+        env[:, 3:6] = lfilter([1.0], [1.0, -phi], white, axis=0)
+    vc = np.asarray(d.current_ned, dtype=float)
+    env[:, 6:8] = vc
+    amp, period = d.current_variation
+    if amp > 0.0:
+        speed = float(np.hypot(*vc))
+        direction = vc / speed if speed > 0 else np.array([1.0, 0.0])
+        t = np.arange(n_steps) * plant_dt
+        env[:, 6:8] += (amp * np.sin(2.0 * np.pi * t / period))[:, None] * direction
+    return env
+
+
+#: Unit of every log channel.
+_UNITS = {
+    "t": "s",
+    "x": "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)",
+    "x_hat": "m, m, rad, m/s, m/s, rad/s (estimate)",
+    "eta_d": "m, m, rad (reference filter)",
+    "nu_d": "m/s, m/s, rad/s (reference, body)",
+    "nu_d_dot": "m/s^2, m/s^2, rad/s^2 (reference, body)",
+    "goal": "m, m, rad",
+    "leg": "-",
+    "pose_meas": "m, m, rad (NaN: no sample)",
+    "pose_accepted": "1 if the pose entered the estimate",
+    "nis": "- (normalised innovation squared; 0: no sample)",
+    "tau_cmd": "N, N, N m",
+    "tau_ach": "N, N, N m",
+    "f": "N",
+    "alpha": "rad",
+    "health": "1 healthy, 0 failed (per thruster, layout order)",
+    "f_act": "N (force the hull got at the tick, layout order; basin plant)",
+    "alpha_act": "rad (servo angle per azimuth at the tick; basin plant)",
+    "alpha_cmd": "rad (servo angle commanded per azimuth; basin plant)",
+    "state_fault": "1 where the tick found a corrupted state port and reset it",
+    "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
+    "psi_d": "rad (LOS heading reference; 0 off path mode)",
+    "mode": "- (multiplexer mode code set this tick, gnc.control.mux.MODES)",
+    "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
+    "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
+    "U_d": "m/s (path surge speed reference; NaN off path legs)",
+}
+
+#: Log channel of a period-row output whose name differs.
+_ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d", "alpha": "alpha_cmd"}
+
+
+class _MocapFeed:
+    """Per tick: the motion-capture sample delivered in the tick's period, if any.
+
+    Maps the drawn samples (`Mocap.plan`) onto the run's grid: sample ``j`` is taken at the
+    first plant step at or after its instant and delivered at the first step at or after its
+    delivery time; tick ``n`` (plant step ``n k``) uses the last sample delivered in the steps
+    ``((n - 1) k, n k]`` (tick 0: step 0), like a streaming sensor polled every plant step.
+    """
+
+    def __init__(self, mocap: Mocap, n_ticks: int, k: int, plant_dt: float) -> None:
+        plan = mocap.plan((n_ticks - 1) * k * plant_dt + 1e-9 * plant_dt)
+        eps = 1e-9
+        taken = np.ceil(plan.t_sample / plant_dt - eps).astype(np.int64)
+        delivered = np.ceil(plan.t / plant_dt - eps).astype(np.int64)
+        tick = np.ceil(delivered / k - eps).astype(np.int64)
+        ok = (~plan.dropped) & (tick < n_ticks)
+        self.sample = np.full(n_ticks, -1, dtype=np.int64)
+        np.maximum.at(self.sample, tick[ok], np.flatnonzero(ok))
+        has = self.sample >= 0
+        self.step = np.where(has, taken[np.maximum(self.sample, 0)], -1)
+        self.noise = np.zeros((n_ticks, 3))
+        self.noise[has] = plan.noise[self.sample[has], :3]
+        self._dropped_step = taken[plan.dropped]
+        self._k = k
+
+    def n_dropped(self, n_ticks: int) -> int:
+        """Samples lost in dropouts whose instants fall at or before tick ``n_ticks - 1``."""
+        return int(np.sum(self._dropped_step <= (n_ticks - 1) * self._k))
+
+
+def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
+    goals, mc = scenario.goals, scenario.mocap
+    return GoalSequencer(
+        np.array([g.eta for g in goals]),
+        [g.pos_tol_m for g in goals],
+        [g.yaw_tol_rad for g in goals],
+        [g.hold_s for g in goals],
+        [g.timeout_s for g in goals],
+        # The sequencer decides on the estimate; a 3-sigma margin of the motion-capture noise
+        # makes its decision hold for the true pose too (none for the 'truth' observer).
+        pos_margin_m=0.0 if scenario.observer == "truth" else 3.0 * mc.pos_std_m,
+        yaw_margin_rad=0.0 if scenario.observer == "truth" else 3.0 * mc.yaw_std_rad,
+    )
+
+
+def _state_slice(stack: ControlStack, port: str) -> slice:
+    """Where the tick state ``port`` lies in the packed state (`gnc.tick.tick_layout`)."""
+    off = 0
+    for name, size, _src in stack.tick_meta["state"]:
+        if name == port:
+            return slice(off, off + int(size))
+        off += int(size)
+    raise ArgumentError(f"{stack.tick_name} has no state {port!r}: rebuild the vessel bundle")
+
+
+def _mission_sequencer(scenario: Scenario) -> MissionSequencer:
+    mc = scenario.mocap
+    truth = scenario.observer == "truth"  # margins as `_goal_sequencer`
+    return MissionSequencer(
+        scenario.legs,
+        scenario.x0,
+        control_dt=scenario.control_dt,
+        basin=scenario.basin,
+        pos_margin_m=0.0 if truth else 3.0 * mc.pos_std_m,
+        yaw_margin_rad=0.0 if truth else 3.0 * mc.yaw_std_rad,
+    )
+
+
+def _mission_tick(
+    mission: MissionSequencer,
+    t: float,
+    x_hat: np.ndarray,
+    part: dict[str, np.ndarray],
+    codes: dict[str, float],
+    row: np.ndarray,
+) -> None:
+    """Let the mission set this tick's mode and references; note them in ``row``:
+    ``[mode, leg, goal (3), nu_d_dot (3), wp_from (2), wp_to (2), U_d]`` (NaN: not the
+    current leg's kind)."""
+    mission.update(t, x_hat)
+    mode = mission.mode
+    part["mode"][0] = codes[mode]
+    part["eta_r"][:] = mission.eta_r
+    part["nu_d"][:] = mission.nu_d
+    part["nu_d_dot"][:] = mission.nu_d_dot
+    part["wp_from"][:] = mission.wp_from
+    part["wp_to"][:] = mission.wp_to
+    part["U_d"][:] = mission.U_d
+    row[0], row[1] = codes[mode], mission.leg
+    if mode == "dp":
+        row[2:5] = mission.eta_r
+    row[5:8] = mission.nu_d_dot if mode == "velocity" else 0.0
+    if mode == "path":
+        row[8:10], row[10:12], row[12] = mission.wp_from, mission.wp_to, mission.U_d[0]
+
+
+def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Log channels of a mission from the `_mission_tick` rows."""
+    return {
+        "mode": rows[:, 0],
+        "leg": rows[:, 1],
+        "goal": rows[:, 2:5],
+        "nu_d_dot": rows[:, 5:8],
+        "wp_from": rows[:, 8:10],
+        "wp_to": rows[:, 10:12],
+        "U_d": rows[:, 12],
+    }
+
+
+def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
+    """Run one scenario on a runtime of the vessel bundle.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rt : runtime
+        ``gnc.rt.runtime.load(...)`` of `gnc.bundles.vessel_bundle` (or ``casadi_runtime``);
+        its ``meta["control_dt"]`` and ``plant_dt`` must match the scenario's rates.
+    progress : bool
+        Show a progress bar (simulated ticks).
+
+    Returns
+    -------
+    RunResult
+    """
+    meta = rt.meta
+    if meta.get("vessel") != scenario.vessel:
+        raise ArgumentError(
+            f"the runtime is for {meta.get('vessel')!r}, the scenario for {scenario.vessel!r}"
+        )
+    for key, want in (("plant_dt", scenario.plant_dt), ("control_dt", scenario.control_dt)):
+        if abs(float(meta[key]) - want) > 1e-12:
+            raise ArgumentError(f"bundle {key} = {meta[key]} s but the scenario needs {want} s")
+    k = scenario.steps_per_control
+    n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
+    seeds = np.random.SeedSequence(scenario.seed).spawn(2)
+    env = disturbance_series(
+        scenario.disturbance, np.random.default_rng(seeds[0]), n_ticks * k, scenario.plant_dt
+    ).reshape(-1)
+    mc = scenario.mocap
+    feed = _MocapFeed(
+        Mocap(
+            [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
+            rng=np.random.default_rng(seeds[1]),
+            rate_hz=mc.rate_hz,
+            latency_s=mc.latency_s,
+            dropout_rate=mc.dropout_prob,
+        ),
+        n_ticks,
+        k,
+        scenario.plant_dt,
+    )
+    stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
+    x0 = np.asarray(scenario.x0, dtype=float)
+    stack.reset(x0[:3], x0[3:])
+    basin = scenario.plant.kind == "basin"
+    period = rt[stack.tick_meta["period"]["basin" if basin else str(scenario.plant_dof)]]
+    # The period's own input buffers are the loop's state: written in place, no copy per call.
+    ins = period.inputs
+    x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
+    ref, env_in = ins["ref"], ins["env"]
+    x[:] = 0.0  # the buffers outlive a run: nothing of the previous one may leak in
+    if scenario.plant_dof == 6:
+        x[list(IDX6)] = x0
+    else:
+        x[:] = x0
+    a = acts = None
+    if basin:
+        a = ins["a"]
+        a[:] = 0.0  # at rest, servos at 0
+        p_plant = plant_vector(fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt)
+        if p_plant.shape != ins["p_plant"].shape:
+            raise ArgumentError(
+                f"the bundle's basin plant takes {ins['p_plant'].size} parameters, the "
+                f"{scenario.vessel} fleet entry gives {p_plant.size}: rebuild the bundle"
+            )
+        ins["p_plant"][:] = p_plant
+        acts = np.full((n_ticks, period.outputs["act"].size), np.nan)
+    pose[:] = 0.0
+    s[:] = stack.state
+    thruster_names = [t["name"] for t in meta["layout"]["thrusters"]]
+    health = scenario.health_mask(n_ticks, thruster_names)
+    mask = ins["mask"]
+    mask[:] = health[0]
+    changes = set(np.flatnonzero(np.any(np.diff(health, axis=0) != 0, axis=1)) + 1)
+    part, off = {}, 0
+    for name, size in stack.tick_meta["ref"]:
+        part[name] = ref[off : off + int(size)]
+        off += int(size)
+    ref[:] = 0.0
+    part["mode"][0] = meta["modes"][scenario.mode]
+    part["eta_r"][:] = x0[:3]
+    part["nu_d"][:] = x0[3:]
+    eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
+    row_layout = stack.tick_meta["row"]
+    width = sum(int(n) for _name, n in row_layout)
+    rows = np.full((n_ticks, width), np.nan)
+    poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
+    poses[0:3] = x0[:3]
+    mission = _mission_sequencer(scenario) if scenario.is_mission else None
+    dp = scenario.mode == "dp" and mission is None
+    seq = _goal_sequencer(scenario) if dp else None
+    legs = np.full(n_ticks, np.nan)
+    goals = np.full((n_ticks, 3), np.nan)
+    n_goals = len(scenario.goals)
+    ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
+    if mission is not None:
+        codes = {name: float(v) for name, v in meta["modes"].items()}
+        y_int = _state_slice(stack, "y_int")  # the ILOS integral inside the packed state
+        mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
+    x_hat = x0
+    sample_step, noise = feed.step, feed.noise
+    w8 = 8 * k
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
+    n = 0
+    for n in range(n_ticks):
+        if mission is not None:
+            _mission_tick(mission, n * k * scenario.plant_dt, x_hat, part, codes, mission_log[n])
+            if mission.reset_integral:
+                s[y_int] = 0.0
+        elif seq is not None:
+            goal = seq.update(n * k * scenario.plant_dt, x_hat)
+            eta_r[:] = goal
+            goals[n] = goal
+            legs[n] = n_goals if seq.done else seq.leg
+        else:
+            nu_d[:] = ref_series[n, 0:3]
+            nu_d_dot[:] = ref_series[n, 3:6]
+        st = sample_step[n]
+        if st >= 0:
+            pose[:] = poses[3 * st : 3 * st + 3]
+            pose += noise[n]
+            pose[2] = wrap_angle(float(pose[2]))
+            pose_valid[0] = 1.0
+        else:
+            pose_valid[0] = 0.0
+        env_in[:] = env[n * w8 : (n + 1) * w8]
+        if n in changes:
+            mask[:] = health[n]
+        r = period.evaluate()
+        rows[n] = r["row"]
+        poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
+        x[:] = r["x_next"]
+        s[:] = r["s_next"]
+        if acts is not None:
+            a[:] = r["a_next"]
+            acts[n] = r["act"]
+        x_hat = rows[n, 6:12]
+        if bar is not None:
+            bar.update(1)
+        if (seq is not None and seq.done) or (mission is not None and mission.done):
+            break
+        if n % _CHECK_EVERY == 0 and not math.isfinite(float(x.sum())):
+            raise ArgumentError(
+                f"the plant state became non-finite by t = {(n + 1) * scenario.control_dt:.2f} s"
+            )
+    if bar is not None:
+        bar.close()
+    if not np.all(np.isfinite(rows[: n + 1])):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(rows[: n + 1]), axis=1))[0])
+        raise ArgumentError(
+            f"the closed loop became non-finite at t = {bad * scenario.control_dt:.2f} s"
+        )
+    n_used = n + 1
+    arrays = _log_arrays(rows[:n_used], row_layout, stack, scenario, feed, poses, n_used, k)
+    if mission is not None:
+        arrays.update(_mission_arrays(mission_log[:n_used]))
+    elif dp:
+        arrays["goal"] = goals[:n_used]
+        arrays["leg"] = legs[:n_used]
+    else:
+        arrays["nu_d_dot"] = ref_series[:n_used, 3:6]
+        arrays["leg"] = scenario.segment_index(n_used)
+    arrays["health"] = health[:n_used]
+    if acts is not None:
+        nf, n_az = arrays["f"].shape[1], len(stack.azimuth_names)
+        arrays["f_act"] = acts[:n_used, :nf]
+        arrays["alpha_act"] = acts[:n_used, nf : nf + n_az]
+        arrays.setdefault("alpha_cmd", acts[:n_used, nf + n_az :])
+    units = {name: _UNITS[name] for name in arrays}
+    pose_valid = feed.sample[:n_used] >= 0
+    gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
+    scenario_dict = scenario.to_dict()
+    meta_out = {
+        "scenario": scenario_dict,
+        "bundle_hash": getattr(rt, "hash", None),
+        "vessel_display_name": meta.get("display_name", scenario.vessel),
+        "force_labels": list(meta["layout"]["labels"]),
+        "thruster_names": thruster_names,
+        "azimuth_names": stack.azimuth_names,
+        "sequencer_legs": []
+        if seq is None and mission is None
+        else [
+            {"index": r.index, "t_start": r.t_start, "t_end": r.t_end, "passed": r.passed}
+            for r in (seq or mission).results  # type: ignore[union-attr]
+        ],
+        "pose_gated": gated if scenario.observer == "ekf" else 0,
+        "pose_invalid": 0,
+        "mocap_dropped": feed.n_dropped(n_used),
+    }
+    if mission is not None:
+        meta_out["mission_legs"] = [
+            {
+                "index": r.index,
+                "kind": r.kind,
+                "t_start": r.t_start,
+                "t_end": r.t_end,
+                "passed": r.passed,
+            }
+            for r in mission.results
+        ]
+    log = RunLog.from_arrays(arrays, units, meta=meta_out)
+    metrics = scenario_metrics(log, scenario_dict)
+    _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
+    return RunResult(log=log, metrics=metrics)
+
+
+def _log_arrays(
+    rows: np.ndarray,
+    row_layout: list,
+    stack: ControlStack,
+    scenario: Scenario,
+    feed: _MocapFeed,
+    poses: np.ndarray,
+    n_used: int,
+    k: int,
+) -> dict[str, np.ndarray]:
+    """Named channels from the period rows, plus time, pose measurements and hardware angles."""
+    arrays: dict[str, np.ndarray] = {"t": np.arange(n_used) * k * scenario.plant_dt}
+    off = 0
+    for name, size in row_layout:
+        block = rows[:, off : off + int(size)]
+        arrays[_ROW_CHANNEL.get(name, name)] = block[:, 0] if int(size) == 1 else block
+        off += int(size)
+    step = feed.step[:n_used]
+    meas = np.full((n_used, 3), np.nan)
+    has = step >= 0
+    meas[has] = poses.reshape(-1, 3)[step[has]] + feed.noise[:n_used][has]
+    meas[has, 2] = wrap_angle(meas[has, 2])
+    arrays["pose_meas"] = meas
+    # the servo angles the hardware would command: the allocator's own where it has them
+    # (held at zero force, kept in the servo range), else derived from the forces
+    arrays["alpha"] = azimuth_angle_series(
+        arrays["f"], stack.layout, angles=arrays.get("alpha_cmd")
+    )
+    return arrays

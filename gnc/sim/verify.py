@@ -1,0 +1,100 @@
+"""Verification jobs: build (or reuse) the vessel bundle, run scenarios, report.
+
+Used by ``gnc verify`` and ``make run``. Seeded variants run in a process pool; each worker
+loads the same cached compiled library.
+"""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from gnc.rt import runtime
+from gnc.rt.runlog import RunLog
+from gnc.sim.loop import RunResult, run
+from gnc.sim.metrics import scenario_metrics
+from gnc.sim.scenario import Scenario
+
+__all__ = ["Backend", "build_vessel_library", "load_backend", "run_many", "run_one"]
+
+Backend = Literal["compiled", "casadi"]
+_log = logging.getLogger(__name__)
+
+
+def build_vessel_library(vessel: str, *, plant_dt: float, control_dt: float) -> Path:
+    """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path."""
+    from gnc.bundles import vessel_bundle
+    from gnc.codegen import build
+    from gnc.models import fleet
+
+    bundle = vessel_bundle(fleet.load(vessel), plant_dt=plant_dt, control_dt=control_dt)
+    return Path(build(bundle).path)
+
+
+def load_backend(scenario: Scenario, backend: Backend = "compiled", library: Path | None = None):
+    """A runtime of the scenario's vessel bundle: compiled library or CasADi Functions."""
+    if backend == "casadi":
+        from gnc.bundles import vessel_bundle
+        from gnc.codegen import casadi_runtime
+        from gnc.models import fleet
+
+        return casadi_runtime(
+            vessel_bundle(
+                fleet.load(scenario.vessel),
+                plant_dt=scenario.plant_dt,
+                control_dt=scenario.control_dt,
+            )
+        )
+    if library is None:
+        library = build_vessel_library(
+            scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt
+        )
+    return runtime.load(library)
+
+
+def run_one(
+    scenario: Scenario,
+    *,
+    backend: Backend = "compiled",
+    library: Path | None = None,
+    progress: bool = False,
+) -> RunResult:
+    """Run one scenario."""
+    return run(scenario, load_backend(scenario, backend, library), progress=progress)
+
+
+def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
+    """Run in a pool process; return the log as plain (picklable) arrays, units and meta."""
+    scenario, library = args
+    log = run(scenario, runtime.load(Path(library))).log
+    return {k: np.asarray(v) for k, v in log.data.items()}, dict(log.units), dict(log.meta)
+
+
+def _result(parts: tuple[dict, dict, dict]) -> RunResult:
+    arrays, units, meta = parts
+    log = RunLog.from_arrays(arrays, units, meta=meta)
+    return RunResult(log=log, metrics=scenario_metrics(log, meta["scenario"]))
+
+
+def run_many(
+    scenarios: list[Scenario], *, jobs: int = 2, progress: bool = False
+) -> list[RunResult]:
+    """Run scenarios of one vessel in a process pool on the compiled bundle (built once)."""
+    s0 = scenarios[0]
+    library = build_vessel_library(s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt)
+    work = [(s, str(library)) for s in scenarios]
+    if jobs <= 1:
+        return [_result(_worker(w)) for w in work]
+    results: list[RunResult] = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        it = pool.map(_worker, work)
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(it, total=len(work), unit="run")
+        results.extend(_result(parts) for parts in it)
+    return results

@@ -1,4 +1,0 @@
-"""Closed-loop verification harness: scenarios, the loop, logs, metrics and plots.
-
-``sim`` consumes compiled bundles through `gnc.runtime` and never builds symbolic expressions.
-"""
