@@ -16,6 +16,7 @@ __all__ = [
     "CodegenError",
     "ConcurrencyError",
     "ConfigError",
+    "DependencyError",
     "DimensionError",
     "GncError",
     "ParameterError",
@@ -62,6 +63,10 @@ class SafetyError(GncError, RuntimeError):
 
 class ConcurrencyError(GncError, RuntimeError):
     """A compiled function was called from a thread other than the one that owns it."""
+
+
+class DependencyError(GncError, ImportError):
+    """An optional package a feature needs is missing (the message says how to get it)."""
 
 
 class BudgetError(ArgumentError):
