@@ -36,7 +36,8 @@ import casadi as ca
 import numpy as np
 
 from gnc.models.actuators import ACTUATOR_LAYOUT
-from gnc.models.parametric import HULL_LAYOUT, hull_parameter_size, parametric_rk4
+from gnc.models.hull_params import HULL_LAYOUT, hull_parameter_size
+from gnc.models.parametric import parametric_rk4
 
 __all__ = [
     "actuator_forces",

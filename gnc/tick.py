@@ -54,10 +54,10 @@ import casadi as ca
 import numpy as np
 
 from gnc.errors import ArgumentError, check_choice
+from gnc.models.params import STATE3_INDEX
 from gnc.plant import actuator_forces, external_load
 
 __all__ = [
-    "IDX6",
     "OBSERVER_STATE_SIZE",
     "basin_period_function",
     "control_tick_function",
@@ -91,9 +91,6 @@ _ROW_OUTPUTS = (
 
 #: Outputs of the dynamic allocator passed on by the tick, and their names there.
 _ALLOC_OUTPUTS = {"alpha": "alpha", "fault": "alloc_fault"}
-
-#: Indices of the 3 DOF state (x, y, psi, u, v, r) inside the 6 DOF one.
-IDX6 = (0, 1, 5, 6, 7, 11)
 
 
 class _Observer:
@@ -429,7 +426,7 @@ def sim_period_function(
     if B.shape != (6 if six else 3, n_f):
         raise ArgumentError(f"B must be {(6 if six else 3, n_f)}, got {B.shape}")
     x = ca.MX.sym("x", nx)
-    idx3 = list(IDX6) if six else list(range(6))
+    idx3 = list(STATE3_INDEX) if six else list(range(6))
     ports, r, s_next, row = _tick_in_period(tick, x[idx3])
     env = ca.MX.sym("env", 8 * steps)
     thrust = ca.DM(B) @ r["f"]
@@ -513,7 +510,7 @@ def basin_period_function(
     x = ca.MX.sym("x", 12)
     a = ca.MX.sym("a", int(step.numel_in("a")))
     p_plant = ca.MX.sym("p_plant", int(step.numel_in("p_plant")))
-    ports, r, s_next, row = _tick_in_period(tick, x[list(IDX6)])
+    ports, r, s_next, row = _tick_in_period(tick, x[list(STATE3_INDEX)])
     env = ca.MX.sym("env", 8 * steps)
     n_az = int(step.numel_in("alpha_cmd"))
     has_alpha = "alpha" in tick.name_out()

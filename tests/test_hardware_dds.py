@@ -13,11 +13,12 @@ import numpy as np
 from gnc.hardware.dds import (
     DdsBridge,
     Odometry,
-    Wrench,
+    WrenchStamped,
     loopback_config,
     odometry_from_state,
     ros_topic,
     state_from_odometry,
+    tau_from_wrench,
 )
 
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", CYCLONEDDS_URI=loopback_config())
@@ -51,7 +52,7 @@ def test_ros_names():
         ros_topic("/thruster/tunnel/command", "/voyager/") == "rt/voyager/thruster/tunnel/command"
     )
     assert Odometry.__idl_typename__ == "nav_msgs::msg::dds_::Odometry_"
-    assert Wrench.__idl_typename__ == "geometry_msgs::msg::dds_::Wrench_"
+    assert WrenchStamped.__idl_typename__ == "geometry_msgs::msg::dds_::WrenchStamped_"
     x = np.array([1.0, -2.0, 2.5, 0.3, -0.1, 0.05])
     msg = odometry_from_state(x, t_wall=1700000000.25)
     assert msg.header.stamp.sec == 1700000000 and msg.header.stamp.nanosec == 250000000
@@ -78,9 +79,8 @@ def test_dds_round_trip_between_two_processes(monkeypatch):
             force += b.take("force")
             thr += b.take("thruster/port")
         assert force, "no answer over DDS within 30 s"
-        w = force[0]
-        np.testing.assert_allclose([w.force.x, w.force.y, w.torque.z], [2.5, -1.0, -0.25])
-        np.testing.assert_allclose([thr[0].force.x, thr[0].force.y], [0.2, -0.1])
+        np.testing.assert_allclose(tau_from_wrench(force[0]), [2.5, -1.0, -0.25])
+        np.testing.assert_allclose(tau_from_wrench(thr[0])[:2], [0.2, -0.1])
     finally:
         peer.kill()
         peer.communicate(timeout=10)

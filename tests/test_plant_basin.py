@@ -12,7 +12,8 @@ import pytest
 from gnc.errors import ArgumentError, ParameterError
 from gnc.models import VesselModel, fleet, rk4
 from gnc.models.actuators import ActuatorDynamics, actuator_parameter_vector
-from gnc.models.parametric import hull_parameter_vector, parametric_rk4
+from gnc.models.hull_params import hull_parameter_vector
+from gnc.models.parametric import parametric_rk4
 from gnc.plant import basin_step_function
 from gnc.sim.plant import ActuatorOverride, HullMismatch, PlantConfig, plant_params, plant_vector
 from gnc.sim.scenario import Scenario

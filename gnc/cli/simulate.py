@@ -16,7 +16,7 @@ from gnc.cli._args import (
     positive_float,
 )
 from gnc.errors import ArgumentError
-from gnc.models import VesselModel, fleet, simulate
+from gnc.models import fleet
 
 __all__ = ["current_ned", "parse_floats", "register", "write_csv"]
 
@@ -114,6 +114,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from gnc.models import VesselModel, simulate  # CasADi (design extra): imported on use
+
     params = fleet.load(args.vessel)
     model = VesselModel(params, dof=args.dof)
     tau = parse_floats("--tau", args.tau, model.ntau)

@@ -1,4 +1,8 @@
-"""``gnc vessels [NAME]``: the fleet (particulars, thruster layouts), or one vessel's matrices."""
+"""``gnc vessels [NAME]``: the fleet (particulars, thruster layouts), or one vessel's matrices.
+
+Works on a vessel install (NumPy only); the velocity-dependent ``C_RB(nu)`` and ``C_A(nu_r)``
+come from the symbolic model and are printed when CasADi (the ``design`` extra) is present.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ import argparse
 
 import numpy as np
 
-from gnc.models import VesselModel, fleet
+from gnc.models import fleet
 from gnc.models.params import VesselParams
 
 __all__ = ["register"]
@@ -55,7 +59,6 @@ def _run(args: argparse.Namespace) -> int:
             print("\n".join(_thruster_rows(p)))
         return 0
     p = fleet.load(args.name)
-    model = VesselModel(p, dof=6)
     print(f"{p.display_name} ({p.name}): m = {p.m} kg, L = {p.L} m, B = {p.B} m, T = {p.T} m")
     print(f"source: {p.source}")
     r = p.restoring
@@ -64,6 +67,20 @@ def _run(args: argparse.Namespace) -> int:
     print("\n".join(_thruster_rows(p)))
     for name, A in (("M_RB", p.M_RB), ("M_A", p.M_A), ("M", p.M), ("D", p.D), ("G", p.G)):
         print(_fmt_matrix(name, A))
+    try:
+        from gnc.models import VesselModel
+    except ImportError as exc:
+        from gnc.cli import design_module_missing
+
+        missing = design_module_missing(exc)
+        if missing is None:
+            raise
+        print(
+            f"C_RB(nu) and C_A(nu_r) (Fossen's skew-symmetric forms) need {missing}: "
+            "pip install 'basin-gnc[design]'"
+        )
+        return 0
+    model = VesselModel(p, dof=6)
     print(
         "C_RB(nu) and C_A(nu_r) are Fossen's skew-symmetric forms; at nu = [0.1, 0, 0, 0, 0, 0.1]:"
     )

@@ -13,21 +13,49 @@ from typing import Literal
 
 import numpy as np
 
-from gnc.errors import ParameterError
+from gnc.errors import ParameterError, check_choice
 from gnc.models.actuators import ActuatorDynamics
 
 __all__ = [
     "DOF3_INDEX",
+    "STATE3_INDEX",
     "Restoring",
     "RigidBody",
     "Thruster",
     "ThrusterKind",
     "VesselParams",
+    "dof_index",
     "skew",
 ]
 
 #: Indices of surge, sway and yaw in the 6 DOF ordering ``[u, v, w, p, q, r]``.
 DOF3_INDEX = (0, 1, 5)
+
+#: Indices of the 3 DOF state ``[x, y, psi, u, v, r]`` inside the 6 DOF state
+#: ``[x, y, z, phi, theta, psi, u, v, w, p, q, r]``: ``(0, 1, 5, 6, 7, 11)``.
+STATE3_INDEX = DOF3_INDEX + tuple(6 + i for i in DOF3_INDEX)
+
+
+def dof_index(dof: int) -> list[int]:
+    """Indices of a DOF set in the 6 DOF ordering ``[u, v, w, p, q, r]``.
+
+    Parameters
+    ----------
+    dof : {3, 6}
+
+    Returns
+    -------
+    list of int
+        ``[0, ..., 5]`` for 6 DOF, `DOF3_INDEX` (surge, sway, yaw) for 3 DOF.
+
+    Raises
+    ------
+    ArgumentError
+        ``dof`` is not 3 or 6.
+    """
+    check_choice("dof", dof, (3, 6))
+    return list(range(6)) if dof == 6 else list(DOF3_INDEX)
+
 
 ThrusterKind = Literal["fixed", "azimuth", "vectored"]
 THRUSTER_KINDS: tuple[str, ...] = ("fixed", "azimuth", "vectored")

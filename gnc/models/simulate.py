@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gnc.errors import ArgumentError, SingularityError, check_positive
-from gnc.models.integrators import rk4
-from gnc.models.vessel import VesselModel, check_input, check_state
+
+if TYPE_CHECKING:
+    from gnc.models.vessel import VesselModel
 
 __all__ = ["Trajectory", "simulate"]
 
@@ -52,6 +54,9 @@ def simulate(
     -------
     Trajectory
     """
+    from gnc.models.integrators import rk4  # CasADi: imported on use, not with the package
+    from gnc.models.vessel import check_input, check_state
+
     duration = check_positive("duration", duration)
     dt = check_positive("dt", dt)
     n_steps = round(duration / dt)

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter
 
 from gnc.allocation.outputs import azimuth_angle_series
 from gnc.errors import ArgumentError
 from gnc.models import fleet
+from gnc.models.params import STATE3_INDEX
 from gnc.rt.angles import wrap_angle
 from gnc.rt.runlog import RunLog
 from gnc.rt.sequencer import GoalSequencer
@@ -39,9 +39,8 @@ from gnc.sim.mission_metrics import MissionMetrics
 from gnc.sim.plant import plant_vector
 from gnc.sim.scenario import Disturbance, Scenario
 from gnc.sim.sensors import Mocap
-from gnc.tick import IDX6
 
-__all__ = ["RunResult", "disturbance_series", "run"]
+__all__ = ["RunResult", "disturbance_series", "first_order_recursion", "run"]
 
 _log = logging.getLogger(__name__)
 
@@ -61,6 +60,34 @@ class RunResult:
     def passed(self) -> bool:
         """True if every leg passed."""
         return self.metrics.passed
+
+
+def first_order_recursion(u: np.ndarray, phi: float) -> np.ndarray:
+    """``y_s = phi y_(s-1) + u_s`` down each column, ``y_(-1) = 0`` (NumPy only).
+
+    The same recursion, in the same floating-point operations, as
+    ``scipy.signal.lfilter([1], [1, -phi], u, axis=0)``.
+
+    Parameters
+    ----------
+    u : numpy.ndarray, shape (n, m)
+        Input sequence, one column per channel.
+    phi : float
+        Pole of the first-order filter.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m)
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.empty_like(u)
+    for j, column in enumerate(u.T.tolist()):
+        prev, out = 0.0, []
+        for value in column:
+            prev = value + phi * prev
+            out.append(prev)
+        y[:, j] = out
+    return y
 
 
 def disturbance_series(
@@ -92,7 +119,7 @@ def disturbance_series(
     if np.any(std > 0):
         phi = math.exp(-plant_dt / d.random_force_tau_s)
         white = rng.standard_normal((n_steps, 3)) * (math.sqrt(1.0 - phi**2) * std)
-        env[:, 3:6] = lfilter([1.0], [1.0, -phi], white, axis=0)
+        env[:, 3:6] = first_order_recursion(white, phi)
     vc = np.asarray(d.current_ned, dtype=float)
     env[:, 6:8] = vc
     amp, period = d.current_variation
@@ -301,7 +328,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     ref, env_in = ins["ref"], ins["env"]
     x[:] = 0.0  # the buffers outlive a run: nothing of the previous one may leak in
     if scenario.plant_dof == 6:
-        x[list(IDX6)] = x0
+        x[list(STATE3_INDEX)] = x0
     else:
         x[:] = x0
     a = acts = None

@@ -24,7 +24,7 @@ import numpy as np
 from gnc.allocation.layout import configuration_matrix
 from gnc.errors import ArgumentError
 from gnc.models.actuators import actuator_parameter_vector
-from gnc.models.parametric import hull_parameter_vector
+from gnc.models.hull_params import hull_parameter_vector
 from gnc.models.params import RigidBody, Thruster, VesselParams
 
 __all__ = [
@@ -185,7 +185,6 @@ class PlantConfig:
                 "an 'ideal' plant is the nominal model: hull and actuator changes need "
                 "plant.kind = 'basin'"
             )
-
 
     @classmethod
     def from_dict(cls, data: dict) -> PlantConfig:
