@@ -127,6 +127,7 @@ class GncStackAdapter:
             actuator_commands=commands or None,
             extras=extras,
             pose_accepted=bool(accepted),
+            P_hat=getattr(st, "P_hat", None),
         )
 
 

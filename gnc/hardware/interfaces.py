@@ -235,6 +235,9 @@ class TickOutput:
         Whether this tick's pose entered the estimate (False: rejected by the observer's
         gate). Only accepted poses keep the loop's pose watchdog fresh; None (a stack that
         does not say): every delivered pose counts as accepted.
+    P_hat : ndarray, shape (nx, nx), optional
+        Covariance of ``x_hat`` where the observer has one (EKF; `gnc.rt.stack.ControlStack.P_hat`),
+        None: unknown (published as unknown on ROS 2, `hardware.dds`).
     """
 
     tau_cmd: np.ndarray
@@ -244,6 +247,7 @@ class TickOutput:
     actuator_commands: Mapping[str, ThrusterSetpoint] | None = None
     extras: Mapping[str, object] | None = None
     pose_accepted: bool | None = None
+    P_hat: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -451,3 +451,16 @@ class ControlStack:
         if self.observer_kind != "ekf":
             return 0
         return int(self._obs[42])
+
+    @property
+    def P_hat(self) -> np.ndarray | None:
+        """Covariance (6, 6) of the EKF estimate ``[eta; nu]`` (NED pose [m, m, rad], body
+        velocity [m/s, m/s, rad/s]), or None for the passive and 'truth' observers (none).
+
+        It is the covariance the observer state carries to the next tick, after this tick's
+        prediction (``P_{k+1|k}``): one period's process noise above the covariance of
+        `TickOutput.x_hat`, a conservative value (a copy).
+        """
+        if self.observer_kind != "ekf":
+            return None
+        return self._obs[6:42].reshape(6, 6, order="F").copy()
