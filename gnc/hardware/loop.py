@@ -606,6 +606,7 @@ class HardwareLoop:
             self.stats.n_stalls = self.guard.n_stalls
             self.stats.n_short_stalls = self.guard.n_short
             for src in (self.pose_source, self.commands):
-                port = getattr(src, "stats", None)
-                if port is not None and hasattr(port, "summary"):
-                    self.stats.ports[port.port] = port.summary()
+                # a source wrapping another (hardware.ros_commands) lists every port in `ports`
+                for port in getattr(src, "ports", None) or (getattr(src, "stats", None),):
+                    if port is not None and hasattr(port, "summary"):
+                        self.stats.ports[port.port] = port.summary()
