@@ -20,9 +20,11 @@ __all__ = [
     "BUDGET_ENV",
     "DEFAULT_BUDGET_MB",
     "add_budget_argument",
+    "add_gains_argument",
     "atomic_write_text",
     "check_budget",
     "finite_float",
+    "in_path",
     "nonnegative_float",
     "out_path",
     "positive_float",
@@ -85,6 +87,18 @@ def out_path(text: str) -> Path:
     if p.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file")
     return p
+
+
+def in_path(text: str) -> Path:
+    """An input file path: not empty (the file's own loader reports what is wrong with it)."""
+    if not text:
+        raise argparse.ArgumentTypeError("must not be empty")
+    return Path(text)
+
+
+def add_gains_argument(p: argparse.ArgumentParser, *, what: str) -> None:
+    """Add ``--gains FILE`` (a gains file of ``gnc design``; ``what`` it does, for the help)."""
+    p.add_argument("--gains", type=in_path, default=None, metavar="FILE", help=what)
 
 
 def add_budget_argument(p: argparse.ArgumentParser) -> None:

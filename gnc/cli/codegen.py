@@ -11,7 +11,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from gnc.cli._args import positive_float
+from gnc.cli._args import add_gains_argument, positive_float
 from gnc.codegen import TARGETS, BuiltLibrary, Bundle, build
 from gnc.codegen.notes import linking_note
 from gnc.errors import ArgumentError
@@ -119,6 +119,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="controller step [s] (vessel bundle)",
     )
     p.add_argument("--out", required=True, type=_dir_arg, help="output directory")
+    add_gains_argument(
+        p,
+        what="gains file (gnc design --out FILE) replacing the designed default gains of the "
+        "vessel bundle; its SHA-256 goes into the manifest",
+    )
     p.add_argument(
         "--cache-dir", type=Path, help="build cache (default $GNC_CACHE_DIR or ~/.cache/gnc)"
     )
@@ -127,6 +132,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     params = fleet.load(args.vessel)
+    gains = None
+    if args.gains is not None:
+        if args.contents != "vessel":
+            raise ArgumentError("--gains needs --contents vessel (the model holds no gains)")
+        from gnc.design.gains import load_gains
+
+        gains = load_gains(args.gains, params=params, controller_rate_hz=1.0 / args.control_dt)
     try:  # fail before a build of several seconds, not after
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -135,13 +147,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.contents == "vessel":
         from gnc.bundles import vessel_bundle
 
-        bundle = vessel_bundle(params, plant_dt=dt, control_dt=args.control_dt)
+        bundle = vessel_bundle(params, plant_dt=dt, control_dt=args.control_dt, gains=gains)
     else:
         bundle = _bundle_for(params, args.dof, dt)
     lib = build(bundle, target=args.target, cache_dir=args.cache_dir)
     written = export(lib, args.out)
     m = lib.manifest
     print(f"built {m['library']} for {m['target']} ({m['arch']}), hash {lib.hash[:16]}")
+    if gains is not None:
+        print(f"gains from {args.gains} (sha256 {gains.file_sha256})")
     for f in m["functions"]:
         ins = ", ".join(f"{p['name']}{tuple(p['shape'])}" for p in f["inputs"])
         outs = ", ".join(f"{p['name']}{tuple(p['shape'])}" for p in f["outputs"])

@@ -1,15 +1,16 @@
 """``gnc design velocity|dp --vessel NAME [--out FILE]``: design gains, write a gains file.
 
 Without ``--out`` the complete gains file is printed. With ``--out`` an existing file keeps its
-other sections (so ``velocity`` and ``dp`` can be written into one file one after the other).
+other sections (so ``velocity`` and ``dp`` can be written into one file one after the other);
+its folder is created. Either way the designed loop's closed-loop poles are printed
+(`gnc.design.poles.format_poles`: real poles as real, complex pairs once with zeta and w_n;
+as TOML comments after the file when it goes to stdout).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-
-import numpy as np
 
 from gnc.cli._args import out_path, positive_float
 from gnc.design import (
@@ -25,6 +26,7 @@ from gnc.design import (
     save_gains,
     velocity_robustness,
 )
+from gnc.design.poles import format_poles
 from gnc.models import VesselModel, fleet, linearize
 
 __all__ = ["register"]
@@ -82,12 +84,19 @@ def _run(args: argparse.Namespace) -> int:
             g = default_gains(params, controller_rate_hz=args.rate).dp
         gains = dataclasses.replace(base, dp=g, controller_rate_hz=args.rate)
         table = dp_robustness(g, M, D) if args.robustness else None
-    if args.out is None:
+    loop = "PI-RFF velocity error loop" if args.loop == "velocity" else "DP PID loop"
+    dt = getattr(g, "dt", None)
+    plane = f"sampled at {dt:g} s" if dt is not None else "continuous time"
+    title = f"closed-loop poles of the {loop} ({g.method}, {plane}, nominal M and D):"
+    if args.out is None:  # the gains file on stdout, the poles as TOML comments
         print(dumps_gains(gains))
+        print(f"# {title}")
+        print(format_poles(g.poles, dt=dt, prefix="#"))
     else:
-        save_gains(gains, args.out)
-        poles = ", ".join(f"{p:.4g}" for p in np.asarray(g.poles))
-        print(f"wrote {args.loop} gains of {params.name} to {args.out}; poles: {poles}")
+        save_gains(dataclasses.replace(gains, file_sha256=None), args.out)
+        print(f"wrote {args.loop} gains of {params.name} to {args.out}")
+        print(title)
+        print(format_poles(g.poles, dt=dt))
     if table is not None:
         print("scale_M scale_D stable rise_time[s] (surge sway yaw) overshoot[%]")
         for c in table:

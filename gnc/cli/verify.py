@@ -10,7 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gnc.cli._args import add_budget_argument, check_budget, out_path, positive_float, positive_int
+from gnc.cli._args import (
+    add_budget_argument,
+    add_gains_argument,
+    check_budget,
+    out_path,
+    positive_float,
+    positive_int,
+)
 
 __all__ = ["register"]
 
@@ -42,6 +49,9 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
     )
     p.add_argument("--jobs", type=positive_int, default=2, help="worker processes for --runs")
     p.add_argument("--backend", choices=("compiled", "casadi"), default="compiled")
+    add_gains_argument(
+        p, what="gains file (gnc design --out FILE) for the vessel bundle instead of its defaults"
+    )
     p.add_argument("--out", type=out_path, help="save the run log (first run) here")
     p.add_argument(
         "--plots", type=_folder, help="write trajectory/errors/thrusters PNGs into this folder"
@@ -185,17 +195,18 @@ def _verify(args: argparse.Namespace, base) -> int:
         base = apply_preset(base, args.plant)
     _check_run_budget(args, base, args.runs)
     if args.runs == 1:
-        results = [run_one(base, backend=args.backend, progress=True)]
+        results = [run_one(base, backend=args.backend, gains=args.gains, progress=True)]
     else:
         if args.backend != "compiled":
             raise ArgumentError("--runs > 1 uses the compiled backend only")
         scenarios = [base.with_(seed=base.seed + k) for k in range(args.runs)]
-        results = run_many(scenarios, jobs=args.jobs, progress=True)
+        results = run_many(scenarios, jobs=args.jobs, gains=args.gains, progress=True)
     first = results[0]
+    gains_note = f", gains {args.gains}" if args.gains else ""
     print(
         f"{first.log.meta['vessel_display_name']}: {base.name}, observer {base.observer}, "
         f"plant {base.plant.kind}, seed {base.seed}, backend {args.backend}, "
-        f"bundle {first.log.meta['bundle_hash']}"
+        f"bundle {first.log.meta['bundle_hash']}{gains_note}"
     )
     if base.is_mission:
         from gnc.sim.mission_metrics import mission_table

@@ -50,7 +50,8 @@ from gnc.design.velocity import (
 )
 from gnc.errors import ArgumentError, ParameterError, check_finite, check_positive, check_shape
 from gnc.models.params import VesselParams
-from gnc.rt import configfile as cf
+from gnc.rt import gainsfile
+from gnc.rt.runtime import file_sha256
 
 __all__ = [
     "SCHEMA",
@@ -133,7 +134,11 @@ class LosGains:
 
 @dataclass(frozen=True)
 class ControllerGains:
-    """Every run-time controller gain of one vessel (what a gains file holds)."""
+    """Every run-time controller gain of one vessel (what a gains file holds).
+
+    ``file_sha256`` is the SHA-256 of the gains file the gains were read from (`load_gains`;
+    ``None`` for gains designed in memory); a vessel bundle records it in its manifest.
+    """
 
     vessel: str
     controller_rate_hz: float
@@ -142,6 +147,7 @@ class ControllerGains:
     ref_filter: RefFilterGains
     los: LosGains
     source: str = ""
+    file_sha256: str | None = None
 
     def __post_init__(self) -> None:
         rate = check_positive("controller_rate_hz", self.controller_rate_hz)
@@ -285,33 +291,9 @@ def save_gains(gains: ControllerGains, path: str | Path) -> Path:
 
 
 # ----------------------------------------------------------------------------- reader
-_M33 = cf.FloatArray((3, 3))
-_V3_OR_1 = cf.FloatArray((3,), scalar_ok=True)
-_V3_OR_1_INF = cf.FloatArray((3,), scalar_ok=True, finite=False)
-#: Schema of a gains file (module docstring); sections optional, keys strict.
-SCHEMA = cf.Table(
-    {
-        "vessel": cf.Str(),
-        "controller_rate_hz": cf.Float(min=0.0, exclusive_min=True),
-        "source": cf.Str(),
-        "velocity": cf.Table(
-            {"method": cf.Str(), "K_p": _M33, "K_i": _M33}, required=("K_p", "K_i")
-        ),
-        "dp": cf.Table(
-            {"method": cf.Str(), "K_p": _M33, "K_d": _M33, "K_i": _M33},
-            required=("K_p", "K_d", "K_i"),
-        ),
-        "ref_filter": cf.Table(
-            {"omega": _V3_OR_1, "delta": _V3_OR_1, "v_max": _V3_OR_1_INF, "a_max": _V3_OR_1_INF},
-            required=("omega",),
-        ),
-        "los": cf.Table(
-            {k: cf.Float(min=0.0) for k in ("lookahead", "sigma", "k_psi", "r_max")},
-            required=("lookahead",),
-        ),
-    },
-    required=("vessel",),
-)
+#: Schema of a gains file (module docstring); sections optional, keys strict. Its home is the
+#: run-time side (`gnc.rt.gainsfile`), which checks a library against a file on the vessel.
+SCHEMA = gainsfile.SCHEMA
 
 
 def _matrix(section: str, data: dict, key: str) -> np.ndarray:
@@ -320,7 +302,12 @@ def _matrix(section: str, data: dict, key: str) -> np.ndarray:
     return check_finite(f"[{section}] {key}", check_shape(f"[{section}] {key}", data[key], (3, 3)))
 
 
-def load_gains(path: str | Path, *, params: VesselParams | None = None) -> ControllerGains:
+def load_gains(
+    path: str | Path,
+    *,
+    params: VesselParams | None = None,
+    controller_rate_hz: float | None = None,
+) -> ControllerGains:
     """Read a gains file.
 
     Parameters
@@ -329,19 +316,35 @@ def load_gains(path: str | Path, *, params: VesselParams | None = None) -> Contr
     params : VesselParams, optional
         The vessel; sections missing from the file come from `default_gains` of it, and the
         file's ``vessel`` must match ``params.name``.
+    controller_rate_hz : float, optional
+        The rate the gains will run at [Hz] (a bundle's ``1 / control_dt``): the file's
+        ``controller_rate_hz`` must equal it (the sampled velocity design depends on it); a
+        file without that key takes it. Default: the file's rate, else 50 Hz.
+
+    Returns
+    -------
+    ControllerGains
+        With ``file_sha256`` of the file and ``source`` the file's (else the file name).
 
     Raises
     ------
     ParameterError
-        Unreadable file, vessel mismatch, a missing section without ``params``, or (with
-        ``params``) gains whose closed loop on the vessel's 3 DOF model is unstable.
+        Unreadable file, vessel mismatch, rate mismatch, a missing section without ``params``,
+        or (with ``params``) gains whose closed loop on the vessel's 3 DOF model is unstable;
+        every message names the file (and the key).
     """
     path = Path(path)
-    data = cf.load(path, SCHEMA, what="gains file")
+    data = gainsfile.read_gains_file(path)
     vessel = data["vessel"]
     if params is not None and params.name != vessel:
-        raise ParameterError(f"gains file {path} is for {vessel!r}, not {params.name!r}")
-    rate = float(data.get("controller_rate_hz", 50.0))
+        raise ParameterError(f"gains file {path}: vessel is {vessel!r}, not {params.name!r}")
+    rate = float(data.get("controller_rate_hz", controller_rate_hz or 50.0))
+    if controller_rate_hz is not None and not math.isclose(rate, controller_rate_hz, rel_tol=1e-9):
+        raise ParameterError(
+            f"gains file {path}: controller_rate_hz is {rate:g} Hz, the bundle runs at "
+            f"{controller_rate_hz:g} Hz (design for that rate: gnc design --rate "
+            f"{controller_rate_hz:g})"
+        )
     base = default_gains(params, controller_rate_hz=rate) if params is not None else None
     missing = [s for s in ("velocity", "dp", "ref_filter", "los") if s not in data]
     if missing and base is None:
@@ -388,5 +391,6 @@ def load_gains(path: str | Path, *, params: VesselParams | None = None) -> Contr
         dp=dp,
         ref_filter=ref,
         los=los,
-        source=str(data.get("source", str(path))),
+        source=str(data.get("source", path.name)),
+        file_sha256=file_sha256(path),
     )
