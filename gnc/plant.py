@@ -38,6 +38,7 @@ import numpy as np
 from gnc.models.actuators import ACTUATOR_LAYOUT
 from gnc.models.hull_params import HULL_LAYOUT, hull_parameter_size
 from gnc.models.parametric import parametric_rk4
+from gnc.symbolic import Rz, ssa
 
 __all__ = [
     "actuator_forces",
@@ -69,10 +70,6 @@ def plant_parameter_layout(params: Any) -> list[list]:
 
 def _clip(x, lo, hi):
     return ca.fmin(ca.fmax(x, lo), hi)
-
-
-def _wrap(a):
-    return ca.atan2(ca.sin(a), ca.cos(a))
 
 
 def _thrust(T, T_d, q: dict):
@@ -124,14 +121,14 @@ def actuator_step(
             th_d = ca.if_else(alpha_given > 0.5, alpha_cmd[i_az], th_f)
             T_d = fx * ca.cos(th_d) + fy * ca.sin(th_d)
             # Servo range with thrust reversal (as the vessel's calibration maps commands).
-            w = _wrap(th_d)
+            w = ssa(th_d)
             lo, hi = q["range_lo_rad"], q["range_hi_rad"]
             out = ca.logic_or(w > hi, w < lo)
-            th_r = _clip(ca.if_else(out, _wrap(w + np.pi), w), lo, hi)
+            th_r = _clip(ca.if_else(out, ssa(w + np.pi), w), lo, hi)
             T_r = ca.if_else(out, -T_d, T_d)
             slew = q["slew_step_rad"]
             th_range = th + _clip(th_r - th, -slew, slew)
-            th_free = _wrap(th + _clip(_wrap(th_d - th), -slew, slew))
+            th_free = ssa(th + _clip(ssa(th_d - th), -slew, slew))
             ranged = q["has_range"] > 0.5
             th_n = ca.if_else(ranged, th_range, th_free)
             T = _thrust(s2, ca.if_else(ranged, T_r, T_d), q)
@@ -164,8 +161,7 @@ def external_load(e, psi, dof: int):
     ``[F_N, F_E, N_z]`` is rotated by the heading ``psi``, ``[w_X, w_Y, w_N]`` is body-fixed;
     returns the 6 DOF (or 3 DOF) load vector and the current ``nu_c`` of the plant's DOF.
     """
-    c, sn = ca.cos(psi), ca.sin(psi)
-    load = ca.vertcat(c * e[0] + sn * e[1] + e[3], -sn * e[0] + c * e[1] + e[4], e[2] + e[5])
+    load = Rz(psi).T @ e[0:3] + e[3:6]
     if dof == 6:
         z = ca.MX(0) if isinstance(e, ca.MX) else ca.SX(0)
         return ca.vertcat(load[0], load[1], z, z, z, load[2]), ca.vertcat(e[6], e[7], z)

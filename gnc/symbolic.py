@@ -17,7 +17,14 @@ def ssa(a: Any) -> Any:
     return ca.atan2(ca.sin(a), ca.cos(a))
 
 
-def Rz(psi: ca.SX) -> ca.SX:
-    """3 DOF rotation ``R(psi)`` (body -> NED) acting on ``[x, y, psi]`` (Fossen 2021, eq. 2.64)."""
+def Rz(psi: Any) -> Any:
+    """3 DOF rotation ``R(psi)`` (body -> NED) acting on ``[x, y, psi]`` (Fossen 2021, eq. 2.64).
+
+    ``psi`` is a scalar ``casadi.SX`` or ``casadi.MX`` expression [rad]; the 3x3 result has
+    structural zeros, so ``Rz(psi) @ v`` and ``Rz(psi).T @ v`` are exactly the planar
+    rotation of ``v[0:2]`` with ``v[2]`` passed through (no ``0 * v`` terms: an infinite
+    ``v[2]`` does not reach the first two rows). The NumPy twin is `gnc.rt.kinematics.Rz`.
+    """
     c, s = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+    z = type(c)(1, 1)  # a structural zero of the expression's type
+    return ca.vertcat(ca.horzcat(c, -s, z), ca.horzcat(s, c, z), ca.horzcat(z, z, 1))

@@ -56,6 +56,7 @@ import numpy as np
 from gnc.errors import ArgumentError, check_choice
 from gnc.models.params import STATE3_INDEX
 from gnc.plant import actuator_forces, external_load
+from gnc.symbolic import Rz
 
 __all__ = [
     "OBSERVER_STATE_SIZE",
@@ -242,14 +243,7 @@ def control_tick_function(
     # DP: reference filter and PID
     x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
     z_pid_dp, tau_dp = pid(z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev)
-    c_hat, s_hat = ca.cos(x_hat[2]), ca.sin(x_hat[2])
-    follow = ca.vertcat(
-        x_hat[0:3],
-        c_hat * x_hat[3] - s_hat * x_hat[4],
-        s_hat * x_hat[3] + c_hat * x_hat[4],
-        x_hat[5],
-        ca.DM.zeros(3),
-    )
+    follow = ca.vertcat(x_hat[0:3], Rz(x_hat[2]) @ x_hat[3:6], ca.DM.zeros(3))
     # path following: ILOS on the estimate -> the velocity reference of PI-RFF
     y_int_los, psi_los, nu_los, e_y_los, _s_los = los(y_int, x_hat[0:3], wp_from, wp_to, U_d)
     nu_pi = ca.if_else(path_on, nu_los, nu_r)
@@ -259,10 +253,7 @@ def control_tick_function(
     m_mux_next, tau_cmd = mux(m_mux, mode, tau_dp, tau_vel, tau_manual)
     z_alloc, mask, alloc_out = _allocate(functions, prefix, tau_cmd)
     z_alloc_next, f, tau_ach = alloc_out["state_next"], alloc_out["f"], alloc_out["tau_ach"]
-    c, s = ca.cos(eta_d[2]), ca.sin(eta_d[2])
-    nu_dp = ca.vertcat(
-        c * eta_d_dot[0] + s * eta_d_dot[1], -s * eta_d_dot[0] + c * eta_d_dot[1], eta_d_dot[2]
-    )
+    nu_dp = Rz(eta_d[2]).T @ eta_d_dot
     ins = {
         "obs": ob.obs,
         "x_true": ob.x_true,

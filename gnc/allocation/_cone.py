@@ -59,6 +59,7 @@ from gnc.allocation._core import clip
 from gnc.allocation._halfplanes import Line
 from gnc.allocation.outputs import ZERO_FORCE_N
 from gnc.errors import ArgumentError
+from gnc.symbolic import ssa
 
 __all__ = [
     "GOAL_FRACTION",
@@ -73,7 +74,6 @@ __all__ = [
     "servo_next",
     "servo_range",
     "slew_half_width",
-    "wrap_sx",
 ]
 
 #: Angle [rad] within which a force counts as inside a piece (on its boundary ray).
@@ -133,7 +133,7 @@ def _aligned(theta, goal, rng):
     whether that is the forward one (the goal's own angle)."""
     lo, hi = rng
     a_g = ca.atan2(goal[1], goal[0])
-    a_r = wrap_sx(a_g + np.pi)
+    a_r = ssa(a_g + np.pi)
 
     def out(a):
         return ca.fmax(ca.fmax(lo - a, a - hi), 0.0)
@@ -169,12 +169,12 @@ def ranged_servo_next(theta, v, goal, thruster: Any, half_width: float, rng):
     has_v = ca.sumsqr(v) >= ZERO_FORCE_N**2
     u = ca.vertcat(ca.cos(theta), ca.sin(theta))
     a_v = ca.atan2(v[1], v[0])
-    a_s = ca.if_else(ca.dot(v, u) >= 0.0, a_v, wrap_sx(a_v + np.pi))
+    a_s = ca.if_else(ca.dot(v, u) >= 0.0, a_v, ssa(a_v + np.pi))
     g_min = GOAL_FRACTION * float(thruster.force_max_N)
     target = ca.if_else(ca.sumsqr(goal) >= g_min**2, _aligned(theta, goal, rng)[0], theta)
     # above zero force the step is the short way (inside the cone); else the way inside the
     # range (the servo cannot pass through the range's gap)
-    d = ca.if_else(has_v, wrap_sx(a_s - theta), target - theta)
+    d = ca.if_else(has_v, ssa(a_s - theta), target - theta)
     return clip(theta + clip(d, -half_width, half_width), lo, hi)
 
 
@@ -266,12 +266,6 @@ def azimuth_cone(
     return active, empty, u_lo, u_hi
 
 
-def wrap_sx(a):
-    """Angle [rad] wrapped into ``[-pi, pi]`` (``atan2(sin a, cos a)``; exact range for any
-    finite ``a``)."""
-    return ca.atan2(ca.sin(a), ca.cos(a))
-
-
 def nearest_allowed(a, pieces: list[tuple[float, float]] | None):
     """The allowed angle [rad] nearest to ``a`` (``a`` itself when it is allowed)."""
     if pieces is None:
@@ -320,8 +314,8 @@ def servo_next(alpha, v, goal, thruster: Any, pieces, half_width: float | None):
         ca.sumsqr(goal) >= g_min**2, nearest_allowed(ca.atan2(goal[1], goal[0]), pieces), alpha
     )
     aim = ca.if_else(has_v, a_v, target)
-    new = alpha + clip(wrap_sx(aim - alpha), -w, w)  # exactly alpha when held
-    return ca.if_else(ca.fabs(new) <= np.pi, new, wrap_sx(new))
+    new = alpha + clip(ssa(aim - alpha), -w, w)  # exactly alpha when held
+    return ca.if_else(ca.fabs(new) <= np.pi, new, ssa(new))
 
 
 def cone_lines(u_lo, u_hi, active) -> list[Line]:

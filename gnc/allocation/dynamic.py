@@ -81,7 +81,6 @@ from gnc.allocation._cone import (
     servo_next,
     servo_range,
     slew_half_width,
-    wrap_sx,
 )
 from gnc.allocation._core import (
     DEMAND_FACTOR,
@@ -97,6 +96,7 @@ from gnc.allocation._core import (
 )
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
+from gnc.symbolic import ssa
 
 __all__ = ["DynamicAllocator", "dynamic_function", "dynamic_state_size", "state_bounds"]
 
@@ -198,7 +198,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     lam_prev, lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))
     alpha_raw, al_ok = sane(state[o[6] :], 1e3)
     al_ok = al_ok if n_az else ca.SX(1.0)
-    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, ssa(alpha_raw))
     ranges = [servo_range(t) for t in lay.thrusters]
     alpha_prev = _in_range(alpha_prev, [ranges[i] for i in az_idx])
     tau_b = ca.DM(bounds["tau"])

@@ -88,7 +88,6 @@ from gnc.allocation._cone import (
     servo_next,
     servo_range,
     slew_half_width,
-    wrap_sx,
 )
 from gnc.allocation._core import (
     DEMAND_FACTOR,
@@ -105,6 +104,7 @@ from gnc.allocation.config import QpConfig
 from gnc.allocation.layout import force_slices
 from gnc.allocation.outputs import ZERO_FORCE_N
 from gnc.errors import check_finite, check_shape
+from gnc.symbolic import ssa
 
 __all__ = ["QpAllocator", "polygon_normals", "qp_function", "qp_problem_data", "qp_state_size"]
 
@@ -298,7 +298,7 @@ def qp_function(params: Any, config: QpConfig | None = None) -> ca.Function:
         state[nf + nt : nf + 2 * nt], ca.DM(10.0 * (q1 + q2 * (lay.tau_reach + tau_b)))
     )
     alpha_raw, al_ok = sane(state[nf + 2 * nt :], 1e3) if n_az else (state[nz:], ca.SX(1.0))
-    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, wrap_sx(alpha_raw))
+    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, ssa(alpha_raw))
     ranges = [servo_range(t) for t in lay.thrusters]
     alpha_prev = _in_range(alpha_prev, [ranges[i] for i in lay.az])
     tau_hold = clip(B @ f_st - s_st, -tau_b, tau_b)

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Stateful, ssa
+from gnc.control._common import Rz, Stateful, ssa
 from gnc.design.gains import LosGains
 from gnc.errors import ArgumentError, check_positive, check_shape
 
@@ -46,10 +46,9 @@ def los_function(prefix: str, gains: LosGains, dt: float) -> ca.Function:
     wp0, wp1 = ca.SX.sym("wp_from", 2), ca.SX.sym("wp_to", 2)
     d = wp1 - wp0
     pi_p = ca.atan2(d[1], d[0])
-    c, s_ = ca.cos(pi_p), ca.sin(pi_p)
-    dx, dy = eta[0] - wp0[0], eta[1] - wp0[1]
-    s = dx * c + dy * s_
-    e_y = -dx * s_ + dy * c
+    # along- and cross-track distance: the offset from wp_from in the path frame
+    track = Rz(pi_p).T @ ca.vertcat(eta[0:2] - wp0, 0)
+    s, e_y = track[0], track[1]
     lk, sig = gains.lookahead, gains.sigma
     arg = e_y + sig * y_int
     psi_d = ssa(pi_p - ca.atan(arg / lk))

@@ -13,13 +13,9 @@ import numpy as np
 from gnc.errors import check_shape
 from gnc.hardware.interfaces import Command, ImuSample, PoseSample, TickOutput
 from gnc.rt.angles import wrap_angle
+from gnc.rt.kinematics import Rz
 
 __all__ = ["FakeStack", "ScriptedCommandSource", "ScriptedPoseSource"]
-
-
-def _R(psi: float) -> np.ndarray:
-    c, s = np.cos(psi), np.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class FakeStack:
@@ -68,19 +64,19 @@ class FakeStack:
             if self._have_pose and t > self._t_pose:
                 d = eta - x[:3]
                 d[2] = wrap_angle(d[2])
-                nu_new = _R(eta[2]).T @ (d / (t - self._t_pose))
+                nu_new = Rz(eta[2]).T @ (d / (t - self._t_pose))
                 x[3:] = 0.5 * x[3:] + 0.5 * nu_new
             x[:3] = eta
             self._have_pose = True
             self._t_pose = t
         else:  # dead reckoning
-            x[:3] = x[:3] + self.dt * (_R(x[2]) @ x[3:])
+            x[:3] = x[:3] + self.dt * (Rz(x[2]) @ x[3:])
         if command.mode == "safe" or not self._have_pose or command.mode == "idle":
             tau = np.zeros(3)
         else:
             e = x[:3] - command.eta_ref
             e[2] = wrap_angle(e[2])
-            tau = -self.Kp * (_R(x[2]).T @ e) - self.Kd * (x[3:] - command.nu_ref)
+            tau = -self.Kp * (Rz(x[2]).T @ e) - self.Kd * (x[3:] - command.nu_ref)
         f = np.clip(self.B_pinv @ tau, -self.f_max, self.f_max)
         return TickOutput(tau_cmd=tau, tau_ach=self.B @ f, f=f, x_hat=x.copy())
 

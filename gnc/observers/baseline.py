@@ -14,6 +14,7 @@ import numpy as np
 
 from gnc.errors import check_positive, check_shape
 from gnc.rt.angles import wrap_angle
+from gnc.rt.kinematics import ned_to_body
 
 __all__ = ["cv_filter"]
 
@@ -77,8 +78,5 @@ def cv_filter(
             x = np.where(ok[:, None], x + dx, x)
             P = np.where(ok[:, None, None], 0.5 * (Pj + Pj.transpose(0, 2, 1)), P)
         eta_hat[:, k] = x[:, 0:3]
-        c, s = np.cos(x[:, 2]), np.sin(x[:, 2])
-        nu_hat[:, k, 0] = c * x[:, 3] + s * x[:, 4]
-        nu_hat[:, k, 1] = -s * x[:, 3] + c * x[:, 4]
-        nu_hat[:, k, 2] = x[:, 5]
+        nu_hat[:, k] = ned_to_body(x[:, 2], x[:, 3:6])
     return eta_hat, nu_hat

@@ -66,7 +66,7 @@ import numpy as np
 from gnc.errors import ArgumentError, check_positive
 from gnc.models.integrators import rk4, step_jacobian
 from gnc.models.vessel import R_zyx, VesselModel
-from gnc.symbolic import ssa
+from gnc.symbolic import Rz, ssa
 
 __all__ = [
     "RECOVERY",
@@ -75,12 +75,7 @@ __all__ = [
     "GateRecovery",
     "ekf_functions",
     "nis_gate",
-    "wrap_angle_sx",
 ]
-
-
-#: Smallest signed angle of an expression (the project's one implementation).
-wrap_angle_sx = ssa
 
 
 @dataclass(frozen=True)
@@ -203,8 +198,7 @@ class EkfFunctions:
 def _bias_map(model: VesselModel, eta: ca.SX) -> ca.SX:
     """``T_b(eta)^T``: NED bias -> body load."""
     if model.dof == 3:
-        c, s = ca.cos(eta[2]), ca.sin(eta[2])
-        return ca.vertcat(ca.horzcat(c, s, 0), ca.horzcat(-s, c, 0), ca.horzcat(0, 0, 1))
+        return Rz(eta[2]).T
     R = R_zyx(eta[3], eta[4], eta[5])
     return ca.diagcat(R.T, ca.SX.eye(3))
 
@@ -226,7 +220,7 @@ def _update_function(
     H = ca.jacobian(h, xa)
     y = z - h
     for i in wrap:
-        y[i] = wrap_angle_sx(y[i])
+        y[i] = ssa(y[i])
     S = H @ Ps @ H.T + R
     S = 0.5 * (S + S.T)
     K = ca.solve(S, H @ Ps).T

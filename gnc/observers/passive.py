@@ -44,8 +44,8 @@ import numpy as np
 from gnc.errors import ArgumentError, ParameterError, check_positive
 from gnc.models.integrators import rk4_stage
 from gnc.models.params import VesselParams
-from gnc.observers.ekf import wrap_angle_sx
 from gnc.observers.noise import load_config
+from gnc.symbolic import Rz, ssa
 
 __all__ = ["PassiveGains", "passive_gains", "passive_observer"]
 
@@ -133,11 +133,6 @@ def passive_gains(
     )
 
 
-def _rot(psi: ca.SX) -> ca.SX:
-    c, s = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-
-
 def passive_observer(
     params: VesselParams, *, dt: float = 0.02, gains: PassiveGains | None = None
 ) -> ca.Function:
@@ -168,7 +163,7 @@ def passive_observer(
     tau = ca.SX.sym("tau", 3)
     valid = ca.SX.sym("valid")
     on = valid > 0.5
-    R = _rot(ca.if_else(on, y[2], x[8]))  # measured heading; estimate when dead reckoning
+    R = Rz(ca.if_else(on, y[2], x[8]))  # measured heading; estimate when dead reckoning
     Minv = ca.DM(np.linalg.inv(g.M))
     Aw = np.block(
         [
@@ -184,7 +179,7 @@ def passive_observer(
         xi, eta, nu, b = s[0:6], s[6:9], s[9:12], s[12:15]
         y_hat = eta + xi[3:6]
         e = y - y_hat
-        e[2] = wrap_angle_sx(e[2])
+        e[2] = ssa(e[2])
         e = ca.if_else(on, e, ca.SX.zeros(3))
         xi_dot = Aw @ xi + K1 @ e
         eta_dot = R @ nu + K2 @ e

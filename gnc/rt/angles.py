@@ -1,7 +1,8 @@
-"""Angle wrapping, the one NumPy implementation used on the run-time side.
+"""Angle wrapping, the one NumPy implementation (run-time and build-time side alike).
 
-``wrap_angle`` maps angles [rad] to ``[-pi, pi)`` (NumPy arrays or floats). The symbolic
-twin for CasADi expressions is :func:`gnc.symbolic.ssa`.
+``wrap_angle`` maps angles [rad] to ``[-pi, pi)`` (NumPy arrays or floats), or with
+``upper=True`` to ``(-pi, pi]``, the range of ``atan2`` and of the allocators' servo angles.
+The symbolic twin for CasADi expressions is :func:`gnc.symbolic.ssa`.
 
 Examples
 --------
@@ -9,20 +10,51 @@ Examples
 -1.570796
 >>> wrap_angle(np.array([0.0, 2 * np.pi + 0.1])).round(6).tolist()
 [0.0, 0.1]
+>>> wrap_angle(np.pi), wrap_angle(-np.pi, upper=True)
+(-3.141592653589793, 3.141592653589793)
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 __all__ = ["wrap_angle"]
 
+_TWO_PI = 2.0 * math.pi
 
-def wrap_angle(a: Any) -> Any:
-    """Wrap angles [rad] to ``[-pi, pi)``; a float in gives a float out."""
-    if isinstance(a, float | int):
-        return (float(a) + np.pi) % (2.0 * np.pi) - np.pi
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
+def _wrap_float(a: float, upper: bool) -> float:
+    w = (a + math.pi) % _TWO_PI - math.pi  # in [-pi, pi] (pi only by rounding of the modulo)
+    if upper:
+        return w + _TWO_PI if w <= -math.pi else w
+    return w - _TWO_PI if w >= math.pi else w
+
+
+def wrap_angle(a: Any, *, upper: bool = False) -> Any:
+    """Wrap angles [rad] into ``[-pi, pi)``, or into ``(-pi, pi]`` with ``upper``.
+
+    Parameters
+    ----------
+    a : float or array_like
+        Angles [rad], any shape.
+    upper : bool
+        ``False`` (default): ``[-pi, pi)``, so ``pi`` maps to ``-pi`` (headings, errors).
+        ``True``: ``(-pi, pi]``, the range of ``atan2``; used for azimuth angles, so that the
+        hardware command of a servo at ``pi`` (the allocators' servo angles lie in
+        ``[-pi, pi]``) is not flipped to ``-pi``, outside a servo range ending at ``pi``.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        A Python float for a scalar ``a`` (float, int or NumPy scalar), else a float array of
+        the shape of ``a``. The scalar and the array path give bit-identical values.
+    """
+    if isinstance(a, float | int | np.floating | np.integer) and not isinstance(a, bool):
+        return _wrap_float(float(a), upper)
+    w = np.mod(np.asarray(a, dtype=float) + np.pi, _TWO_PI) - np.pi
+    if upper:
+        return np.where(w <= -np.pi, w + _TWO_PI, w)
+    return np.where(w >= np.pi, w - _TWO_PI, w)

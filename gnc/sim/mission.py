@@ -39,6 +39,7 @@ import numpy as np
 from gnc.errors import ArgumentError
 from gnc.rt import configfile
 from gnc.rt.configfile import ConfigError, Spec
+from gnc.rt.kinematics import dead_reckon
 from gnc.rt.sequencer import GoalSequencer
 from gnc.sim.scenario import LEG_KINDS, Goal, PathLeg, VelocitySegment, leg_kind
 
@@ -233,12 +234,7 @@ def _dead_reckon(
 ) -> np.ndarray:
     n = round(seg.duration_s / dt) + 1
     nu = _velocity_reference(seg, nu0, np.arange(n) * dt)[0]
-    psi = pose[2] + np.concatenate([[0.0], np.cumsum(nu[:-1, 2]) * dt])
-    c, s = np.cos(psi), np.sin(psi)
-    vn = c * nu[:, 0] - s * nu[:, 1]
-    ve = s * nu[:, 0] + c * nu[:, 1]
-    x = pose[0] + np.concatenate([[0.0], np.cumsum(vn[:-1]) * dt])
-    y = pose[1] + np.concatenate([[0.0], np.cumsum(ve[:-1]) * dt])
+    x, y, psi = dead_reckon(pose, nu, dt).T
     b = basin
     out = (x < b.x_min) | (x > b.x_max) | (y < b.y_min) | (y > b.y_max)  # type: ignore[attr-defined]
     if np.any(out):

@@ -26,6 +26,7 @@ from gnc.errors import ArgumentError
 from gnc.models import fleet
 from gnc.rt import configfile
 from gnc.rt.configfile import Spec
+from gnc.rt.kinematics import dead_reckon
 from gnc.sim.mission_legs import PathLeg
 from gnc.sim.plant import PlantConfig
 
@@ -490,12 +491,7 @@ class Scenario:
         n = round(self.duration_s / self.control_dt) + 1
         nu = self.velocity_reference(n)[:, 0:3]
         dt = self.control_dt
-        psi = self.x0[2] + np.concatenate([[0.0], np.cumsum(nu[:-1, 2]) * dt])
-        c, s = np.cos(psi), np.sin(psi)
-        vn = c * nu[:, 0] - s * nu[:, 1]
-        ve = s * nu[:, 0] + c * nu[:, 1]
-        x = self.x0[0] + np.concatenate([[0.0], np.cumsum(vn[:-1]) * dt])
-        y = self.x0[1] + np.concatenate([[0.0], np.cumsum(ve[:-1]) * dt])
+        x, y, _psi = dead_reckon(self.x0[0:3], nu, dt).T
         b = self.basin
         out = (x < b.x_min) | (x > b.x_max) | (y < b.y_min) | (y > b.y_max)
         if np.any(out):

@@ -25,50 +25,34 @@ Backend = Literal["compiled", "casadi"]
 _log = logging.getLogger(__name__)
 
 
-def _vessel_bundle(vessel: str, plant_dt: float, control_dt: float, gains: Path | None):
-    """The vessel bundle of a fleet vessel, with the gains of a gains file if given."""
+def build_vessel_library(vessel: str, *, plant_dt: float, control_dt: float) -> Path:
+    """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path."""
     from gnc.bundles import vessel_bundle
-    from gnc.design.gains import load_gains
+    from gnc.codegen import build
     from gnc.models import fleet
 
-    params = fleet.load(vessel)
-    g = None
-    if gains is not None:
-        g = load_gains(gains, params=params, controller_rate_hz=1.0 / control_dt)
-    return vessel_bundle(params, plant_dt=plant_dt, control_dt=control_dt, gains=g)
+    bundle = vessel_bundle(fleet.load(vessel), plant_dt=plant_dt, control_dt=control_dt)
+    return Path(build(bundle).path)
 
 
-def build_vessel_library(
-    vessel: str, *, plant_dt: float, control_dt: float, gains: Path | None = None
-) -> Path:
-    """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path.
-
-    ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains.
-    """
-    from gnc.codegen import build
-
-    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains)).path)
-
-
-def load_backend(
-    scenario: Scenario,
-    backend: Backend = "compiled",
-    library: Path | None = None,
-    *,
-    gains: Path | None = None,
-):
+def load_backend(scenario: Scenario, backend: Backend = "compiled", library: Path | None = None):
     """A runtime of the scenario's vessel bundle: compiled library or CasADi Functions."""
     if backend == "casadi":
+        from gnc.bundles import vessel_bundle
         from gnc.codegen import casadi_runtime
+        from gnc.models import fleet
 
         return casadi_runtime(
-            _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
+            vessel_bundle(
+                fleet.load(scenario.vessel),
+                plant_dt=scenario.plant_dt,
+                control_dt=scenario.control_dt,
+            )
         )
     if library is None:
         library = build_vessel_library(
-            scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt,
-            gains=gains,
-        )  # fmt: skip
+            scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt
+        )
     return runtime.load(library)
 
 
@@ -77,11 +61,10 @@ def run_one(
     *,
     backend: Backend = "compiled",
     library: Path | None = None,
-    gains: Path | None = None,
     progress: bool = False,
 ) -> RunResult:
-    """Run one scenario (``gains``: a gains file for the bundle, see `build_vessel_library`)."""
-    return run(scenario, load_backend(scenario, backend, library, gains=gains), progress=progress)
+    """Run one scenario."""
+    return run(scenario, load_backend(scenario, backend, library), progress=progress)
 
 
 def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
@@ -98,18 +81,11 @@ def _result(parts: tuple[dict, dict, dict]) -> RunResult:
 
 
 def run_many(
-    scenarios: list[Scenario],
-    *,
-    jobs: int = 2,
-    gains: Path | None = None,
-    progress: bool = False,
+    scenarios: list[Scenario], *, jobs: int = 2, progress: bool = False
 ) -> list[RunResult]:
-    """Run scenarios of one vessel in a process pool on the compiled bundle (built once;
-    ``gains``: a gains file for it, see `build_vessel_library`)."""
+    """Run scenarios of one vessel in a process pool on the compiled bundle (built once)."""
     s0 = scenarios[0]
-    library = build_vessel_library(
-        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains
-    )
+    library = build_vessel_library(s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt)
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
         return [_result(_worker(w)) for w in work]

@@ -1,0 +1,102 @@
+"""The run-time enums: multiplexer modes and observer kinds (standard library only).
+
+`Mode` is the one home of the fused tick's mode codes (the ``mode`` input of
+``<vessel>_3dof_tick_<observer>``, `gnc.tick`, and of the multiplexer, `gnc.control.mux`);
+`ObserverKind` the one home of the observers a tick can be built with. User-facing
+configuration and command-line values stay strings (``"dp"``, ``"ekf"``); they are read
+through `Mode.parse` and `ObserverKind.parse`, which name the valid values in their error.
+
+Examples
+--------
+>>> Mode.parse("velocity"), int(Mode.PATH), Mode.MANUAL.label
+(<Mode.VELOCITY: 1>, 3, 'manual')
+>>> Mode.codes()
+{'dp': 0, 'velocity': 1, 'manual': 2, 'path': 3}
+>>> Mode.parse("warp")
+Traceback (most recent call last):
+...
+gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', 'manual', 'path', got 'warp'
+>>> ObserverKind.parse("passive") == "passive", str(ObserverKind.EKF)
+(True, 'ekf')
+"""
+
+from __future__ import annotations
+
+from enum import Enum, IntEnum
+
+from gnc.errors import ArgumentError
+
+__all__ = ["Mode", "ObserverKind"]
+
+
+class Mode(IntEnum):
+    """Multiplexer mode codes of the fused tick (the value is the float fed to its ``mode``).
+
+    ``DP`` (0): dynamic positioning, the DP PID's load; ``VELOCITY`` (1): PI-RFF tracking of
+    the commanded body velocity; ``MANUAL`` (2): the load ``tau_manual``; ``PATH`` (3): ILOS
+    path following, whose velocity reference feeds PI-RFF (the multiplexer passes PI-RFF's
+    load as in ``VELOCITY``). The tick rounds its input to the nearest integer.
+    """
+
+    DP = 0
+    VELOCITY = 1
+    MANUAL = 2
+    PATH = 3
+
+    @property
+    def label(self) -> str:
+        """The mode's name in configuration files, commands and logs (``"dp"``, ...)."""
+        return self.name.lower()
+
+    @classmethod
+    def parse(cls, name: str | Mode) -> Mode:
+        """The mode named ``name`` (a `Mode` passes through); the error names the valid ones."""
+        if isinstance(name, cls):
+            return name
+        for m in cls:
+            if name == m.label:
+                return m
+        valid = ", ".join(repr(m.label) for m in cls)
+        raise ArgumentError(f"mode must be one of {valid}, got {name!r}")
+
+    @classmethod
+    def labels(cls) -> tuple[str, ...]:
+        """Every mode's name, in code order."""
+        return tuple(m.label for m in cls)
+
+    @classmethod
+    def codes(cls) -> dict[str, int]:
+        """``{name: code}`` of every mode (the bundle manifest's ``modes``)."""
+        return {m.label: int(m) for m in cls}
+
+
+class ObserverKind(str, Enum):
+    """The observer a fused tick runs (``<vessel>_3dof_tick_<kind>``, `gnc.tick`).
+
+    ``EKF``: the extended Kalman filter with its pose gate; ``PASSIVE``: the nonlinear passive
+    observer (bias and wave filtering); ``TRUTH``: the true state is fed through (verification
+    of the control laws, simulation only). A member equals its string value.
+    """
+
+    EKF = "ekf"
+    PASSIVE = "passive"
+    TRUTH = "truth"
+
+    def __str__(self) -> str:
+        return self.value
+
+    __format__ = str.__format__
+
+    @classmethod
+    def parse(cls, name: str | ObserverKind) -> ObserverKind:
+        """The kind named ``name``; `ArgumentError` names the valid ones."""
+        for k in cls:
+            if name == k.value:
+                return k
+        valid = ", ".join(repr(k.value) for k in cls)
+        raise ArgumentError(f"observer must be one of {valid}, got {name!r}")
+
+    @classmethod
+    def labels(cls) -> tuple[str, ...]:
+        """Every kind's name (``"ekf"``, ``"passive"``, ``"truth"``)."""
+        return tuple(k.value for k in cls)
