@@ -14,6 +14,7 @@ reason (`PortStats`), so ``n_datagrams == n_valid + n_dropped`` holds at any tim
                 out-of-order)
 ``auth``        missing or wrong HMAC (a key is configured), or no ``seq`` under a key
 ``utf8``, ``json``, ``depth``, ``number``, ``type``, ``key``, ``value``   command parsing
+``frame``       a ROS 2 message in a frame the node cannot convert (`hardware.ros_commands`)
 ``internal``    the decoder itself failed (a bug; logged with its traceback)
 
 Command authentication (optional): with a shared key, a datagram is the JSON text followed by
@@ -51,7 +52,8 @@ log = logging.getLogger(__name__)
 
 DROP_REASONS = (
     "sender", "empty", "size", "crc", "magic", "version", "body", "non_finite", "range",
-    "replay", "auth", "utf8", "json", "depth", "number", "type", "key", "value", "internal",
+    "replay", "auth", "utf8", "json", "depth", "number", "type", "key", "value", "frame",
+    "internal",
 )  # fmt: skip
 MAC_MARKER = b"\n#hmac-sha256:"
 _MAC_HEX = 64
