@@ -25,34 +25,50 @@ Backend = Literal["compiled", "casadi"]
 _log = logging.getLogger(__name__)
 
 
-def build_vessel_library(vessel: str, *, plant_dt: float, control_dt: float) -> Path:
-    """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path."""
+def _vessel_bundle(vessel: str, plant_dt: float, control_dt: float, gains: Path | None):
+    """The vessel bundle of a fleet vessel, with the gains of a gains file if given."""
     from gnc.bundles import vessel_bundle
-    from gnc.codegen import build
+    from gnc.design.gains import load_gains
     from gnc.models import fleet
 
-    bundle = vessel_bundle(fleet.load(vessel), plant_dt=plant_dt, control_dt=control_dt)
-    return Path(build(bundle).path)
+    params = fleet.load(vessel)
+    g = None
+    if gains is not None:
+        g = load_gains(gains, params=params, controller_rate_hz=1.0 / control_dt)
+    return vessel_bundle(params, plant_dt=plant_dt, control_dt=control_dt, gains=g)
 
 
-def load_backend(scenario: Scenario, backend: Backend = "compiled", library: Path | None = None):
+def build_vessel_library(
+    vessel: str, *, plant_dt: float, control_dt: float, gains: Path | None = None
+) -> Path:
+    """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path.
+
+    ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains.
+    """
+    from gnc.codegen import build
+
+    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains)).path)
+
+
+def load_backend(
+    scenario: Scenario,
+    backend: Backend = "compiled",
+    library: Path | None = None,
+    *,
+    gains: Path | None = None,
+):
     """A runtime of the scenario's vessel bundle: compiled library or CasADi Functions."""
     if backend == "casadi":
-        from gnc.bundles import vessel_bundle
         from gnc.codegen import casadi_runtime
-        from gnc.models import fleet
 
         return casadi_runtime(
-            vessel_bundle(
-                fleet.load(scenario.vessel),
-                plant_dt=scenario.plant_dt,
-                control_dt=scenario.control_dt,
-            )
+            _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
         )
     if library is None:
         library = build_vessel_library(
-            scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt
-        )
+            scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt,
+            gains=gains,
+        )  # fmt: skip
     return runtime.load(library)
 
 
@@ -61,10 +77,11 @@ def run_one(
     *,
     backend: Backend = "compiled",
     library: Path | None = None,
+    gains: Path | None = None,
     progress: bool = False,
 ) -> RunResult:
-    """Run one scenario."""
-    return run(scenario, load_backend(scenario, backend, library), progress=progress)
+    """Run one scenario (``gains``: a gains file for the bundle, see `build_vessel_library`)."""
+    return run(scenario, load_backend(scenario, backend, library, gains=gains), progress=progress)
 
 
 def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
@@ -81,11 +98,18 @@ def _result(parts: tuple[dict, dict, dict]) -> RunResult:
 
 
 def run_many(
-    scenarios: list[Scenario], *, jobs: int = 2, progress: bool = False
+    scenarios: list[Scenario],
+    *,
+    jobs: int = 2,
+    gains: Path | None = None,
+    progress: bool = False,
 ) -> list[RunResult]:
-    """Run scenarios of one vessel in a process pool on the compiled bundle (built once)."""
+    """Run scenarios of one vessel in a process pool on the compiled bundle (built once;
+    ``gains``: a gains file for it, see `build_vessel_library`)."""
     s0 = scenarios[0]
-    library = build_vessel_library(s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt)
+    library = build_vessel_library(
+        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains
+    )
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
         return [_result(_worker(w)) for w in work]
