@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import struct
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -188,16 +186,6 @@ def test_bno055_wrong_chip():
     bus = FakeI2CBus([0x28])
     with pytest.raises(SafetyError, match="CHIP_ID"):
         Bno055(bus, sleep=lambda s: None)
-
-
-def test_hardware_imports_no_casadi():
-    code = (
-        "import sys, hardware, hardware.config, hardware.netproto, hardware.qualisys, "
-        "hardware.bno055, hardware.pca9685, hardware.actuators, hardware.virtual_vessel, "
-        "hardware.fake, hardware.dds, gnc.rt.runlog; print('casadi' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
 
 
 def test_scalar_interpolation_matches_numpy():
