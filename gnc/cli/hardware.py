@@ -176,18 +176,12 @@ def _run(args: argparse.Namespace) -> int:
     if rt is not None:
         stack_meta = {**stack_meta, "bundle_hash": rt.hash, "bundle": str(args.bundle)}
     hooks = []
-    if cfg["dds"]["enabled"]:
-        from gnc.hardware.dds import DdsBridge, use_loopback
+    bridge = None
+    if cfg["dds"]["enabled"]:  # cyclonedds is imported only here
+        from gnc.hardware.dds import bridge_from_config
 
-        if args.dds_loopback:
-            use_loopback()
-        hooks.append(
-            DdsBridge(
-                cal.names,
-                namespace=cfg["dds"]["namespace"],
-                publish_every=int(cfg["dds"]["publish_every"]),
-            )
-        )
+        bridge = bridge_from_config(cfg["dds"], cal.names, loopback=args.dds_loopback)
+        hooks.append(bridge)
     eta_ref = _reference("--eta-ref", args.eta_ref, "eta_r", cfg.envelope)
     nu_ref = _reference("--nu-ref", args.nu_ref, "nu_d", cfg.envelope)
     if args.mode not in lc.modes:
@@ -201,6 +195,8 @@ def _run(args: argparse.Namespace) -> int:
         opened.callback(pose_source.close)
         commands = build_command_source(cfg, initial=initial)
         opened.callback(commands.close)
+        if bridge is not None and bridge.command_readers:  # ROS 2 commands: the same path
+            commands = bridge.command_source(commands, envelope=cfg.envelope, modes=lc.modes)
         imu = build_imu(cfg)
         loop = HardwareLoop(
             stack=stack,

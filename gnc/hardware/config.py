@@ -66,7 +66,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "max_bytes": 4096, "x_range": list(_ENV.x_range), "y_range": list(_ENV.y_range),
         "psi_max": _ENV.psi_max, "nu_max": list(_ENV.nu_max),
     },
-    "dds": {"enabled": False, "namespace": "", "publish_every": 1},
+    "dds": {
+        "enabled": False, "namespace": "", "publish_every": 1, "frame_prefix": "",
+        "commands": False,
+    },
     "virtual_vessel": {
         "mode": "lockstep", "actuator_bind": "127.0.0.1:25001",
         "pose_target": "127.0.0.1:25000", "x0": [0.0] * 6, "nu_c": [0.0, 0.0],
@@ -106,7 +109,10 @@ _SECTIONS: dict[str, dict[str, cf.Spec]] = {
         "x_range": cf.FloatArray((2,)), "y_range": cf.FloatArray((2,)),
         "psi_max": cf.Float(**_POS), "nu_max": cf.FloatArray((3,)),
     },
-    "dds": {"enabled": cf.Bool(), "namespace": cf.Str(), "publish_every": cf.Int(min=1)},
+    "dds": {
+        "enabled": cf.Bool(), "namespace": cf.Str(max_len=255), "publish_every": cf.Int(min=1),
+        "frame_prefix": cf.Str(max_len=255), "commands": cf.Bool(),
+    },
     "virtual_vessel": {
         "mode": cf.Str(choices=("lockstep", "realtime")), "actuator_bind": cf.Str(max_len=80),
         "pose_target": cf.Str(max_len=80), "x0": cf.FloatArray((None,)),

@@ -31,6 +31,7 @@ multicast off (needed on these machines); set it before the first participant is
 
 # no "from __future__ import annotations": cyclonedds resolves the IDL field types at run time
 
+import logging
 import math
 import os
 import time
@@ -75,6 +76,7 @@ __all__ = [
     "Vector3",
     "Wrench",
     "WrenchStamped",
+    "bridge_from_config",
     "loopback_config",
     "odometry_from_state",
     "ros_domain_id",
@@ -86,6 +88,8 @@ __all__ = [
     "use_loopback",
     "wrench_from_tau",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Largest ROS_DOMAIN_ID (the DDS port mapping allows 0..232).
 MAX_DOMAIN_ID = 232
@@ -592,6 +596,30 @@ class DdsBridge:
         # cyclonedds entities are freed with the participant
         self.readers.clear()
         self.command_readers.clear()
+
+
+def bridge_from_config(
+    section: Mapping[str, Any], thruster_names: Sequence[str], *, loopback: bool = False
+) -> DdsBridge:
+    """The `DdsBridge` of a hardware configuration's ``[dds]`` table (`hardware.config`);
+    ``loopback`` sets `use_loopback` first. With ``commands = true`` it warns that any
+    participant of the domain may command the vessel (DDS has no authentication here)."""
+    if loopback:
+        use_loopback()
+    bridge = DdsBridge(
+        thruster_names,
+        namespace=str(section["namespace"]),
+        publish_every=int(section["publish_every"]),
+        frame_prefix=str(section["frame_prefix"]),
+        commands=bool(section["commands"]),
+    )
+    if bridge.command_readers:
+        log.warning(
+            "[dds] commands = true: any participant of ROS domain %d may send goal_pose, "
+            "cmd_vel, control/arm and control/mode (isolate the domain or the network)",
+            bridge.domain_id,
+        )
+    return bridge
 
 
 class RosOperator:
