@@ -78,7 +78,7 @@ def enu_from_ned(p_ned: object) -> np.ndarray:
     p = np.asarray(p_ned, dtype=float)
     if p.shape[-1:] != (3,):
         raise ArgumentError(f"p_ned must end in a dimension of 3, got shape {p.shape}")
-    return p @ T_NED_ENU.T
+    return p @ T_NED_ENU.T + 0.0
 
 
 def ned_from_enu(p_enu: object) -> np.ndarray:
@@ -86,7 +86,7 @@ def ned_from_enu(p_enu: object) -> np.ndarray:
     p = np.asarray(p_enu, dtype=float)
     if p.shape[-1:] != (3,):
         raise ArgumentError(f"p_enu must end in a dimension of 3, got shape {p.shape}")
-    return p @ T_NED_ENU.T
+    return p @ T_NED_ENU.T + 0.0
 
 
 def flu_from_frd(v_frd: object) -> np.ndarray:
@@ -95,7 +95,7 @@ def flu_from_frd(v_frd: object) -> np.ndarray:
     v = np.asarray(v_frd, dtype=float)
     if v.shape[-1:] != (3,):
         raise ArgumentError(f"v_frd must end in a dimension of 3, got shape {v.shape}")
-    return v * np.array([1.0, -1.0, -1.0])
+    return v * np.array([1.0, -1.0, -1.0]) + 0.0  # + 0.0: no -0.0 in a message
 
 
 def yaw_enu_from_ned(psi_ned: float) -> float:
