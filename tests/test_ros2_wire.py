@@ -153,9 +153,7 @@ def test_static_map_to_odom_is_transient_local():
     op = dds.RosOperator(namespace=ns)  # joins afterwards
     got, deadline = [], time.monotonic() + 20.0
     while time.monotonic() < deadline and not got:
-        got = [
-            t for m in op.take("tf_static") for t in m.transforms if t.child_frame_id == "odom"
-        ]
+        got = [t for m in op.take("tf_static") for t in m.transforms if t.child_frame_id == "odom"]
         time.sleep(0.02)
     assert got and got[0].header.frame_id == "map"
     tf = TS.deserialize_cdr(dds.TFMessage(transforms=got).serialize(), "tf2_msgs/msg/TFMessage")
