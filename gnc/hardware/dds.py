@@ -50,7 +50,7 @@ try:
     from cyclonedds.idl import IdlStruct, types
     from cyclonedds.idl import annotations as annotate
     from cyclonedds.pub import DataWriter
-    from cyclonedds.sub import DataReader
+    from cyclonedds.sub import DataReader, InvalidSample
     from cyclonedds.topic import Topic
     from cyclonedds.util import duration
 except (ImportError, OSError) as _exc:  # the package, or its C library, is missing
@@ -566,8 +566,9 @@ class DdsBridge:
 
     # -- receiving --------------------------------------------------------------------------
     def poll_commands(self, max_per_topic: int = 16) -> dict[str, list[Any]]:
-        """The command samples received since the last call, per topic (non-blocking)."""
-        return {k: list(r.take(N=int(max_per_topic))) for k, r in self.command_readers.items()}
+        """The command samples received since the last call, per topic (non-blocking); the
+        instance-state notifications DDS interleaves (a writer that left) are skipped."""
+        return {k: _valid(r.take(N=int(max_per_topic))) for k, r in self.command_readers.items()}
 
     def command_source(self, inner: Any = None, **kwargs: Any) -> Any:
         """A `hardware.ros_commands.RosCommandSource` reading this bridge's command topics on
@@ -590,12 +591,17 @@ class DdsBridge:
     def take(self, which: str) -> list[Any]:
         """Samples received on a subscribed topic (``"odom"``, ``"tf"``, ``"force"``,
         ``"thruster/<n>"``)."""
-        return list(self.readers[which].take(N=100))
+        return _valid(self.readers[which].take(N=100))
 
     def close(self) -> None:
         # cyclonedds entities are freed with the participant
         self.readers.clear()
         self.command_readers.clear()
+
+
+def _valid(samples: Sequence[Any]) -> list[Any]:
+    """The data samples of a ``take`` (without DDS instance-state notifications)."""
+    return [s for s in samples if not isinstance(s, InvalidSample)]
 
 
 def bridge_from_config(
@@ -685,4 +691,4 @@ class RosOperator:
 
     def take(self, which: str) -> list[Any]:
         """Samples received on ``"odom"``, ``"tf"`` or ``"tf_static"``."""
-        return list(self.readers[which].take(N=100))
+        return _valid(self.readers[which].take(N=100))
