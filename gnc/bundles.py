@@ -16,12 +16,12 @@ from gnc import allocation, control, observers
 from gnc.allocation.config import DynamicConfig
 from gnc.allocation.layout import configuration_matrix, layout_meta
 from gnc.codegen import Bundle
-from gnc.control.mux import MODES
 from gnc.design.gains import ControllerGains, default_gains, dumps_gains
 from gnc.errors import ArgumentError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
 from gnc.plant import actuator_state_size, basin_step_function, plant_parameter_layout
+from gnc.rt.modes import Mode
 from gnc.tick import (
     OBSERVER_STATE_SIZE,
     basin_period_function,
@@ -77,7 +77,7 @@ def vessel_bundle(
         tick `gnc.tick.tick_layout` and its simulation periods ``period``: ``"6"`` / ``"3"``
         (ideal plant of that DOF) or ``"basin"`` (`gnc.tick.basin_period_function`) -> name),
         ``plant`` (the basin plant: its step's name, actuator state size, ``p_plant`` layout),
-        ``modes`` (multiplexer mode codes, `gnc.control.mux.MODES`) and ``gains_toml``.
+        ``modes`` (multiplexer mode codes, `gnc.rt.modes.Mode.codes`) and ``gains_toml``.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     control_dt = check_positive("control_dt", control_dt)
@@ -136,7 +136,7 @@ def vessel_bundle(
         "layout": layout_meta(params, 3),
         "B6": B6.tolist(),
         "ticks": tick_meta,
-        "modes": dict(MODES),
+        "modes": Mode.codes(),
         "ekf": {
             "Q": np.asarray(noise.Q).tolist(),
             "R_pose": np.asarray(noise.R_pose).tolist(),

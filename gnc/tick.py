@@ -7,7 +7,7 @@ duplicated) and computes exactly what the separate calls compute, in one call.
 Control tick (the vessel's hot path: `gnc.rt.stack.ControlStack`, hardware loop and harness),
 ``<prefix>_tick_<observer>`` for observer ``ekf``, ``passive`` or ``truth``: observer ->
 controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> multiplexer
-(``mode`` 0 DP, 1 velocity, 2 manual, 3 path; bumpless; codes in `gnc.control.mux.MODES`)
+(``mode`` 0 DP, 1 velocity, 2 manual, 3 path; bumpless; codes: `gnc.rt.modes.Mode`)
 -> dynamic allocation::
 
     (obs, x_true, x_d, z_pid, z_pi, y_int, m_mux, z_alloc, tau_prev, pose, pose_valid,
@@ -53,9 +53,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gnc.errors import ArgumentError, check_choice
+from gnc.errors import ArgumentError
 from gnc.models.params import STATE3_INDEX
 from gnc.plant import actuator_forces, external_load
+from gnc.rt.modes import Mode, ObserverKind
 from gnc.symbolic import Rz
 
 __all__ = [
@@ -69,7 +70,7 @@ __all__ = [
 #: Length of the ``obs`` port per observer. EKF: ``[x_hat (6); vec(P) (36, column-major);
 #: c (1)]``, ``c`` the count of consecutive rejected poses of the recovering gate
 #: (`gnc.observers.ekf`, ``update_pose_recover``).
-OBSERVER_STATE_SIZE = {"ekf": 43, "passive": 15, "truth": 0}
+OBSERVER_STATE_SIZE = {ObserverKind.EKF: 43, ObserverKind.PASSIVE: 15, ObserverKind.TRUTH: 0}
 
 #: Tick inputs fed by the loop every period (not state, not reference).
 _LOOP_INPUTS = ("x_true", "pose", "pose_valid", "mask")
@@ -106,10 +107,10 @@ class _Observer:
         R_pose: np.ndarray,
         gate: float,
     ) -> None:
-        check_choice("observer", observer, tuple(OBSERVER_STATE_SIZE))
-        self.f, self.prefix, self.kind = functions, prefix, observer
+        self.kind = ObserverKind.parse(observer)
+        self.f, self.prefix = functions, prefix
         self.Q, self.R_pose, self.gate = Q, R_pose, gate
-        self.obs = ca.MX.sym("obs", OBSERVER_STATE_SIZE[observer])
+        self.obs = ca.MX.sym("obs", OBSERVER_STATE_SIZE[self.kind])
         self.x_true = ca.MX.sym("x_true", 6)
         self.pose = ca.MX.sym("pose", 3)
         self.pose_valid = ca.MX.sym("pose_valid", 1)
@@ -235,10 +236,10 @@ def control_tick_function(
     wp_to = ca.MX.sym("wp_to", 2)
     U_d = ca.MX.sym("U_d", 1)
     x_hat, accepted, nis = ob.update()
-    sel = ca.floor(mode + 0.5)
-    dp_on = sel < 0.5
-    vel_on = ca.logic_and(sel > 0.5, sel < 1.5)
-    path_on = ca.logic_and(sel > 2.5, sel < 3.5)
+    sel = ca.floor(mode + 0.5)  # the `Mode` code nearest the input
+    dp_on = sel < Mode.DP + 0.5
+    vel_on = ca.logic_and(sel > Mode.VELOCITY - 0.5, sel < Mode.VELOCITY + 0.5)
+    path_on = ca.logic_and(sel > Mode.PATH - 0.5, sel < Mode.PATH + 0.5)
     pi_on = ca.logic_or(vel_on, path_on)
     # DP: reference filter and PID
     x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)

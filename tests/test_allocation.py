@@ -19,11 +19,11 @@ from gnc.allocation import (
     commands_from_forces,
     configuration_matrix,
     layout_meta,
-    wrap_angle,
 )
 from gnc.allocation.qp import polygon_normals, qp_problem_data
 from gnc.errors import ArgumentError, DimensionError
 from gnc.models import fleet
+from gnc.rt.angles import wrap_angle
 
 LAYOUTS = ("voyager", "enterprise", "drillship")
 ALL = (*LAYOUTS, "saucer")
@@ -140,8 +140,8 @@ def test_azimuth_angle_wrapping_and_shorter_rotation() -> None:
     mr = CommandMapper(meta, allow_reverse=True, angles={"a": 0.0})
     c = mr([-0.5, 0.01])
     assert c["a"]["force"] < 0 and abs(c["a"]["rotation"]) < 0.1
-    assert wrap_angle(3 * np.pi) == pytest.approx(np.pi)
-    assert wrap_angle(-np.pi) == pytest.approx(np.pi)
+    assert wrap_angle(3 * np.pi, upper=True) == pytest.approx(np.pi)  # azimuths: (-pi, pi]
+    assert wrap_angle(-np.pi, upper=True) == pytest.approx(np.pi)
     with pytest.raises(DimensionError):
         commands_from_forces(np.zeros(3), meta)
 
@@ -184,8 +184,10 @@ def test_command_mapper_scalar_path_matches_numpy(allow_reverse: bool) -> None:
             prev[t["name"]] = c["angle"]
     # scalar and array paths of wrap_angle agree (incl. the branch points)
     x = np.concatenate([rng.uniform(-20, 20, 500), np.pi * np.arange(-4, 5)])
-    np.testing.assert_array_equal([wrap_angle(float(v)) for v in x], wrap_angle(x))
-    assert isinstance(wrap_angle(np.float64(4.0)), float)
+    for upper in (False, True):
+        w = wrap_angle(x, upper=upper)
+        np.testing.assert_array_equal([wrap_angle(float(v), upper=upper) for v in x], w)
+    assert isinstance(wrap_angle(np.float64(4.0), upper=True), float)
 
 
 # ----------------------------------------------------------------------------- pinv

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gnc.control.mux import MODES
 from gnc.design import default_gains
 from gnc.models import fleet
 from gnc.rt import runtime
+from gnc.rt.modes import Mode
 from gnc.rt.stack import ControlStack
 from gnc.sim.loop import run
 from gnc.sim.mission import MissionSequencer
@@ -62,7 +62,7 @@ def test_tick_path_mode_equals_ilos_then_pi_rff(rt, mode: str) -> None:
     tick = rt["voyager_3dof_tick_truth"]
     p = "voyager_3dof"
     for _ in range(6):
-        a = _tick_args(rng, rt, tick, MODES[mode])
+        a = _tick_args(rng, rt, tick, float(Mode.parse(mode)))
         out = {k: np.array(v, copy=True) for k, v in tick(**a).items()}
         x = a["x_true"]
         los = rt[f"{p}_los"](
@@ -81,7 +81,7 @@ def test_tick_path_mode_equals_ilos_then_pi_rff(rt, mode: str) -> None:
         if mode in ("path", "velocity"):
             # the multiplexer gets the PI-RFF load (DP and manual ones checked elsewhere)
             mx = rt[f"{p}_mux"](
-                m=a["m_mux"], mode=MODES[mode], tau_dp=np.zeros(3), tau_vel=pi["tau_cmd"],
+                m=a["m_mux"], mode=a["mode"], tau_dp=np.zeros(3), tau_vel=pi["tau_cmd"],
                 tau_manual=a["tau_manual"],
             )  # fmt: skip
             np.testing.assert_allclose(out["tau_cmd"], mx["tau"], **TOL)
@@ -158,7 +158,7 @@ def test_mission_of_three_kinds_passes_and_logs_its_modes(mixed_run) -> None:
     r, log = mixed_run, mixed_run.log
     assert r.passed, [leg.passed for leg in r.metrics.legs]
     assert r.metrics.kinds == ("dp", "velocity", "path", "dp")
-    modes = [MODES[k] for k in ("dp", "velocity", "path", "dp")]
+    modes = [Mode.parse(k) for k in ("dp", "velocity", "path", "dp")]
     leg = log["leg"].astype(int)
     for k, code in enumerate(modes):  # the mode channel follows the leg kinds
         assert np.all(log["mode"][leg == k] == code)

@@ -31,7 +31,7 @@ from typing import Any
 
 from gnc.allocation.config import DynamicConfig, PinvConfig, QpConfig
 from gnc.allocation.layout import configuration_matrix, force_labels, force_slices, layout_meta
-from gnc.allocation.outputs import CommandMapper, commands_from_forces, wrap_angle
+from gnc.allocation.outputs import CommandMapper, commands_from_forces
 
 __all__ = [
     "CommandMapper",
@@ -50,7 +50,6 @@ __all__ = [
     "layout_meta",
     "pinv_function",
     "qp_function",
-    "wrap_angle",
 ]
 
 _LAZY = {

@@ -29,46 +29,27 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError, check_finite, check_shape
+from gnc.rt.angles import wrap_angle
 
-__all__ = ["CommandMapper", "azimuth_angle_series", "commands_from_forces", "wrap_angle"]
+__all__ = ["CommandMapper", "azimuth_angle_series", "commands_from_forces"]
 
 #: A planar force below this magnitude [N] keeps the previous azimuth angle.
 ZERO_FORCE_N = 1e-9
-
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Wrap an angle [rad] into ``(-pi, pi]`` (a float for a scalar, else an array)."""
-    if isinstance(angle, (int, float)) and not isinstance(angle, bool):
-        return _wrap(float(angle))
-    a = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
-    a = np.where(a <= -np.pi, a + 2.0 * np.pi, a)
-    a = np.where(a == -np.pi, np.pi, a)
-    return float(a) if np.ndim(a) == 0 else a
-
-
-def _wrap(a: float) -> float:
-    """Scalar `wrap_angle` with `math` (same floating-point operations as the array path)."""
-    a = (a + math.pi) % _TWO_PI - math.pi
-    if a <= -math.pi:
-        a += _TWO_PI
-    return math.pi if a == -math.pi else a
 
 
 def _azimuth(fx: float, fy: float, prev: float, allow_reverse: bool) -> tuple[float, float, float]:
     prev = float(prev)
     if fx * fx + fy * fy < ZERO_FORCE_N**2:  # the test `azimuth_angle_series` repeats
-        return _wrap(prev), 0.0, 0.0
+        return wrap_angle(prev, upper=True), 0.0, 0.0
     mag = math.hypot(fx, fy)
     alpha = math.atan2(fy, fx)
-    d = _wrap(alpha - prev)
+    d = wrap_angle(alpha - prev, upper=True)
     force = mag
     if allow_reverse:
-        d_rev = _wrap(alpha + math.pi - prev)
+        d_rev = wrap_angle(alpha + math.pi - prev, upper=True)
         if abs(d_rev) < abs(d):
             d, force = d_rev, -mag
-    return _wrap(prev + d), force, d
+    return wrap_angle(prev + d, upper=True), force, d
 
 
 def _servo_angles(angles: Any, shape: tuple[int, ...], allow_reverse: bool) -> np.ndarray:
@@ -132,9 +113,9 @@ def commands_from_forces(
             if servo is None:
                 angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
             else:
-                angle = _wrap(servo[k_az])
+                angle = wrap_angle(servo[k_az], upper=True)
                 force = fl[i] * math.cos(angle) + fl[i + 1] * math.sin(angle)
-                rot = _wrap(angle - float(prev.get(name, 0.0)))
+                rot = wrap_angle(angle - float(prev.get(name, 0.0)), upper=True)
             k_az += 1
             out[name] = {"angle": angle, "force": force, "rotation": rot}
         elif kind == "vectored":
@@ -218,7 +199,8 @@ def azimuth_angle_series(
     azimuths = [t for t in meta["thrusters"] if t["kind"] == "azimuth"]
     if angles is not None:
         a = _servo_angles(angles, (f.shape[0], len(azimuths)), allow_reverse)
-        return np.asarray(wrap_angle(a), dtype=float).reshape(f.shape[0], len(azimuths))
+        a = np.asarray(wrap_angle(a, upper=True), dtype=float)
+        return a.reshape(f.shape[0], len(azimuths))
     prev = previous_angles or {}
     out = np.empty((f.shape[0], len(azimuths)))
     for j, t in enumerate(azimuths):
@@ -232,10 +214,10 @@ def azimuth_angle_series(
             continue
         # Without reversal the nearest realising angle is atan2 itself; a zero force keeps
         # the previous angle (forward fill from the initial one).
-        alpha = np.asarray(wrap_angle(np.arctan2(fy, fx)), dtype=float).reshape(-1)
+        alpha = np.asarray(wrap_angle(np.arctan2(fy, fx), upper=True), dtype=float).reshape(-1)
         zero = fx * fx + fy * fy < ZERO_FORCE_N**2
         last = np.where(zero, -1, np.arange(f.shape[0]))
         np.maximum.accumulate(last, out=last)
-        init = wrap_angle(float(prev.get(name, 0.0)))
+        init = wrap_angle(float(prev.get(name, 0.0)), upper=True)
         out[:, j] = np.where(last >= 0, alpha[np.maximum(last, 0)], init)
     return out

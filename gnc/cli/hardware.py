@@ -25,6 +25,7 @@ import numpy as np
 import tomllib
 
 from gnc.errors import ArgumentError
+from gnc.rt.modes import ObserverKind
 
 __all__ = ["register"]
 
@@ -374,7 +375,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     common(r)
     r.add_argument("--stack", choices=("gnc", "fake"), default="gnc",
                    help="gnc: gnc.rt.stack.ControlStack on --bundle; fake: tests only")  # fmt: skip
-    r.add_argument("--observer", choices=("ekf", "passive"), default="ekf")
+    r.add_argument(
+        "--observer", choices=(ObserverKind.EKF.value, ObserverKind.PASSIVE.value), default="ekf"
+    )
     r.add_argument("--scenario", default=None,
                    help="goal sequence of a sim.scenario factory, e.g. four_corner")  # fmt: skip
     r.add_argument("--clock", choices=("real", "stepped"), default="real",

@@ -18,6 +18,7 @@ from gnc.cli._args import (
     positive_float,
     positive_int,
 )
+from gnc.rt.modes import ObserverKind
 
 __all__ = ["register"]
 
@@ -25,7 +26,7 @@ __all__ = ["register"]
 def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
     if vessel:
         p.add_argument("--vessel", default="voyager")
-        p.add_argument("--observer", choices=("ekf", "passive", "truth"), default="ekf")
+        p.add_argument("--observer", choices=ObserverKind.labels(), default="ekf")
         p.add_argument("--current", help="SPEED,DIRECTION_DEG of a constant current")
         p.add_argument(
             "--fail",

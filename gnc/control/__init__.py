@@ -19,7 +19,7 @@ import casadi as ca
 from gnc.control._common import ssa, wrap_angle
 from gnc.control.dp_pid import AntiWindup, DpPid, dp_pid_function
 from gnc.control.los import Los, los_function
-from gnc.control.mux import MODES, Mux, mux_function
+from gnc.control.mux import Mux, mux_function
 from gnc.control.pi_rff import PiRff, pi_rff_function
 from gnc.control.ref_filter import RefFilter, ref_filter_function, ref_filter_matrices
 from gnc.design.gains import ControllerGains, default_gains
@@ -27,7 +27,6 @@ from gnc.errors import ArgumentError, check_positive
 from gnc.models.params import VesselParams
 
 __all__ = [
-    "MODES",
     "DpPid",
     "Los",
     "Mux",

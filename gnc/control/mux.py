@@ -2,7 +2,7 @@
 
 Mode ``0`` selects ``tau_dp``, ``1`` ``tau_vel``, ``2`` ``tau_manual``, ``3`` (path
 following: LOS guidance feeding the velocity controller) ``tau_vel`` again (rounded to the
-nearest; `MODES` is the one home of the codes). On a mode change the output keeps its
+nearest; the codes are `gnc.rt.modes.Mode`). On a mode change the output keeps its
 previous value: an offset ``tau_prev - tau_selected`` is captured and then decays as
 ``exp(-t / T_blend)``::
 
@@ -17,15 +17,10 @@ import casadi as ca
 import numpy as np
 
 from gnc.control._common import Stateful
-from gnc.errors import ArgumentError, check_positive
+from gnc.errors import check_positive
+from gnc.rt.modes import Mode
 
-__all__ = ["MODES", "Mux", "mux_function"]
-
-#: Multiplexer mode codes (the bundle's ``meta["modes"]``). ``path`` passes the velocity
-#: controller's load like ``velocity``; the fused tick (`gnc.tick`) feeds that controller the
-#: LOS guidance's reference in it.
-MODES = {"dp": 0, "velocity": 1, "manual": 2, "path": 3}
-
+__all__ = ["Mux", "mux_function"]
 
 def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Function:
     """``<prefix>_mux(m, mode, tau_dp, tau_vel, tau_manual) -> m_next, tau``.
@@ -51,8 +46,10 @@ def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Funct
     mode = ca.SX.sym("mode", 1)
     tau_dp, tau_vel, tau_man = (ca.SX.sym(n, 3) for n in ("tau_dp", "tau_vel", "tau_manual"))
     sel = ca.floor(mode + 0.5)
-    manual = ca.logic_and(sel > 1.5, sel <= 2.5)
-    tau_sel = ca.if_else(sel <= 0.5, tau_dp, ca.if_else(manual, tau_man, tau_vel))
+    # codes from `Mode`: DP (and below) -> tau_dp, MANUAL -> tau_manual, every other
+    # (VELOCITY, PATH: the velocity controller's load) -> tau_vel
+    manual = ca.logic_and(sel > Mode.MANUAL - 0.5, sel <= Mode.MANUAL + 0.5)
+    tau_sel = ca.if_else(sel <= Mode.DP + 0.5, tau_dp, ca.if_else(manual, tau_man, tau_vel))
     changed = ca.fabs(sel - m[0]) > 0.5
     offset = ca.if_else(changed, m[4:7] - tau_sel, m[1:4])
     tau = tau_sel + offset
@@ -69,18 +66,15 @@ def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Funct
 class Mux(Stateful):
     """Python holder of the multiplexer state; starts in ``mode`` with zero output history."""
 
-    def __init__(self, function: ca.Function, mode: str = "dp") -> None:
-        if mode not in MODES:
-            raise ArgumentError(f"mode must be one of {sorted(MODES)}, got {mode!r}")
+    def __init__(self, function: ca.Function, mode: str | Mode = "dp") -> None:
         m0 = np.zeros(7)
-        m0[0] = MODES[mode]
+        m0[0] = Mode.parse(mode)
         super().__init__(function, "m", m0)
 
-    def step(self, mode: str, tau_dp: object, tau_vel: object, tau_manual: object) -> np.ndarray:
-        """One tick; returns the blended ``tau`` (3)."""
-        if mode not in MODES:
-            raise ArgumentError(f"mode must be one of {sorted(MODES)}, got {mode!r}")
-        out = self.call(
-            mode=np.array([MODES[mode]]), tau_dp=tau_dp, tau_vel=tau_vel, tau_manual=tau_manual
-        )
+    def step(
+        self, mode: str | Mode, tau_dp: object, tau_vel: object, tau_manual: object
+    ) -> np.ndarray:
+        """One tick in ``mode`` (a `Mode` or its name); returns the blended ``tau`` (3)."""
+        code = np.array([float(Mode.parse(mode))])
+        out = self.call(mode=code, tau_dp=tau_dp, tau_vel=tau_vel, tau_manual=tau_manual)
         return out["tau"]

@@ -22,11 +22,12 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gnc.hardware.interfaces import Command, ImuSample, ThrusterSetpoint, TickOutput
+from gnc.rt.modes import Mode
 
 __all__ = ["GncStackAdapter"]
 
 #: Command modes that run the controllers (the others only the observer).
-_CONTROL_MODES = ("dp", "velocity")
+_CONTROL_MODES = (Mode.DP.label, Mode.VELOCITY.label)
 _ZERO3 = np.zeros(3)
 
 

@@ -370,7 +370,7 @@ class Manifest:
     ticks : Mapping[str, TickLayout]
         Fused control ticks by function name.
     modes : Mapping[str, int]
-        Multiplexer mode codes by mode name (`gnc.control.mux.MODES`).
+        Multiplexer mode codes by mode name (`gnc.rt.modes.Mode.codes`).
     ekf : EkfRecord or None
     gains_toml : str or None
         The controller gains, as a gains file (`gnc.design.gains.dumps_gains`).

@@ -30,6 +30,7 @@ from gnc.errors import ArgumentError
 from gnc.models import fleet
 from gnc.models.params import STATE3_INDEX
 from gnc.rt.angles import wrap_angle
+from gnc.rt.modes import Mode
 from gnc.rt.runlog import RunLog
 from gnc.rt.sequencer import GoalSequencer
 from gnc.rt.stack import ControlStack
@@ -155,7 +156,7 @@ _UNITS = {
     "state_fault": "1 where the tick found a corrupted state port and reset it",
     "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
     "psi_d": "rad (LOS heading reference; 0 off path mode)",
-    "mode": "- (multiplexer mode code set this tick, gnc.control.mux.MODES)",
+    "mode": "- (multiplexer mode code set this tick, gnc.rt.modes.Mode)",
     "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
     "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
     "U_d": "m/s (path surge speed reference; NaN off path legs)",
@@ -355,7 +356,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         part[name] = ref[off : off + int(size)]
         off += int(size)
     ref[:] = 0.0
-    part["mode"][0] = meta["modes"][scenario.mode]
+    part["mode"][0] = Mode.parse(scenario.mode)
     part["eta_r"][:] = x0[:3]
     part["nu_d"][:] = x0[3:]
     eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
@@ -372,7 +373,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     n_goals = len(scenario.goals)
     ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
     if mission is not None:
-        codes = {name: float(v) for name, v in meta["modes"].items()}
+        codes = {m.label: float(m) for m in Mode}
         y_int = _state_slice(stack, "y_int")  # the ILOS integral inside the packed state
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0

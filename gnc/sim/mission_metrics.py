@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gnc.control.mux import MODES
+from gnc.rt.modes import Mode
 from gnc.sim.metrics import (
     AllLegsPass,
     LegMetrics,
@@ -172,7 +172,7 @@ def mission_metrics(log: Mapping[str, np.ndarray], legs: Sequence[Mapping]) -> M
             out.append(replace(velocity_metrics(sub, [g]).legs[0], index=k))
         else:
             out.append(_path_leg(k, g, t, x, log, idx))
-    names = {float(v): n for n, v in MODES.items()}
+    names = {float(m): m.label for m in Mode}
     mode = np.asarray(log["mode"])
     tau = np.asarray(log["tau_cmd"])
     step = np.r_[0.0, np.abs(np.diff(tau, axis=0)).max(axis=1)] if t.size else np.zeros(0)

@@ -3,7 +3,7 @@
 Rows (time axis shared; every axis shaded per leg, a failed leg in red, judged on the true
 state as in `sim.mission_metrics`):
 
-0. the multiplexer mode set each tick (`gnc.control.mux.MODES`), leg kinds written above;
+0. the multiplexer mode set each tick (`gnc.rt.modes.Mode`), leg kinds written above;
 1. path legs: the true cross-track error ``e_y`` [m] against the active segment, with the
    leg's tolerance where it applies (``settle_s`` after the start and each waypoint switch);
 2. velocity legs: ``|(u, v) - (u_d, v_d)|`` [m/s], with the segment's tolerance;
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from gnc.control.mux import MODES
+from gnc.rt.modes import Mode
 from gnc.sim.mission_metrics import mission_metrics, path_cross_track
 from gnc.sim.plot_style import CMD, STYLE, figure_title, log_meta, pyplot
 from gnc.sim.plots import _finish, _shade
@@ -98,9 +98,7 @@ def mission_figure(log: Mapping[str, Any], meta: Mapping[str, Any] | None = None
             _shade(ax, spans)
         a = axes[0, 0]
         a.step(t, np.asarray(log["mode"]), where="post", color=CMD, label="mode set by the mission")
-        a.set_yticks(
-            sorted(MODES.values()), [n for n, _v in sorted(MODES.items(), key=lambda i: i[1])]
-        )
+        a.set_yticks([int(m) for m in Mode], list(Mode.labels()))
         a.set_ylabel("mode")
         for s in m.switches:
             a.axvline(s.t, color="0.4", lw=0.6, ls=":")

@@ -27,6 +27,7 @@ from gnc.models import fleet
 from gnc.rt import configfile
 from gnc.rt.configfile import Spec
 from gnc.rt.kinematics import dead_reckon
+from gnc.rt.modes import ObserverKind
 from gnc.sim.mission_legs import PathLeg
 from gnc.sim.plant import PlantConfig
 
@@ -42,10 +43,6 @@ __all__ = [
     "four_corner_distinct_headings",
     "velocity_profile",
 ]
-
-ObserverKind = Literal["ekf", "passive", "truth"]
-OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
-
 
 @dataclass(frozen=True)
 class Basin:
@@ -309,7 +306,7 @@ class Scenario:
     plant_dt: float = 0.01
     control_rate_hz: float = 50.0
     plant_dof: Literal[3, 6] = 6
-    observer: ObserverKind = "ekf"
+    observer: str = "ekf"
     disturbance: Disturbance = field(default_factory=Disturbance)
     mocap: MocapConfig = field(default_factory=MocapConfig)
     basin: Basin = field(default_factory=Basin)
@@ -382,10 +379,7 @@ class Scenario:
             raise ArgumentError("mocap.latency_s must be a whole number of plant steps")
         if self.plant_dof not in (3, 6):
             raise ArgumentError(f"plant_dof must be one of 3, 6, got {self.plant_dof!r}")
-        if self.observer not in OBSERVERS:
-            raise ArgumentError(
-                f"observer must be one of {', '.join(map(repr, OBSERVERS))}, got {self.observer!r}"
-            )
+        ObserverKind.parse(self.observer)
         if self.max_duration_s is not None and not (
             math.isfinite(self.max_duration_s) and self.max_duration_s > 0
         ):
