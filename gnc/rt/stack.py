@@ -17,23 +17,24 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from gnc.allocation.outputs import CommandMapper
-from gnc.errors import ArgumentError, DimensionError, check_choice, check_shape
+from gnc.errors import ArgumentError, DimensionError, check_shape
 from gnc.observers.filters import warn_rejected
+from gnc.rt.kinematics import body_to_ned
+from gnc.rt.modes import Mode, ObserverKind
 from gnc.rt.reference_guard import ReferenceEnvelope
 
-__all__ = ["OBSERVERS", "ControlStack", "TickOutput"]
+__all__ = ["ControlStack", "TickOutput"]
 
 log = logging.getLogger(__name__)
 
 
-ObserverKind = Literal["ekf", "passive", "truth"]
-OBSERVERS: tuple[str, ...] = ("ekf", "passive", "truth")
-ControlMode = Literal["dp", "velocity", "manual", "path"]
+#: A mode by name (``"dp"``, ``"velocity"``, ``"manual"``, ``"path"``) or as the enum.
+ControlMode = str | Mode
 
 #: `TickOutput` arrays and the tick outputs that refresh them.
 _TICK_OUTPUTS = (
@@ -130,11 +131,11 @@ class ControlStack:
         self,
         runtime: Any,
         *,
-        observer: ObserverKind = "ekf",
+        observer: ObserverKind | str = "ekf",
         mode: ControlMode = "dp",
         envelope: ReferenceEnvelope | None = None,
     ) -> None:
-        check_choice("observer", observer, OBSERVERS)
+        observer = ObserverKind.parse(observer)
         meta = runtime.meta
         try:
             self.vessel = str(meta["vessel"])
@@ -147,16 +148,20 @@ class ControlStack:
                 "gate": meta["ekf"].get("gate"),
             }
             ticks = meta["ticks"]
-            self._modes = {str(k): float(v) for k, v in meta["modes"].items()}
+            modes = {str(k): int(v) for k, v in meta["modes"].items()}
         except KeyError as exc:
             raise ArgumentError(
                 f"runtime meta lacks {exc.args[0]!r}: not a vessel bundle "
                 "(gnc.bundles.vessel_bundle), or one built before this version"
             ) from exc
         self.prefix = f"{self.vessel}_3dof"
+        if modes != Mode.codes():
+            raise ArgumentError(
+                f"the bundle's mode codes {modes} are not this version's "
+                f"{Mode.codes()} (gnc.rt.modes.Mode): rebuild the vessel bundle"
+            )
         self.observer_kind = observer
-        check_choice("mode", mode, tuple(self._modes))
-        self.mode = mode
+        self.mode = Mode.parse(mode).label
         name = f"{self.prefix}_tick_{observer}"
         if name not in runtime or name not in ticks:
             raise ArgumentError(f"the runtime has no {name}: rebuild the vessel bundle")
@@ -237,9 +242,9 @@ class ControlStack:
 
     def set_mode(self, mode: ControlMode) -> None:
         """Switch the active controller from the next tick on (the multiplexer blends)."""
-        check_choice("mode", mode, tuple(self._modes))
-        self.mode = mode
-        self._mode_in[0] = self._modes[mode]
+        m = Mode.parse(mode)
+        self.mode = m.label
+        self._mode_in[0] = m
 
     def reset(self, eta0: object, nu0: object | None = None) -> None:
         """Start from pose ``eta0`` (3,) and velocity ``nu0`` (3,), zero controller states.
@@ -252,10 +257,9 @@ class ControlStack:
         x0 = np.concatenate([eta0, nu0])
         self.state[:] = 0.0
         v = self._views
-        c, s = math.cos(eta0[2]), math.sin(eta0[2])
-        v["x_d"][:6] = [*eta0, c * nu0[0] - s * nu0[1], s * nu0[0] + c * nu0[1], nu0[2]]
-        v["m_mux"][0] = self._modes[self.mode]  # no blend from a previous mode at start
-        self._mode_in[0] = self._modes[self.mode]
+        v["x_d"][:3], v["x_d"][3:6] = eta0, body_to_ned(eta0[2], nu0)
+        v["m_mux"][0] = Mode.parse(self.mode)  # no blend from a previous mode at start
+        self._mode_in[0] = v["m_mux"][0]
         for buf in self._ref.values():
             buf[:] = 0.0
         self._ref["eta_r"][:] = eta0
