@@ -63,6 +63,7 @@ __all__ = [
     "OBSERVER_STATE_SIZE",
     "basin_period_function",
     "control_tick_function",
+    "observe_function",
     "sim_period_function",
     "tick_layout",
 ]
@@ -302,6 +303,45 @@ def control_tick_function(
     outs.update({_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS})
     core = _named_function(f"{prefix}_tick_{observer}_core", ins, outs)
     return _guard_states(core, f"{prefix}_tick_{observer}", observer)
+
+
+def observe_function(
+    functions: Mapping[str, ca.Function],
+    prefix: str,
+    *,
+    observer: str,
+    Q: np.ndarray,
+    R_pose: np.ndarray,
+    gate: float,
+) -> ca.Function:
+    """Build ``<prefix>_observe_<observer>``: the tick's observer alone for one period.
+
+    The same `_Observer` sequence as the control tick (EKF: recovering pose gate, then the
+    prediction over the coming period; passive: one observer step), without control or
+    allocation, for the loop's idle and safe periods (`gnc.rt.stack.ControlStack.observe`).
+    The state ports are checked as the tick's are (`_guard_states`).
+
+    Ports
+    -----
+    in: ``obs`` (observer state, `OBSERVER_STATE_SIZE`), ``x_true`` (6; the 'truth'
+    observer's estimate), ``pose`` (3) [m, m, rad] NED, ``pose_valid`` (1), ``tau_applied``
+    (3) the body load applied over the coming period [N, N, N m].
+    out: ``obs_next``, ``x_hat`` (6) after the pose update, ``accepted`` (1), ``nis`` (1),
+    ``state_fault`` (1).
+    """
+    ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
+    x_hat, accepted, nis = ob.update()
+    ins = {
+        "obs": ob.obs,
+        "x_true": ob.x_true,
+        "pose": ob.pose,
+        "pose_valid": ob.pose_valid,
+        "tau_applied": ob.tau_prev,
+    }
+    outs = {"obs_next": ob.next_state(ob.tau_prev), "x_hat": x_hat, "accepted": accepted}
+    outs["nis"] = nis
+    core = _named_function(f"{prefix}_observe_{observer}_core", ins, outs)
+    return _guard_states(core, f"{prefix}_observe_{observer}", observer)
 
 
 #: Entries of a state port beyond this magnitude count as corrupted (no state of the stack

@@ -163,7 +163,7 @@ def test_state_layout_carries_the_count(voyager_library) -> None:
     rt = runtime.load(voyager_library)
     stack = ControlStack(rt, observer="ekf")
     assert OBSERVER_STATE_SIZE["ekf"] == 43 == stack.state_part("obs").size
-    layout = {name: size for name, size, _src in stack.tick_meta["state"]}
+    layout = {name: size for name, size, _src in stack.tick_layout.state}
     assert layout["obs"] == 43
 
 
@@ -174,7 +174,7 @@ def _step_run(rt, *, n_ticks: int, step_at: int):
 
     stack = ControlStack(rt, observer="ekf")
     plant = rt["voyager_3dof_rk4_step"]
-    B = np.asarray(rt.meta["layout"]["B"])
+    B = rt.manifest.layout.B
     x = np.zeros(6)
     stack.reset(x[:3])
     rec = {"accepted": [], "streak": [], "x": [], "x_hat": []}
@@ -209,27 +209,35 @@ def test_genuine_5m_step_is_accepted_after_the_bound(voyager_library) -> None:
     assert r["x"][-1, 1] < -3.0  # and the real vessel is driven about 5 m west
 
 
-def test_observe_runs_the_ticks_observer(voyager_library) -> None:
-    """`ControlStack.observe` with the tick's achieved load gives the tick's observer state,
-    rejection count and re-initialisation included."""
+@pytest.mark.parametrize("observer", ["ekf", "passive"])
+def test_observe_runs_the_ticks_observer(voyager_library, observer) -> None:
+    """`ControlStack.observe` with the tick's load gives the tick's observer state, rejection
+    count and re-initialisation included. The EKF predicts with this tick's achieved load,
+    the passive observer steps with the previous tick's (the tick's ``tau_prev``)."""
     from gnc.rt import runtime
     from gnc.rt.stack import ControlStack
 
     rt = runtime.load(voyager_library)
-    a, b = ControlStack(rt, observer="ekf"), ControlStack(rt, observer="ekf")
+    a, b = ControlStack(rt, observer=observer), ControlStack(rt, observer=observer)
     rng = np.random.default_rng(3)
+    tau_prev = np.zeros(3)
     for n in range(300):
         pose = None if n % 7 == 3 else rng.normal(0.0, 0.002, 3)
         if pose is not None and n >= 100:
             pose = pose + np.array([0.0, 5.0, 0.0])
         out = a.tick(pose=pose, eta_r=np.array([0.3, 0.0, 0.0]), commands=False)
-        b.observe(pose, tau_applied=out.tau_ach.copy())
+        b.observe(pose, tau_applied=out.tau_ach.copy() if observer == "ekf" else tau_prev)
+        tau_prev = out.tau_ach.copy()
         assert b.out.pose_accepted == out.pose_accepted, n
         np.testing.assert_allclose(
             b.state_part("obs"), a.state_part("obs"), rtol=0, atol=1e-12, err_msg=str(n)
         )
-    assert a.n_gated == b.n_gated >= RECOVERY.n_reinit - 1
-    assert abs(b.out.x_hat[1] - 5.0) < 0.05  # both re-initialised on the 5 m offset
+        np.testing.assert_allclose(b.out.x_hat, out.x_hat, rtol=0, atol=1e-12, err_msg=str(n))
+    if observer == "ekf":
+        assert a.n_gated == b.n_gated >= RECOVERY.n_reinit - 1
+        assert abs(b.out.x_hat[1] - 5.0) < 0.05  # both re-initialised on the 5 m offset
+    else:
+        assert abs(b.out.x_hat[1] - 5.0) < 0.5  # the passive observer follows the offset
 
 
 # --- closed-loop DP holds on the compiled bundle ---------------------------------------------

@@ -4,8 +4,31 @@ node) and Python."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from importlib import resources
 
-__all__ = ["linking_note"]
+__all__ = ["conventions_text", "linking_note"]
+
+
+def conventions_text() -> str:
+    """The conventions every exported library carries (``gnc/codegen/conventions.md``)."""
+    return resources.files("gnc.codegen").joinpath("conventions.md").read_text(encoding="utf-8")
+
+
+def _tick_tables(manifest: Mapping[str, object]) -> str:
+    """This library's control ticks: their state, reference and loop-input ports, in order."""
+    ticks = (manifest.get("meta") or {}).get("ticks") or {}  # type: ignore[union-attr]
+    if not ticks:
+        return ""
+    parts = ["## This library's control ticks\n"]
+    for name, t in ticks.items():
+        state = ", ".join(f"`{p}` ({n}) <- `{src}`" for p, n, src in t["state"])
+        ref = ", ".join(f"`{p}` ({n})" for p, n in t["ref"])
+        parts.append(
+            f"- `{name}`: state {state}; references {ref}; simulation periods "
+            + ", ".join(f"`{v}`" for v in t.get("period", {}).values())
+            + (f"; observer alone `{t['observe']}`" if "observe" in t else "")
+        )
+    return "\n".join(parts) + "\n"
 
 
 def _shape(p: Mapping[str, object]) -> str:
@@ -120,4 +143,6 @@ with the library so the loaders can check that they run the code they expect.
 `{prefix}_driver.c` evaluates every function on inputs read from a text file
 (`driver eval IN OUT`) or times one (`driver bench NAME N IN`); `gnc.codegen.evaluate_with_driver`
 runs it (under `qemu-aarch64` with `QEMU_LD_PREFIX=/usr/aarch64-linux-gnu` for aarch64).
-"""
+
+{conventions_text()}
+{_tick_tables(manifest)}"""
