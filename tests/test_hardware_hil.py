@@ -58,23 +58,29 @@ def _settings(pose_wait_s: float, flush_every: int) -> list[str]:
     return out
 
 
-def _gnc(*args: str) -> subprocess.Popen:
+def _gnc(*args: str, python: str = sys.executable, cwd: Path | None = None) -> subprocess.Popen:
+    """``gnc hardware ARGS`` in a process of the interpreter ``python`` (default: this one)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "gnc.cli", "hardware", *args],
+        [python, "-m", "gnc.cli", "hardware", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         env=ENV,
+        cwd=cwd,
     )
 
 
 def _start_vessel(
-    settings: list[str], log: Path, duration: float | None = None
+    settings: list[str],
+    log: Path,
+    duration: float | None = None,
+    python: str = sys.executable,
+    cwd: Path | None = None,
 ) -> subprocess.Popen:
     args = ["virtual-vessel", "--vessel", "voyager", *settings, "--log", str(log)]
     if duration is not None:
         args += ["--duration", str(duration)]
-    vv = _gnc(*args)
+    vv = _gnc(*args, python=python, cwd=cwd)
     line = vv.stdout.readline()  # the plant is built (and compiled) before it listens
     assert "listening" in line, line + vv.stdout.read() if vv.poll() is not None else line
     return vv
@@ -315,29 +321,29 @@ def vessel_lib() -> str:
     return str(build(vessel_bundle(fleet.load("voyager"))).path)
 
 
-@pytest.mark.slow
-def test_four_corner_hil_matches_the_simulation(tmp_path, vessel_lib):
+def check_four_corner_hil(tmp_path: Path, library: str, python: str = sys.executable) -> RunLog:
     """The issue's check: the 4-corner test through the hardware loop against the virtual
-    vessel (separate processes, UDP on loopback, lock-step) gives the metrics of the pure
-    simulation run (`sim.loop.run`) within 10 %; noise-free mocap on both sides so that the
-    comparison is not one of two noise realisations."""
+    vessel (separate processes of ``python``, UDP on loopback, lock-step) passes and gives the
+    metrics of the pure simulation run (`gnc.sim.loop.run`, in this process) within 10 %;
+    noise-free mocap on both sides so that the comparison is not one of two noise
+    realisations. Returns the merged HIL log."""
     from gnc.rt import runtime
     from gnc.sim.loop import run
     from gnc.sim.metrics import compute_metrics
     from gnc.sim.scenario import MocapConfig, four_corner
 
     sc = four_corner("voyager").with_(mocap=MocapConfig(pos_std_m=0.0, yaw_std_rad=0.0))
-    sim = run(sc, runtime.load(vessel_lib))
+    sim = run(sc, runtime.load(library))
     assert sim.passed
     rate = 1.0 / sc.control_dt
     settings = _settings(pose_wait_s=2.0, flush_every=500)
     settings += ["--set", f"loop.rate_hz={rate}", "--set", f"virtual_vessel.x0={list(sc.x0)}"]
-    settings += ["--set", f"virtual_vessel.plant_dt={sc.plant_dt}", "--bundle", vessel_lib]
-    vv = _start_vessel(settings, tmp_path / "vessel")
+    settings += ["--set", f"virtual_vessel.plant_dt={sc.plant_dt}", "--bundle", library]
+    vv = _start_vessel(settings, tmp_path / "vessel", python=python, cwd=tmp_path)
     loop = _gnc(
         "run", "--vessel", "voyager", *settings, "--stack", "gnc", "--scenario", "four_corner",
         "--mode", "dp", "--clock", "stepped", "--log", str(tmp_path / "loop"),
-        "--duration", str(sc.duration_s),
+        "--duration", str(sc.duration_s), python=python, cwd=tmp_path,
     )  # fmt: skip
     try:
         out = loop.communicate(timeout=600)[0]
@@ -354,3 +360,9 @@ def test_four_corner_hil_matches_the_simulation(tmp_path, vessel_lib):
         for name in ("position_rmse_m", "yaw_rmse_deg", "velocity_rmse_m_s"):
             assert getattr(b, name) == pytest.approx(getattr(a, name), rel=0.10), (which, name)
     assert abs(len(merged) - len(sim.log)) <= 5  # the same legs, within a few ticks
+    return merged
+
+
+@pytest.mark.slow
+def test_four_corner_hil_matches_the_simulation(tmp_path, vessel_lib):
+    check_four_corner_hil(tmp_path, vessel_lib)

@@ -1,0 +1,85 @@
+"""A vessel install runs the HIL 4-corner test against a library built by the full install.
+
+The repository is built into a wheel (``pip wheel --no-deps``), installed with only its
+``vessel`` extra into a fresh virtual environment (no system site packages: NumPy and smbus2
+from the package index, no CasADi, SciPy, cvxpy or matplotlib), and both processes of the
+hardware-in-the-loop run (``gnc hardware virtual-vessel`` and ``gnc hardware run``) are that
+environment's ``gnc``, on a library written by ``gnc codegen`` of the full install, as a
+workstation would build it for the Pi.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from test_hardware_hil import check_four_corner_hil
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Packages a vessel install must not have (the ``design`` extra's heavy ones).
+ABSENT = ("casadi", "cvxpy", "matplotlib", "scipy", "control", "clarabel", "tqdm")
+#: Not part of the source distribution: environments, caches, build output.
+_NOT_SOURCE = shutil.ignore_patterns(
+    ".venv", ".git", "build", "out", "__pycache__", "*.egg-info", ".pytest_cache",
+    ".ruff_cache", ".gnc_cache", "*.so", "*.o", "*.pyc",
+)  # fmt: skip
+
+
+def _run(argv: list[str], **kwargs) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    proc = subprocess.run(
+        argv, capture_output=True, text=True, timeout=600, check=False,
+        env={**env, "OPENBLAS_NUM_THREADS": "1"}, **kwargs,
+    )  # fmt: skip
+    assert proc.returncode == 0, f"{argv}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+@pytest.fixture(scope="module")
+def vessel_python(tmp_path_factory) -> Path:
+    """The interpreter of a fresh venv holding ``basin-gnc[vessel]`` from a wheel."""
+    tmp = tmp_path_factory.mktemp("vessel_install")
+    source = tmp / "source"
+    shutil.copytree(ROOT, source, ignore=_NOT_SOURCE)
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp), str(source)])
+    (wheel,) = tmp.glob("basin_gnc-*.whl")
+    venv = tmp / "venv"
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
+    python = venv / "bin" / "python"
+    # this environment's pip installs into the fresh one (which has no pip of its own)
+    pip = [sys.executable, "-m", "pip", "--python", str(python)]
+    _run([*pip, "install", "-q", f"{wheel}[vessel]"])
+    return python
+
+
+def test_the_vessel_install_has_numpy_and_not_the_design_side(vessel_python, tmp_path):
+    code = (
+        "import importlib.util as u, json, sys, gnc, numpy, smbus2; "
+        f"print(json.dumps([[m for m in {ABSENT!r} if u.find_spec(m)], gnc.__file__, "
+        "sys.prefix != sys.base_prefix]))"
+    )
+    absent_found, gnc_file, in_venv = json.loads(
+        _run([str(vessel_python), "-c", code], cwd=tmp_path).stdout
+    )
+    assert absent_found == []
+    assert in_venv and Path(gnc_file).is_relative_to(vessel_python.parents[1])  # not the repo
+    out = _run([str(vessel_python), "-m", "gnc", "vessels"], cwd=tmp_path).stdout
+    assert "voyager" in out
+
+
+@pytest.mark.slow
+def test_four_corner_hil_on_the_vessel_install(vessel_python, tmp_path):
+    """The issue's check: the 4-corner HIL run passes (the pass criterion of
+    `test_hardware_hil.check_four_corner_hil`) with both loop processes on the vessel
+    install and the library from ``gnc codegen`` of the full install (about 60 s with the
+    library build; the default run keeps the install check above and
+    tests/test_vessel_imports.py)."""
+    library = tmp_path / "pi"
+    _run([sys.executable, "-m", "gnc", "codegen", "--vessel", "voyager", "--out", str(library)])
+    merged = check_four_corner_hil(tmp_path, str(library), python=str(vessel_python))
+    assert merged.meta["vessel"] == "voyager"
