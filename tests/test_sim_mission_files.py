@@ -67,20 +67,20 @@ BAD = [
     ('[[legs]]\nkind = "pth"\n' + W, r"kind must be one of 'dp', 'velocity', 'path', got 'pth' "
      r"\(did you mean path\?\)"),
     (P + W.replace("waypoints", "waypionts"),
-     r"unknown key 'waypionts' \(did you mean waypoints\?\)"),
-    (P, r"legs\[0\] \(path\): .*waypoints"),
+     r"unknown key \[legs\[0\]\] waypionts \(did you mean waypoints\?\)"),
+    (P, r"\[legs\[0\]\] lacks the required key\(s\) waypoints"),
     (P + "waypoints = [[0.0, 0.0]]\n", "at least 2 pairs"),
     (P + "waypoints = [[0.0, 0.0], [0.5, 0.0]]\n", "less than twice acceptance_radius_m"),
     (P + "waypoints = [[0.0, 0.0], [5.0, 9.0]]\n",
      r"legs\[0\] \(path\): waypoint 1 at \(5.0, 9.0\) m lies outside the basin"),
     (P + W + "speed_m_s = -0.1\n", "speed_m_s must be positive"),
-    (D + "pos_tol = 0.1\n", r"unknown key 'pos_tol' \(did you mean pos_tol_m\?\)"),
+    (D + "pos_tol = 0.1\n", r"unknown key \[legs\[0\]\] pos_tol \(did you mean pos_tol_m\?\)"),
     (V.replace("0.2", "0.3") + "duration_s = 100.0\n", r"legs\[0\] \(velocity\) leaves the basin"),
     # a velocity leg dead-reckoned from where the path leg before it ends (x = 10, heading 0)
     (P + "waypoints = [[0.0, 0.0], [10.0, 0.0]]\n" + V + "duration_s = 40.0\n",
      r"legs\[1\] \(velocity\) leaves the basin"),
     ("[[goals]]\neta = [0.0, 0.0, 0.0]\n" + D, r"exactly one .* not both \(got goals and legs\)"),
-    ("legs = 3\n", "legs must be an array of tables"),
+    ("legs = 3\n", "legs must be an array of leg tables"),
 ]  # fmt: skip
 
 

@@ -62,7 +62,7 @@ def test_scenario_round_trips_through_dict_and_toml(tmp_path) -> None:
     s2 = Scenario.from_toml(f)
     assert s2.goals[1].pos_tol_m == 0.1 and s2.steps_per_control == 2
     f.write_text('name = "x"\nvessel = "voyager"\ncolour = "red"\n[[goals]]\neta = [0, 0, 0]\n')
-    with pytest.raises(ArgumentError, match="unknown scenario keys \\['colour'\\]"):
+    with pytest.raises(ArgumentError, match=f"scenario file {f}: unknown key colour; allowed"):
         Scenario.from_toml(f)
     f.write_bytes(b'name = "\xff"\n')
     with pytest.raises(ParameterError, match="UTF-8"):

@@ -138,24 +138,11 @@ def _velocity(args: argparse.Namespace) -> int:
 
 
 def _scenario_file(args: argparse.Namespace) -> int:
-    from gnc.errors import ArgumentError, GncError
-    from gnc.rt import configfile
     from gnc.sim.scenario import Scenario
 
-    # read with the strict reader (directories, FIFOs, non-UTF-8, deep nesting: one line),
-    # then let the scenario check its fields; a wrong type it does not catch itself is still
-    # the user's file, reported as such
-    data = configfile.read_toml(args.file, what="scenario file")
-    schema = Scenario.file_schema()  # typed from the fields (mission legs per kind)
-    configfile.validate(data, schema, source=f"scenario file {args.file}")
-    try:
-        base = Scenario.from_dict(data)
-    except GncError as exc:
-        raise ArgumentError(f"scenario file {args.file}: {exc}") from None
-    except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
-        raise ArgumentError(
-            f"scenario file {args.file}: invalid value ({type(exc).__name__}: {exc})"
-        ) from None
+    # the strict loader: directories, FIFOs, non-UTF-8, deep nesting, unknown keys, wrong
+    # types and values the fields refuse are one line naming the file
+    base = Scenario.from_toml(args.file)
     return _verify(args, base if args.seed is None else base.with_(seed=args.seed))
 
 

@@ -576,12 +576,31 @@ class Scenario:
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read a scenario file (the fields of `Scenario`; goals as ``[[goals]]`` tables,
-        velocity segments as ``[[segments]]``)."""
+        velocity segments as ``[[segments]]``, mission legs as ``[[legs]]``).
+
+        Read safely and checked against `file_schema` by the strict loader
+        (`gnc.rt.configfile`); every error is one line naming the file (and the key, with the
+        nearest valid one for a typo).
+
+        Raises
+        ------
+        gnc.errors.ArgumentError
+            A `ConfigError` for an unreadable file or a key or type outside the schema; an
+            ``ArgumentError`` naming the file for a value the fields refuse.
+        """
+        from gnc.errors import GncError
         from gnc.rt import configfile
 
-        # safe reading (not a regular file, non-UTF-8, too deep or too large: one-line errors);
-        # the fields are checked by `from_dict` (the CLI also applies `file_schema` first)
-        return cls.from_dict(configfile.read_toml(path, what="scenario file"))
+        data = configfile.read_toml(path, what="scenario file")
+        configfile.validate(data, cls.file_schema(), source=f"scenario file {path}")
+        try:
+            return cls.from_dict(data)
+        except GncError as exc:
+            raise ArgumentError(f"scenario file {path}: {exc}") from None
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
+            raise ArgumentError(
+                f"scenario file {path}: invalid value ({type(exc).__name__}: {exc})"
+            ) from None
 
 
 def _did_you_mean(unknown: set[str], allowed: set[str]) -> str:
