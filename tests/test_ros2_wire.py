@@ -218,3 +218,16 @@ def test_bridge_joins_the_domain_of_ros_domain_id(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", "x")
     with pytest.raises(dds.ArgumentError, match="ROS_DOMAIN_ID"):
         dds.DdsBridge(["tunnel"])
+
+
+def test_a_failing_publication_never_stops_the_loop(caplog):
+    bridge = dds.DdsBridge(["tunnel", "port"], namespace=f"fail_{time.monotonic_ns()}")
+
+    class _Broken:
+        def write(self, sample):
+            raise RuntimeError("writer gone")
+
+    bridge._writers["odom"] = _Broken()
+    bridge.on_tick(_record(0.0))
+    bridge.on_tick(_record(0.02))
+    assert bridge.n_errors == 2 and "publishing failed" in caplog.text

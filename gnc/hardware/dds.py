@@ -490,6 +490,7 @@ class DdsBridge:
             for key, (name, kind) in _COMMAND_TOPICS.items():
                 self.command_readers[key] = DataReader(self.dp, topic(name, kind), qos=qos)
         self._k = 0
+        self.n_errors = 0
         self._epoch: float | None = None
         self._static_sent = False
 
@@ -542,7 +543,18 @@ class DdsBridge:
         return self._epoch + float(t_loop)
 
     def on_tick(self, record: Any) -> None:
-        """`hardware.loop.TickHook`: publish estimate, TF, command and applied thruster forces."""
+        """`hardware.loop.TickHook`: publish estimate, TF, command and applied thruster forces.
+
+        Telemetry never stops the loop: a failing publication is logged and counted in
+        ``n_errors``, and the tick goes on."""
+        try:
+            self._on_tick(record)
+        except Exception:
+            self.n_errors += 1
+            if self.n_errors & (self.n_errors - 1) == 0:  # 1, 2, 4, ...: a flood stays quiet
+                log.exception("DDS bridge: publishing failed (%d so far)", self.n_errors)
+
+    def _on_tick(self, record: Any) -> None:
         self._k += 1
         stamp = self.stamp(record.t)
         if (self._k - 1) % self.publish_every:
