@@ -1,0 +1,1 @@
+"""High-fidelity hydrodynamics: databases, sea states, wave loads, fluid memory (lazy imports)."""
