@@ -43,9 +43,18 @@ def test_the_readme_has_its_two_set_up_commands_and_examples():
     assert len(README_COMMANDS) >= 10, README_COMMANDS
 
 
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One fresh folder for all the commands, run in README order (a command may use a file an
+    earlier one wrote, e.g. the gains file of ``gnc design``)."""
+    path = tmp_path_factory.mktemp("readme")
+    (path / "examples").symlink_to(ROOT / "examples")
+    return path
+
+
 @pytest.mark.parametrize("command", README_COMMANDS)
-def test_readme_command_runs_as_written(command: str, tmp_path: Path):
-    (tmp_path / "examples").symlink_to(ROOT / "examples")
+def test_readme_command_runs_as_written(command: str, scratch: Path):
+    tmp_path = scratch
     argv = shlex.split(command)
     if argv[0] == "make":
         argv = ["make", "-C", str(ROOT), *argv[1:], f"OUT={tmp_path / 'out'}"]
