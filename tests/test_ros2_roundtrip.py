@@ -139,3 +139,37 @@ def test_ros_commands_reach_the_stack_and_odometry_reaches_the_operator():
     assert report["tf"][:2] == ["odom", "base_link"] and report["tf"][2:] == report["position"]
     assert ["map", "odom"] in report["static"]
     assert report["covariance0"] == -1.0  # the fake stack has no covariance: unknown
+
+
+def test_hardware_run_takes_ros_commands_through_its_command_port(tmp_path):
+    """``gnc hardware run`` with ``[dds] commands = true``: the operator's messages are read
+    (the ``ros`` port line of the exit summary) and a goal in an unknown frame is counted."""
+    ns = f"gnc_cli_{os.getpid()}"
+    argv = [
+        sys.executable, "-m", "gnc", "hardware", "run", "--vessel", "voyager", "--stack",
+        "fake", "--duration", "4", "--log", str(tmp_path / "log"),
+        "--set", 'actuators.sink="udp"', "--set", 'actuators.target="127.0.0.1:9"',
+        "--set", 'pose.bind="127.0.0.1:0"', "--set", 'commands.bind="127.0.0.1:0"',
+        "--set", "dds.enabled=true", "--set", "dds.commands=true",
+        "--set", f'dds.namespace="{ns}"', "--dds-loopback",
+    ]  # fmt: skip
+    run = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        op = dds.RosOperator(namespace=ns)
+        odoms = []
+        while run.poll() is None:
+            op.mode("dp")
+            op.goal(2.0, 1.0, 0.0, frame_id="ned")  # NED data has no place on ROS: dropped
+            odoms += op.take("odom")
+            time.sleep(0.1)
+        out, err = run.communicate(timeout=30)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.communicate(timeout=10)
+    assert run.returncode == 0, err[-2000:]
+    line = next(ln for ln in out.splitlines() if ln.startswith("ros port:"))
+    valid = int(line.split(",")[1].split()[0])
+    assert valid >= 1 and "'frame'" in line, line
+    assert "any participant of ROS domain" in err  # the open-domain warning
+    assert odoms and odoms[-1].header.frame_id == "odom"
