@@ -6,6 +6,7 @@ messages serialised by rosbags (as a ROS node sends them) decode with the bridge
 from __future__ import annotations
 
 import math
+import os
 import time
 from types import SimpleNamespace
 
@@ -28,6 +29,7 @@ P[0, 1] = P[1, 0] = 0.004  # x-y correlation
 P[1, 2] = P[2, 1] = -0.001  # y-psi
 P[4, 5] = P[5, 4] = 0.0002  # v-r
 TAU = np.array([1.0, -0.4, 0.25])
+PREFIX = f"voyager{os.getpid()}"  # frames of this process's bridge
 
 
 def _record(t, *, P_hat=P):
@@ -43,6 +45,10 @@ def _collect(bridge, keys, timeout=20.0):
     while time.monotonic() < deadline and not (all(got.values()) and len(got["odom"]) == 2):
         for k in keys:
             got[k] += bridge.take(k)
+        # /tf is global: keep this bridge's transforms only (another test process may publish)
+        got["tf"] = [
+            m for m in got["tf"] if m.transforms[0].child_frame_id == f"{PREFIX}/base_link"
+        ]
         time.sleep(0.01)
     assert all(got.values()) and len(got["odom"]) == 2, {k: len(v) for k, v in got.items()}
     return got
@@ -58,8 +64,7 @@ def _decode(sample, typename):
 @pytest.fixture(scope="module")
 def published():
     bridge = dds.DdsBridge(
-        ["tunnel", "port"], namespace=f"wire_{id(object())}", subscribe=True,
-        frame_prefix="voyager",
+        ["tunnel", "port"], namespace=f"wire_{os.getpid()}", subscribe=True, frame_prefix=PREFIX,
     )  # fmt: skip
     t_before = time.time()
     bridge.on_tick(_record(0.0))
@@ -75,7 +80,7 @@ def _stamp(msg):
 def test_odometry_decodes_in_enu_odom_and_flu_base_link(published):
     got, _, t_before = published
     m = _decode(got["odom"], "nav_msgs/msg/Odometry")
-    assert m.header.frame_id == "voyager/odom" and m.child_frame_id == "voyager/base_link"
+    assert m.header.frame_id == f"{PREFIX}/odom" and m.child_frame_id == f"{PREFIX}/base_link"
     assert t_before - 1.0 < _stamp(m) < time.time() + 1.0
     p = m.pose.pose.position
     np.testing.assert_allclose([p.x, p.y, p.z], W.apply([X[0], X[1], 0.0]), atol=1e-12)
@@ -104,7 +109,7 @@ def test_tf_has_the_odometry_stamp_and_pose(published):
     odom = _decode(got["odom"], "nav_msgs/msg/Odometry")
     tf = _decode(got["tf"], "tf2_msgs/msg/TFMessage")
     (t,) = tf.transforms
-    assert t.header.frame_id == "voyager/odom" and t.child_frame_id == "voyager/base_link"
+    assert t.header.frame_id == f"{PREFIX}/odom" and t.child_frame_id == f"{PREFIX}/base_link"
     assert (t.header.stamp.sec, t.header.stamp.nanosec) == (
         odom.header.stamp.sec,
         odom.header.stamp.nanosec,
@@ -128,7 +133,7 @@ def test_wrenches_are_stamped_flu(published):
     got, _, _ = published
     odom = _decode(got["odom"], "nav_msgs/msg/Odometry")
     f = _decode(got["force"], "geometry_msgs/msg/WrenchStamped")
-    assert f.header.frame_id == "voyager/base_link" and f.header.stamp == odom.header.stamp
+    assert f.header.frame_id == f"{PREFIX}/base_link" and f.header.stamp == odom.header.stamp
     w = f.wrench
     oracle = B.apply([[TAU[0], TAU[1], 0.0], [0.0, 0.0, TAU[2]]])
     np.testing.assert_allclose([w.force.x, w.force.y, w.force.z], oracle[0], atol=1e-15)
