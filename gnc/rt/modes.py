@@ -23,19 +23,48 @@ gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', 'manual', 'path'
 from __future__ import annotations
 
 from enum import Enum, IntEnum
+from typing import TypeVar
 
 from gnc.errors import ArgumentError
 
 __all__ = ["Mode", "ObserverKind"]
 
+_E = TypeVar("_E", bound="_Named")
 
-class Mode(IntEnum):
+
+class _Named:
+    """`parse` and `labels` of an enum whose members carry a user-facing ``label``."""
+
+    label: str
+
+    @classmethod
+    def _noun(cls) -> str:
+        """What a name names, for the error message."""
+        return "value"
+
+    @classmethod
+    def parse(cls: type[_E], name: object) -> _E:
+        """The member named ``name`` (a member passes through); the error names the valid ones."""
+        for m in cls:  # type: ignore[attr-defined]
+            if name is m or name == m.label:
+                return m
+        valid = ", ".join(repr(m.label) for m in cls)  # type: ignore[attr-defined]
+        raise ArgumentError(f"{cls._noun()} must be one of {valid}, got {name!r}")
+
+    @classmethod
+    def labels(cls) -> tuple[str, ...]:
+        """Every member's name, in definition order."""
+        return tuple(m.label for m in cls)  # type: ignore[attr-defined]
+
+
+class Mode(_Named, IntEnum):
     """Multiplexer mode codes of the fused tick (the value is the float fed to its ``mode``).
 
     ``DP`` (0): dynamic positioning, the DP PID's load; ``VELOCITY`` (1): PI-RFF tracking of
     the commanded body velocity; ``MANUAL`` (2): the load ``tau_manual``; ``PATH`` (3): ILOS
     path following, whose velocity reference feeds PI-RFF (the multiplexer passes PI-RFF's
-    load as in ``VELOCITY``). The tick rounds its input to the nearest integer.
+    load as in ``VELOCITY``). The tick rounds its input to the nearest integer. `parse`
+    reads a name (``"dp"``, ...), `labels` lists them.
     """
 
     DP = 0
@@ -44,25 +73,13 @@ class Mode(IntEnum):
     PATH = 3
 
     @property
-    def label(self) -> str:
+    def label(self) -> str:  # type: ignore[override]
         """The mode's name in configuration files, commands and logs (``"dp"``, ...)."""
         return self.name.lower()
 
     @classmethod
-    def parse(cls, name: str | Mode) -> Mode:
-        """The mode named ``name`` (a `Mode` passes through); the error names the valid ones."""
-        if isinstance(name, cls):
-            return name
-        for m in cls:
-            if name == m.label:
-                return m
-        valid = ", ".join(repr(m.label) for m in cls)
-        raise ArgumentError(f"mode must be one of {valid}, got {name!r}")
-
-    @classmethod
-    def labels(cls) -> tuple[str, ...]:
-        """Every mode's name, in code order."""
-        return tuple(m.label for m in cls)
+    def _noun(cls) -> str:
+        return "mode"
 
     @classmethod
     def codes(cls) -> dict[str, int]:
@@ -70,12 +87,13 @@ class Mode(IntEnum):
         return {m.label: int(m) for m in cls}
 
 
-class ObserverKind(str, Enum):
+class ObserverKind(_Named, str, Enum):
     """The observer a fused tick runs (``<vessel>_3dof_tick_<kind>``, `gnc.tick`).
 
     ``EKF``: the extended Kalman filter with its pose gate; ``PASSIVE``: the nonlinear passive
     observer (bias and wave filtering); ``TRUTH``: the true state is fed through (verification
-    of the control laws, simulation only). A member equals its string value.
+    of the control laws, simulation only). A member equals its string value, also in
+    f-strings and `str`; `parse` reads a name, `labels` lists them.
     """
 
     EKF = "ekf"
@@ -87,16 +105,11 @@ class ObserverKind(str, Enum):
 
     __format__ = str.__format__
 
-    @classmethod
-    def parse(cls, name: str | ObserverKind) -> ObserverKind:
-        """The kind named ``name``; `ArgumentError` names the valid ones."""
-        for k in cls:
-            if name == k.value:
-                return k
-        valid = ", ".join(repr(k.value) for k in cls)
-        raise ArgumentError(f"observer must be one of {valid}, got {name!r}")
+    @property
+    def label(self) -> str:  # type: ignore[override]
+        """The kind's name (its value: ``"ekf"``, ``"passive"``, ``"truth"``)."""
+        return self.value
 
     @classmethod
-    def labels(cls) -> tuple[str, ...]:
-        """Every kind's name (``"ekf"``, ``"passive"``, ``"truth"``)."""
-        return tuple(k.value for k in cls)
+    def _noun(cls) -> str:
+        return "observer"
