@@ -444,6 +444,8 @@ class DdsBridge:
         Also read the published topics back (`take`; tests, peers).
     commands : bool, optional
         Subscribe to the command topics (`command_source`).
+    participant : cyclonedds.domain.DomainParticipant, optional
+        An existing participant to use (its domain; ``domain_id`` is ignored).
     """
 
     def __init__(
@@ -460,8 +462,11 @@ class DdsBridge:
     ) -> None:
         if int(publish_every) < 1:
             raise ArgumentError(f"publish_every must be >= 1, got {publish_every}")
-        self.domain_id = ros_domain_id() if domain_id is None else int(domain_id)
-        self.dp = participant or DomainParticipant(self.domain_id)
+        if participant is not None:
+            self.dp, self.domain_id = participant, int(participant.get_domain_id())
+        else:
+            self.domain_id = ros_domain_id() if domain_id is None else int(domain_id)
+            self.dp = DomainParticipant(self.domain_id)
         qos = ros_qos()
         self.names = tuple(thruster_names)
         self.publish_every = int(publish_every)

@@ -23,6 +23,17 @@ correlations zero. An estimate without any covariance (the passive observer) giv
 `unknown_covariance`: ``-1`` in element 0 and zeros elsewhere (the sensor_msgs convention).
 
 Only NumPy and the standard library are imported (the module runs on the vessel).
+
+Examples
+--------
+A point 1 m north, 2 m east, 0.5 m below the origin, and a vessel heading north:
+
+>>> enu_from_ned([1.0, 2.0, 0.5]).tolist()
+[2.0, 1.0, -0.5]
+>>> round(yaw_enu_from_ned(0.0), 6)  # north is +90 deg from ENU x (east)
+1.570796
+>>> vessel_quaternion_enu_flu(0.0, 0.0, 0.0).round(6).tolist()  # (x, y, z, w)
+[0.0, 0.0, 0.707107, 0.707107]
 """
 
 from __future__ import annotations
