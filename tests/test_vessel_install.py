@@ -72,6 +72,20 @@ def test_the_vessel_install_has_numpy_and_not_the_design_side(vessel_python, tmp
     assert "voyager" in out
 
 
+def test_the_vessel_install_runs_the_loop_on_a_compiled_bundle(
+    vessel_python, voyager_library, tmp_path
+):
+    """The faster variant of the HIL check below: ``gnc hardware run`` of the vessel install
+    loads the full install's library and ticks the compiled stack (no poses arrive: the loop
+    runs its ticks on the stepped clock, unarmed)."""
+    args = ["hardware", "run", "--vessel", "voyager", "--bundle", str(voyager_library),
+            "--clock", "stepped", "--duration", "0.2", "--set", "loop.pose_wait_s=0.01",
+            "--set", 'actuators.sink="udp"', "--log", str(tmp_path / "log")]  # fmt: skip
+    out = _run([str(vessel_python.with_name("gnc")), *args], cwd=tmp_path).stdout
+    assert "ticks 10," in out, out
+    assert (tmp_path / "log").is_dir()
+
+
 @pytest.mark.slow
 def test_four_corner_hil_on_the_vessel_install(vessel_python, tmp_path):
     """The issue's check: the 4-corner HIL run passes (the pass criterion of
