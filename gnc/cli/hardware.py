@@ -72,7 +72,7 @@ def _specs(cfg, vessel: str, rt=None):
         return [ThrusterSpec.from_layout(e) for e in rt.meta["layout"]["thrusters"]]
     if all("kind" in t for t in cfg.thrusters.values()):
         return cfg.thruster_specs(None)
-    from gnc.models import fleet  # needs casadi; give thruster kinds in the config to avoid it
+    from gnc.models import fleet  # the fleet file (NumPy only)
 
     return cfg.thruster_specs(fleet.load(vessel).thrusters)
 
