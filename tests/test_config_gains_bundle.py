@@ -172,6 +172,9 @@ def test_hardware_run_refuses_a_library_without_the_files_gains(
     assert "holds the default gains" in err and "[dp] K_p differs" in err
     assert main([*run, "--gains", str(other)]) == 2
     assert "--bundle" in _one_line_error(capsys)
+    vv = ["hardware", "virtual-vessel", "--vessel", "voyager", "--duration", "0.1"]
+    assert main([*vv, "--bundle", str(voyager_library), "--gains", str(other)]) == 2
+    assert "[dp] K_p differs" in _one_line_error(capsys)
     same = save_gains(default_gains(voyager), tmp_path / "same.toml")
     log = tmp_path / "log"
     assert main([*run, "--bundle", str(voyager_library), "--gains", str(same), "--log",
