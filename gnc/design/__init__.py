@@ -5,7 +5,8 @@
 - `dp`: DP PID gains by bandwidth placement or LQR at zero speed.
 - `robustness`: closed-loop poles and step metrics with the plant's M, D off by +-30 %.
 - `gains`: the gains of one vessel (`default_gains`) and the TOML gains file
-  (`save_gains`, `load_gains`).
+  (`save_gains`, `load_gains`; its schema in `gnc.rt.gainsfile`).
+- `poles`: closed-loop poles in words (real poles, complex pairs with zeta and w_n).
 """
 
 from gnc.design.capacity import load_capacity
@@ -26,6 +27,7 @@ from gnc.design.gains import (
     load_gains,
     save_gains,
 )
+from gnc.design.poles import PoleMode, format_poles, pole_modes
 from gnc.design.robustness import RobustnessCase, dp_robustness, velocity_robustness
 from gnc.design.velocity import (
     VelocityGains,
@@ -42,6 +44,7 @@ __all__ = [
     "ControllerGains",
     "DpGains",
     "LosGains",
+    "PoleMode",
     "RefFilterGains",
     "RobustnessCase",
     "VelocityGains",
@@ -56,10 +59,12 @@ __all__ = [
     "dp_plant_from_linearization",
     "dp_robustness",
     "dumps_gains",
+    "format_poles",
     "load_capacity",
     "load_gains",
     "mass_damping_from_linearization",
     "omega_n_from_bandwidth",
+    "pole_modes",
     "save_gains",
     "velocity_error_system",
     "velocity_error_system_discrete",
