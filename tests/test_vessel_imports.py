@@ -56,6 +56,8 @@ DESIGN_SIDE = {
     "gnc.bundles": "the vessel bundle (CasADi functions)",
     "gnc.tick": "the symbolic fused control tick",
     "gnc.plant": "the symbolic basin plant",
+    "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
+    "gnc.hydro.fluid_memory": "SciPy fit of the fluid-memory state-space model",
     "gnc.symbolic": "CasADi helpers (ssa, Rz)",
     # design commands: listed by the CLI with a placeholder that names the extra
     "gnc.cli.codegen": "gnc codegen builds libraries (CasADi)",
