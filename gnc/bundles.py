@@ -4,7 +4,8 @@ One place gathers what the simulation harness and the hardware loop load: the pl
 (6 and 3 DOF), the observers, the control laws and the allocators, the fused control ticks
 (per observer) and the simulation periods built on them (`gnc.tick`), with
 the data their NumPy wrappers need (thruster layout, EKF noise, rates, gains, tick layouts) in
-the manifest's ``meta``, so that a consumer needs neither CasADi nor the fleet files.
+the typed bundle contract (`gnc.rt.manifest.Manifest`), so that a consumer needs neither
+CasADi nor the fleet files.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from gnc.errors import ArgumentError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
 from gnc.plant import actuator_state_size, basin_step_function, plant_parameter_layout
+from gnc.rt.manifest import EkfRecord, Manifest, PlantRecord, ThrusterLayout, TickLayout
 from gnc.rt.modes import Mode
 from gnc.tick import (
     OBSERVER_STATE_SIZE,
@@ -71,7 +73,8 @@ def vessel_bundle(
     Returns
     -------
     Bundle
-        ``meta`` holds ``vessel``, ``display_name``, ``plant_dt``, ``control_dt``,
+        ``meta`` is a complete vessel `gnc.rt.manifest.Manifest`: ``vessel``,
+        ``display_name``, ``plant_dt``, ``control_dt``,
         ``layout`` (3 DOF, `gnc.allocation.layout_meta`), ``B6`` (6 DOF configuration matrix),
         ``ekf`` (``Q``, ``R_pose``, ``P0``, ``gate_probability``), ``ticks`` (per control
         tick `gnc.tick.tick_layout` and its simulation periods ``period``: ``"6"`` / ``"3"``
@@ -123,33 +126,32 @@ def vessel_bundle(
         }
         periods["basin"] = basin_period_function(tick, basin_step, params, steps)
         functions += [tick, *periods.values()]
-        tick_meta[tick.name()] = {
-            **tick_layout(tick),
-            "period": {key: f.name() for key, f in periods.items()},
-        }
+        tick_meta[tick.name()] = TickLayout(
+            **tick_layout(tick), period={key: f.name() for key, f in periods.items()}
+        )
     sd0 = np.full(6, 0.1)
-    meta = {
-        "vessel": params.name,
-        "display_name": params.display_name,
-        "plant_dt": plant_dt,
-        "control_dt": control_dt,
-        "layout": layout_meta(params, 3),
-        "B6": B6.tolist(),
-        "ticks": tick_meta,
-        "modes": Mode.codes(),
-        "ekf": {
-            "Q": np.asarray(noise.Q).tolist(),
-            "R_pose": np.asarray(noise.R_pose).tolist(),
-            "P0": np.diag(sd0**2).tolist(),
-            "gate_probability": float(noise.gate_probability),
-            "gate": gate if np.isfinite(gate) else None,
-        },
-        "gains_toml": dumps_gains(gains),
-        "feedforward": bool(feedforward),
-        "plant": {
-            "basin_step": basin_step.name(),
-            "actuator_state_size": actuator_state_size(params),
-            "p_layout": plant_parameter_layout(params),
-        },
-    }
+    meta = Manifest(
+        vessel=params.name,
+        display_name=params.display_name,
+        plant_dt=plant_dt,
+        control_dt=control_dt,
+        layout=ThrusterLayout.from_json(layout_meta(params, 3)),
+        B6=B6,
+        ticks=tick_meta,
+        modes=Mode.codes(),
+        ekf=EkfRecord(
+            Q=np.asarray(noise.Q, dtype=float),
+            R_pose=np.asarray(noise.R_pose, dtype=float),
+            P0=np.diag(sd0**2),
+            gate_probability=float(noise.gate_probability),
+            gate=float(gate) if np.isfinite(gate) else None,
+        ),
+        gains_toml=dumps_gains(gains),
+        feedforward=bool(feedforward),
+        plant=PlantRecord(
+            basin_step=basin_step.name(),
+            actuator_state_size=actuator_state_size(params),
+            p_layout=plant_parameter_layout(params),
+        ),
+    ).require_vessel(f"vessel_bundle({params.name})")
     return Bundle(params.name, functions, params=params, meta=meta)

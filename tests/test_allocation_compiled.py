@@ -65,7 +65,7 @@ def test_compiled_equals_casadi(compiled) -> None:
 
 def test_outputs_from_manifest(compiled) -> None:
     _, _, rt = compiled
-    meta = rt.meta["layout"]
+    meta = rt.manifest.layout
     out = rt["voyager_3dof_alloc_pinv"](
         state=np.zeros(5), tau_cmd=np.array([0.0, 0.4, 0.0]), f_pref=np.zeros(5), mask=np.ones(3)
     )

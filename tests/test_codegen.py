@@ -10,6 +10,7 @@ from gnc.codegen import Bundle, batched, build, casadi_runtime
 from gnc.errors import ArgumentError, CodegenError, DimensionError
 from gnc.models import VesselModel, dynamics_jacobian, fleet, rk4, step_jacobian
 from gnc.rt import runtime
+from gnc.rt.manifest import Manifest
 
 N_SAMPLES = 1000
 RTOL = 1e-12
@@ -139,7 +140,7 @@ def test_casadi_runtime_matches_compiled(built) -> None:
     bundle, lib = built["toy"]
     rt, crt = runtime.load(lib.path), casadi_runtime(bundle)
     assert dict(rt.functions) == dict(crt.functions)
-    assert rt.meta == crt.meta == {}
+    assert rt.manifest == crt.manifest == Manifest()
     rng = np.random.default_rng(3)
     for name in bundle.function_names:
         inputs = {k: v[0] for k, v in random_inputs(bundle[name], 1, rng).items()}

@@ -18,6 +18,7 @@ from gnc.codegen import Bundle, build
 from gnc.errors import CodegenError
 from gnc.models import VesselModel, fleet, rk4, step_jacobian
 from gnc.rt import runtime
+from gnc.rt.manifest import Manifest
 
 
 def voyager_bundle(params=None, meta=None) -> Bundle:
@@ -49,9 +50,9 @@ def test_second_build_is_cached_and_changes_rebuild(tmp_path: Path) -> None:
     third = build(voyager_bundle(heavier), cache_dir=tmp_path)
     assert third.hash != first.hash and third.directory != first.directory and third.path.is_file()
     # meta enters the hash too; the library then differs only by its manifest
-    fourth = build(voyager_bundle(meta={"dt": 0.01, "note": "x"}), cache_dir=tmp_path)
+    fourth = build(voyager_bundle(meta={"dt": 0.01, "extra": {"note": "x"}}), cache_dir=tmp_path)
     assert fourth.hash not in (first.hash, third.hash)
-    assert runtime.load(fourth.path).meta == {"dt": 0.01, "note": "x"}
+    assert runtime.load(fourth.path).manifest == Manifest(dt=0.01, extra={"note": "x"})
     # same functions, different parameter record (fingerprint alone) -> different hash
     other = Bundle("voyager3c", list(b.functions), params=fleet.load("enterprise"), meta=b.meta)
     assert build(other, cache_dir=tmp_path).hash != first.hash

@@ -34,7 +34,8 @@ def test_codegen_cli_exports_library(tmp_path: Path, capsys) -> None:
     for name in ("libgnc_voyager_3dof.so", "gnc_voyager_3dof.h", "manifest.json", "README.md"):
         assert (out / name).is_file(), name
     rt = runtime.load(out, expected_functions={"voyager_3dof_rk4_step_jac": {"F": (6, 6)}})
-    assert rt.meta["dt"] == 0.02 and rt.meta["dof"] == 3 and rt.meta["vessel"] == "voyager"
+    m = rt.manifest
+    assert m.dt == 0.02 and m.dof == 3 and m.vessel == "voyager" and m.state_names[0] == "x"
     step = rk4(VesselModel(fleet.load("voyager"), dof=3), 0.02)
     x, tau, nu_c = np.array([0.0, 0.0, 0.1, 0.3, 0.0, 0.05]), np.array([1.0, 0.2, 0.1]), np.zeros(2)
     np.testing.assert_allclose(

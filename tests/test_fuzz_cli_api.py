@@ -230,7 +230,7 @@ def tiny_bundle() -> Bundle:
     A = ca.SX.sym("A", ca.Sparsity.lower(3))
     y = ca.mtimes(A, ca.sin(x))
     f = ca.Function("fz_f", [x, A], [y, ca.dot(x, x)], ["x", "A"], ["y", "s"])
-    return Bundle("fz", [f], meta={"limits": [1.0, 2.0]})
+    return Bundle("fz", [f], meta={"extra": {"limits": [1.0, 2.0]}})
 
 
 @pytest.fixture(scope="module")

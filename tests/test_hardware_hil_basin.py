@@ -34,7 +34,7 @@ def test_basin_virtual_vessel_slews_the_servo_and_lags_the_thrust(tmp_path, rt):
         p, PlantConfig(kind="basin", actuators=ActuatorOverride(quantise=False)), 0.01
     )
     plant = BasinPlant(
-        rt[rt.meta["plant"]["basin_step"]], azimuths=[1, 2], p_plant=p_plant, dt=0.01,
+        rt[rt.manifest.plant.basin_step], azimuths=[1, 2], p_plant=p_plant, dt=0.01,
         nu_c=np.zeros(2),
     )  # fmt: skip
     pose_src = UdpPoseSource("127.0.0.1:0")

@@ -329,7 +329,7 @@ def test_gnc_stack_adapter_velocity_mode_and_bumpless_switch(voyager_library):
 
     rt = runtime.load(voyager_library)
     plant = rt["voyager_3dof_rk4_step"]
-    B = np.asarray(rt.meta["layout"]["B"])
+    B = rt.manifest.layout.B
     stack = ControlStack(rt, observer="ekf")
     ad = GncStackAdapter(stack)
     x = np.zeros(6)

@@ -35,16 +35,16 @@ def stack_factory(voyager_library):
 
 
 def _within_limits(stack, f: np.ndarray, tol: float = 1e-9) -> bool:
-    for t in stack.layout["thrusters"]:
-        i, n = int(t["index"]), int(t["n_forces"])
+    for t in stack.layout.thrusters:
+        i, n = t.index, t.n_forces
         fi = f[i : i + n]
-        if t["kind"] == "fixed":
-            if not t["force_min_N"] - tol <= fi[0] <= t["force_max_N"] + tol:
+        if t.kind == "fixed":
+            if not t.force_min_N - tol <= fi[0] <= t.force_max_N + tol:
                 return False
-        elif t["kind"] == "azimuth":
-            if np.hypot(*fi) > t["force_max_N"] + tol:
+        elif t.kind == "azimuth":
+            if np.hypot(*fi) > t.force_max_N + tol:
                 return False
-        elif np.max(np.abs(fi)) > t["force_max_N"] + tol:
+        elif np.max(np.abs(fi)) > t.force_max_N + tol:
             return False
     return True
 

@@ -28,9 +28,9 @@ CHILD = textwrap.dedent(
     rt = runtime.load(lib)
     step = rt[name]
     nx = rt.functions[name].inputs["x"][0]
-    tau = np.array(rt.meta["tau"])
-    nu_c = np.array(rt.meta["nu_c"])
-    x = np.array(rt.meta["x0"])
+    tau = np.array(rt.manifest.extra["tau"])
+    nu_c = np.array(rt.manifest.extra["nu_c"])
+    x = np.array(rt.manifest.extra["x0"])
     xs = [x.copy()]
     for _ in range(n):
         x = step(x=x, tau=tau, nu_c=nu_c)["x_next"].copy()
@@ -55,7 +55,7 @@ def test_open_loop_without_casadi_equals_casadi(
     step = rk4(model, DT)
     x0 = np.zeros(model.nx)
     x0[model.nx // 2] = 0.2  # initial surge speed [m/s]
-    meta = {"dt": DT, "tau": tau, "nu_c": nu_c, "x0": x0.tolist()}
+    meta = {"dt": DT, "extra": {"tau": tau, "nu_c": nu_c, "x0": x0.tolist()}}
     lib = build(
         Bundle(f"voyager{dof}_ol", [step], params=fleet.load("voyager"), meta=meta),
         cache_dir=tmp_path_factory.getbasetemp() / "codegen_cache",

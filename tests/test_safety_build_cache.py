@@ -26,7 +26,8 @@ X = np.array([0.1, -0.7, 1.3])
 def tiny(k: float, meta: dict | None = None) -> Bundle:
     x = ca.SX.sym("x", 3)
     f = ca.Function("tiny_f", [x], [k * ca.sin(x)], ["x"], ["y"])
-    return Bundle("tiny", [f], meta=meta or {"thrusters": [{"name": "t", "max_force_N": 1.0}]})
+    thrusters = [{"name": "t", "max_force_N": 1.0}]
+    return Bundle("tiny", [f], meta=meta or {"extra": {"thrusters": thrusters}})
 
 
 def _manifest(d: Path) -> dict:
@@ -94,7 +95,7 @@ def test_edited_port_size_is_refused(tmp_path: Path) -> None:
 def test_edited_thruster_limits_are_refused(tmp_path: Path) -> None:
     lib = build(tiny(2.0), cache_dir=tmp_path)
     m = _manifest(lib.directory)
-    m["meta"]["thrusters"][0]["max_force_N"] = 100.0
+    m["meta"]["extra"]["thrusters"][0]["max_force_N"] = 100.0
     _write(lib.directory, m)
     with pytest.raises(CodegenError, match="meta differ"):
         runtime.load(lib.directory)
@@ -105,7 +106,7 @@ def test_edited_thruster_limits_are_refused(tmp_path: Path) -> None:
         runtime.load(lib.directory)
     # the builder computes the hash from the bundle: the edited entry is not used
     again = build(tiny(2.0), cache_dir=tmp_path)
-    assert runtime.load(again.path).meta["thrusters"][0]["max_force_N"] == 1.0
+    assert runtime.load(again.path).manifest.extra["thrusters"][0]["max_force_N"] == 1.0
 
 
 def test_shared_or_foreign_cache_folders_are_refused(tmp_path: Path) -> None:
@@ -159,7 +160,7 @@ def test_driver_runs_only_a_trusted_library_and_executable(tmp_path: Path) -> No
         build_driver(lib.directory)
     os.chmod(exe, 0o755)
     m = _manifest(lib.directory)
-    m["meta"]["thrusters"][0]["max_force_N"] = 5.0
+    m["meta"]["extra"]["thrusters"][0]["max_force_N"] = 5.0
     _write(lib.directory, m)
     with pytest.raises(CodegenError, match="meta differ"):
         build_driver(lib.directory)

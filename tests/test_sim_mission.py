@@ -35,15 +35,15 @@ def rt(voyager_library):
 
 # ------------------------------------------------------------------ the tick's path mode
 def _tick_args(rng, rt, tick, mode_code: float) -> dict:
-    lay = rt.meta["ticks"][tick.name]
+    lay = rt.manifest.ticks[tick.name]
     args = {}
-    for name, size, _src in lay["state"]:
+    for name, size, _src in lay.state:
         args[name] = 0.05 * rng.standard_normal(int(size))
     args["m_mux"][0] = rng.integers(0, 4)
     args["x_true"] = np.array([1.0, -0.5, 0.3, 0.15, 0.02, 0.05]) + 0.1 * rng.standard_normal(6)
     args["pose"] = np.zeros(3)
     args["pose_valid"] = np.zeros(1)
-    args["mask"] = np.ones(len(rt.meta["layout"]["thrusters"]))
+    args["mask"] = np.ones(len(rt.manifest.layout.thrusters))
     args["mode"] = np.array([mode_code])
     args["eta_r"] = rng.standard_normal(3)
     args["nu_d"] = 0.1 * rng.standard_normal(3)
@@ -107,7 +107,7 @@ def test_control_stack_follows_a_line_in_path_mode(rt) -> None:
     """
     stack = ControlStack(rt, observer="truth", mode="path")
     plant = rt["voyager_3dof_rk4_step"]
-    B = np.asarray(rt.meta["layout"]["B"])
+    B = rt.manifest.layout.B
     x = np.array([-15.0, 0.8, 0.0, 0.0, 0.0, 0.0])
     stack.reset(x[:3])
     ref = {"wp_from": np.array([-15.0, 0.0]), "wp_to": np.array([15.0, 0.0]), "U_d": [0.2]}

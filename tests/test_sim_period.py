@@ -35,7 +35,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
 
     Returns the logged channels and the mocap-dropout and EKF-gate counts.
     """
-    meta = rt.meta
+    manifest = rt.manifest
     k = scenario.steps_per_control
     dt = scenario.plant_dt
     seeds = np.random.SeedSequence(scenario.seed).spawn(2)
@@ -52,7 +52,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
     x0 = np.asarray(scenario.x0)
     stack.reset(x0[:3], x0[3:])
     plant = rt[f"{scenario.vessel}_rk4_step"]
-    B6 = np.asarray(meta["B6"])
+    B6 = manifest.B6
     d = scenario.disturbance
     phi = math.exp(-dt / d.random_force_tau_s)
     std = np.asarray(d.random_force_std)
@@ -73,7 +73,7 @@ def _reference_loop(scenario, rt, n_ticks: int) -> dict[str, np.ndarray]:
     else:
         vref = scenario.velocity_reference(n_ticks)
     log = {name: [] for name in ("x", "x_hat", "f", "tau_cmd", "pose_meas", "alpha")}
-    health = scenario.health_mask(n_ticks, [t["name"] for t in meta["layout"]["thrusters"]])
+    health = scenario.health_mask(n_ticks, list(manifest.layout.names))
     samples = mocap(0.0, x[[0, 1, 5]])
     pose = samples[-1].z if samples else None
     step = 0
@@ -183,12 +183,12 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
     rng = np.random.default_rng(11)
     stack = ControlStack(rt, observer="ekf", mode=mode)
     p = "voyager_3dof"
-    e = rt.meta["ekf"]
-    code = rt.meta["modes"][mode]
+    e = rt.manifest.ekf
+    code = rt.manifest.modes[mode]
     for _ in range(5):
         _random_state(rng, stack)
         stack.state_part("m_mux")[0] = rng.integers(0, 4)  # sometimes a mode change
-        st = {name: stack.state_part(name).copy() for name, _n, _s in stack.tick_meta["state"]}
+        st = {name: stack.state_part(name).copy() for name, _n, _s in stack.tick_layout.state}
         pose = st["obs"][:3] + 0.01 * rng.standard_normal(3)
         ref = {
             "eta_r": rng.standard_normal(3),
@@ -202,8 +202,8 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
         out = stack.tick(pose=pose, commands=False, **ref)
         x = st["obs"][:6]
         P = st["obs"][6:42].reshape(6, 6, order="F")
-        gate = np.inf if e["gate"] is None else e["gate"]
-        u = rt[f"{p}_ekf_update_pose"](x=x, P=P, z=pose, R=np.array(e["R_pose"]), gate=gate)
+        gate = np.inf if e.gate is None else e.gate
+        u = rt[f"{p}_ekf_update_pose"](x=x, P=P, z=pose, R=e.R_pose, gate=gate)
         assert u["accepted"] > 0.5
         x_hat, P_hat = u["x_next"].copy(), u["P_next"].copy()
         rf = rt[f"{p}_ref_filter"](x_d=st["x_d"], eta_r=ref["eta_r"])
@@ -243,7 +243,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             mask=np.ones(stack.n_thrusters),
         )
         pr = rt[f"{p}_ekf_predict"](
-            x=x_hat, P=P_hat, tau=a["tau_ach"], nu_c=np.zeros(2), Q=np.array(e["Q"])
+            x=x_hat, P=P_hat, tau=a["tau_ach"], nu_c=np.zeros(2), Q=e.Q
         )
         if mode != "dp":  # inactive DP: integrator held, reference follows the estimate
             c, s = np.cos(x_hat[2]), np.sin(x_hat[2])
@@ -276,7 +276,7 @@ def test_mode_change_is_bumpless(rt) -> None:
     """DP hold, then velocity tracking, then DP again: the commanded load has no jump."""
     stack = ControlStack(rt, observer="truth", mode="dp")
     plant = rt["voyager_3dof_rk4_step"]
-    B = np.asarray(rt.meta["layout"]["B"])
+    B = rt.manifest.layout.B
     x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     stack.reset(x[:3])
     taus, eta_ds, xs = [], [], []
@@ -303,12 +303,12 @@ def test_mode_change_is_bumpless(rt) -> None:
 
 @pytest.mark.parametrize("allow_reverse", [False, True])
 def test_azimuth_angle_series_equals_the_command_mapper(rt, allow_reverse: bool) -> None:
-    layout = rt.meta["layout"]
+    layout = rt.manifest.layout
     rng = np.random.default_rng(3)
-    f = rng.standard_normal((400, layout["n_forces"]))
+    f = rng.standard_normal((400, layout.n_forces))
     f[rng.random(400) < 0.2] = 0.0  # zero forces keep the previous angle
     mapper = CommandMapper(layout, allow_reverse=allow_reverse)
-    names = [t["name"] for t in layout["thrusters"] if t["kind"] == "azimuth"]
+    names = layout.azimuth_names
     want = np.array([[mapper(row)[n]["angle"] for n in names] for row in f])
     got = azimuth_angle_series(f, layout, allow_reverse=allow_reverse)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

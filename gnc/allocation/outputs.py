@@ -1,7 +1,8 @@
 """Per-actuator hardware commands from an allocated force vector (NumPy only, no CasADi).
 
-Runs from a layout description alone (`gnc.allocation.layout.layout_meta`, stored in the
-compiled bundle's manifest), so the hardware loop needs neither CasADi nor the fleet files.
+Runs from a layout description alone (the bundle contract's `gnc.rt.manifest.ThrusterLayout`,
+``rt.manifest.layout``, or its JSON form `gnc.allocation.layout.layout_meta`), so the hardware
+loop needs neither CasADi nor the fleet files.
 
 - fixed / tunnel: ``{"force": f, "command": f / max_force_N}`` ([N] and the lab's normalised
   command in ``[command_min, command_max]``);
@@ -24,12 +25,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from gnc.errors import ArgumentError, check_finite, check_shape
 from gnc.rt.angles import wrap_angle
+from gnc.rt.manifest import ThrusterLayout
 
 __all__ = ["CommandMapper", "azimuth_angle_series", "commands_from_forces"]
 
@@ -62,9 +64,33 @@ def _servo_angles(angles: Any, shape: tuple[int, ...], allow_reverse: bool) -> n
     return check_finite("angles", check_shape("angles", angles, shape))
 
 
+class _Thruster(NamedTuple):
+    name: str
+    kind: str
+    index: int
+    max_force_N: float
+
+
+def _thrusters(
+    layout: ThrusterLayout | Mapping[str, Any] | tuple[int, tuple[_Thruster, ...]],
+) -> tuple[int, tuple[_Thruster, ...]]:
+    """``(n_forces, thrusters)`` of a layout: typed, its JSON form, or already read."""
+    if isinstance(layout, tuple):
+        return layout
+    if isinstance(layout, ThrusterLayout):
+        return layout.n_forces, tuple(
+            _Thruster(t.name, t.kind, t.index, t.max_force_N) for t in layout.thrusters
+        )
+    return int(layout["n_forces"]), tuple(
+        _Thruster(str(t["name"]), str(t["kind"]), int(t["index"]),
+                  float(t.get("max_force_N", t.get("force_max_N"))))
+        for t in layout["thrusters"]
+    )  # fmt: skip
+
+
 def commands_from_forces(
     f: np.ndarray,
-    meta: Mapping[str, Any],
+    meta: ThrusterLayout | Mapping[str, Any],
     previous_angles: Mapping[str, float] | None = None,
     *,
     allow_reverse: bool = False,
@@ -77,7 +103,9 @@ def commands_from_forces(
     f : array_like, shape (n_forces,)
         Allocated forces [N], ordered as in ``meta["labels"]``.
     meta : dict
-        Layout description from `layout_meta` (or the bundle manifest).
+        The layout: ``rt.manifest.layout`` (`gnc.rt.manifest.ThrusterLayout`) or its JSON
+        form (`layout_meta`; only ``n_forces`` and the thrusters' ``name``, ``kind``,
+        ``index`` and ``max_force_N`` are read).
     previous_angles : dict, optional
         Last commanded angle [rad] per azimuth name (default 0).
     allow_reverse : bool
@@ -92,23 +120,20 @@ def commands_from_forces(
     dict
         ``{name: command}`` with the command dicts described in the module docstring.
     """
-    n = int(meta["n_forces"])
+    n, thrusters = _thrusters(meta)
     f = check_finite("f", check_shape("f", f, (n,)))
     prev = previous_angles or {}
     fl = f.tolist()
-    n_az = sum(t["kind"] == "azimuth" for t in meta["thrusters"])
+    n_az = sum(t.kind == "azimuth" for t in thrusters)
     servo = None
     if angles is not None:
         servo = _servo_angles(angles, (n_az,), allow_reverse).tolist()
     out: dict[str, dict[str, float]] = {}
     k_az = 0
-    for t in meta["thrusters"]:
-        i, kind, name = int(t["index"]), t["kind"], t["name"]
+    for t in thrusters:
+        i, kind, name = t.index, t.kind, t.name
         if kind == "fixed":
-            out[name] = {
-                "force": fl[i],
-                "command": fl[i] / t.get("max_force_N", t["force_max_N"]),
-            }
+            out[name] = {"force": fl[i], "command": fl[i] / t.max_force_N}
         elif kind == "azimuth":
             if servo is None:
                 angle, force, rot = _azimuth(fl[i], fl[i + 1], prev.get(name, 0.0), allow_reverse)
@@ -132,7 +157,7 @@ class CommandMapper:
     Parameters
     ----------
     meta : dict
-        Layout description (`layout_meta` or the manifest entry).
+        The layout (``rt.manifest.layout`` or `layout_meta`, see `commands_from_forces`).
     allow_reverse : bool
         See `commands_from_forces`.
 
@@ -145,9 +170,12 @@ class CommandMapper:
     1.570796
     """
 
-    meta: Mapping[str, Any]
+    meta: ThrusterLayout | Mapping[str, Any]
     allow_reverse: bool = False
     angles: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._layout = _thrusters(self.meta)  # read once, not every tick
 
     def __call__(
         self, f: np.ndarray, angles: np.ndarray | None = None
@@ -155,7 +183,7 @@ class CommandMapper:
         """Commands for ``f`` (with ``angles``: the allocator's servo angles [rad], see
         `commands_from_forces`); remembers the azimuth angles for the next call."""
         cmds = commands_from_forces(
-            f, self.meta, self.angles, allow_reverse=self.allow_reverse, angles=angles
+            f, self._layout, self.angles, allow_reverse=self.allow_reverse, angles=angles
         )
         for name, c in cmds.items():
             if "angle" in c:
@@ -165,7 +193,7 @@ class CommandMapper:
 
 def azimuth_angle_series(
     f: np.ndarray,
-    meta: Mapping[str, Any],
+    meta: ThrusterLayout | Mapping[str, Any],
     *,
     allow_reverse: bool = False,
     previous_angles: Mapping[str, float] | None = None,
@@ -178,7 +206,7 @@ def azimuth_angle_series(
     f : array_like, shape (n, n_forces)
         Allocated forces [N] per sample, ordered as in ``meta["labels"]``.
     meta : dict
-        Layout description (`layout_meta` or the manifest entry).
+        The layout (``rt.manifest.layout`` or `layout_meta`, see `commands_from_forces`).
     allow_reverse : bool
         See `commands_from_forces` (the angles then depend on the path: computed sample by
         sample; otherwise vectorised).
@@ -194,9 +222,9 @@ def azimuth_angle_series(
         Angles [rad] in ``(-pi, pi]``, azimuths in layout order; equal to calling one
         `CommandMapper` on every row (to rounding).
     """
-    n_f = int(meta["n_forces"])
+    n_f, thrusters = _thrusters(meta)
     f = check_finite("f", check_shape("f", f, (None, n_f)))
-    azimuths = [t for t in meta["thrusters"] if t["kind"] == "azimuth"]
+    azimuths = [t for t in thrusters if t.kind == "azimuth"]
     if angles is not None:
         a = _servo_angles(angles, (f.shape[0], len(azimuths)), allow_reverse)
         a = np.asarray(wrap_angle(a, upper=True), dtype=float)
@@ -204,7 +232,7 @@ def azimuth_angle_series(
     prev = previous_angles or {}
     out = np.empty((f.shape[0], len(azimuths)))
     for j, t in enumerate(azimuths):
-        i, name = int(t["index"]), t["name"]
+        i, name = t.index, t.name
         fx, fy = f[:, i], f[:, i + 1]
         if allow_reverse:
             a = float(prev.get(name, 0.0))

@@ -66,10 +66,10 @@ def _runtime(args: argparse.Namespace):
 
 
 def _specs(cfg, vessel: str, rt=None):
-    if rt is not None and "layout" in rt.meta:
+    if rt is not None and rt.manifest.layout is not None:
         from gnc.hardware.interfaces import ThrusterSpec
 
-        return [ThrusterSpec.from_layout(e) for e in rt.meta["layout"]["thrusters"]]
+        return [ThrusterSpec.from_layout(e) for e in rt.manifest.layout.thrusters]
     if all("kind" in t for t in cfg.thrusters.values()):
         return cfg.thruster_specs(None)
     from gnc.models import fleet  # the fleet file (NumPy only)
@@ -129,7 +129,7 @@ def _make_stack(args: argparse.Namespace, specs, dt: float, rt=None):
     from gnc.rt.sequencer import GoalSequencer
     from gnc.rt.stack import ControlStack
 
-    control_dt = float(rt.meta["control_dt"])
+    control_dt = float(rt.manifest.require_vessel("--stack gnc").control_dt)
     if abs(control_dt - dt) > 1e-12:
         raise ArgumentError(f"the bundle's control_dt is {control_dt} s, the loop's period {dt} s")
     stack = ControlStack(rt, observer=args.observer)
@@ -304,7 +304,7 @@ def _basin_plant(args: argparse.Namespace, rt, vv, plant_dt: float, x0: np.ndarr
     cfg = PlantConfig(
         kind="basin", hull=basin_hull(args.vessel), actuators=ActuatorOverride(quantise=False)
     )
-    name = rt.meta["plant"]["basin_step"]
+    name = rt.manifest.require_vessel("--tier basin").plant.basin_step
     plant = BasinPlant(
         rt[name],
         azimuths=[i for i, t in enumerate(params.thrusters) if t.kind == "azimuth"],
@@ -329,7 +329,7 @@ def _virtual_vessel(args: argparse.Namespace) -> int:
     cal = build_calibration(cfg, specs)
     if rt is not None:
         name = f"{args.vessel}_3dof_rk4_step"
-        fn, plant_dt = rt[name], float(rt.meta.get("plant_dt", vv["plant_dt"]))
+        fn, plant_dt = rt[name], float(rt.manifest.plant_dt or vv["plant_dt"])
         meta = {"plant": name, "bundle_hash": rt.hash, "bundle": str(args.bundle)}
     else:
         plant_dt = float(vv["plant_dt"])

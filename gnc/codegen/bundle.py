@@ -12,6 +12,7 @@ import casadi as ca
 
 from gnc.errors import ArgumentError
 from gnc.models.params import VesselParams
+from gnc.rt.manifest import SCHEMA_VERSION, Manifest
 
 __all__ = ["Bundle", "batched", "describe_function", "port_entry"]
 
@@ -39,9 +40,12 @@ class Bundle:
         symbols), port names ASCII identifiers (they become keyword arguments).
     params : VesselParams, optional
         The vessel parameters folded into the functions; their fingerprint enters the hash.
-    meta : dict, optional
-        JSON-serialisable data for the users of the compiled library (thruster layout, gains,
-        ``dt``, ...); written to the manifest, read back as ``Runtime.meta``. Copied.
+    meta : Manifest or dict, optional
+        The bundle contract for the users of the compiled library (`gnc.rt.manifest.Manifest`
+        or its JSON form: thruster layout, tick layouts, gains, ``dt``, ...; free data only
+        under ``extra``). Checked here (a bad record fails at build, not on the vessel),
+        stored as its JSON form with the `SCHEMA_VERSION` (``schema_version`` may be left
+        out), written to the manifest and read back as ``Runtime.manifest``.
 
     Examples
     --------
@@ -50,12 +54,14 @@ class Bundle:
     >>> b = Bundle("toy", [ca.Function("toy_twice", [x], [2 * x], ["x"], ["y"])], meta={"dt": 0.1})
     >>> b.function_names
     ('toy_twice',)
+    >>> b.manifest.dt
+    0.1
     """
 
     name: str
     functions: Sequence[ca.Function]
     params: VesselParams | None = None
-    meta: Mapping[str, object] | None = field(default=None)
+    meta: Manifest | Mapping[str, object] | None = field(default=None)
 
     def __post_init__(self) -> None:
         _check_ident("Bundle name", self.name)
@@ -89,9 +95,12 @@ class Bundle:
                 f"got {type(self.params).__name__}"
             )
         meta = {} if self.meta is None else self.meta
+        if isinstance(meta, Manifest):
+            meta = meta.to_json()
         if not isinstance(meta, Mapping):
             raise ArgumentError(
-                f"Bundle {self.name}: meta must be a mapping, got {type(meta).__name__}"
+                f"Bundle {self.name}: meta must be a Manifest or a mapping, "
+                f"got {type(meta).__name__}"
             )
         try:
             meta = json.loads(json.dumps(dict(meta), sort_keys=True, allow_nan=False))
@@ -99,8 +108,16 @@ class Bundle:
             raise ArgumentError(
                 f"Bundle {self.name}: meta must be JSON-serialisable (finite numbers): {exc}"
             ) from exc
+        meta.setdefault("schema_version", SCHEMA_VERSION)
+        manifest = Manifest.from_json(meta, source=f"Bundle {self.name} meta")
         object.__setattr__(self, "functions", funcs)
-        object.__setattr__(self, "meta", meta)
+        object.__setattr__(self, "meta", manifest.to_json())
+        object.__setattr__(self, "_manifest", manifest)
+
+    @property
+    def manifest(self) -> Manifest:
+        """The typed bundle contract (`gnc.rt.manifest.Manifest`) of ``meta``."""
+        return self._manifest  # type: ignore[attr-defined]
 
     @property
     def function_names(self) -> tuple[str, ...]:

@@ -81,14 +81,14 @@ class CasadiRuntime(FunctionMap):
     def __init__(self, bundle: Bundle) -> None:
         self.name = bundle.name
         self.hash = None
-        self.meta = dict(bundle.meta or {})
+        self.manifest = bundle.manifest
         self._functions = {f.name(): CasadiFunction(f) for f in bundle.functions}
         self.functions: Mapping[str, FunctionInfo] = types.MappingProxyType(
             {k: f.info for k, f in self._functions.items()}
         )
-        self.manifest = {
+        self.manifest_json = {
             "bundle": bundle.name,
-            "meta": self.meta,
+            "meta": bundle.meta,
             "functions": [describe_function(f) for f in bundle.functions],
         }
 

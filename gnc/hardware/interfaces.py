@@ -24,6 +24,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 
 from gnc.errors import ParameterError
+from gnc.rt.manifest import ThrusterEntry
 
 __all__ = [
     "THRUSTER_KINDS",
@@ -100,18 +101,18 @@ class ThrusterSpec:
         return 1 if self.kind == "fixed" else 2
 
     @classmethod
-    def from_layout(cls, entry: Mapping[str, object]) -> ThrusterSpec:
-        """From one ``thrusters`` entry of a bundle's ``meta["layout"]``
-        (`gnc.allocation.layout_meta`), so the vessel needs neither casadi nor fleet files."""
-        f_max = float(entry["force_max_N"])
+    def from_layout(cls, entry: ThrusterEntry) -> ThrusterSpec:
+        """From one thruster of a bundle's layout (``rt.manifest.layout.thrusters``,
+        `gnc.rt.manifest.ThrusterEntry`), so the vessel needs neither casadi nor fleet files."""
+        f_max = float(entry.force_max_N)
         return cls(
-            name=str(entry["name"]),
-            kind=entry["kind"],
+            name=entry.name,
+            kind=entry.kind,
             max_force_N=f_max,
-            command_min=max(-1.0, float(entry["force_min_N"]) / f_max),
+            command_min=max(-1.0, float(entry.force_min_N) / f_max),
             command_max=1.0,
-            position=tuple(entry["position"]),
-            direction=tuple(entry["direction"]),
+            position=entry.position,
+            direction=entry.direction,
         )
 
     @classmethod

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError, DimensionError
+from gnc.rt.manifest import ThrusterLayout
 
 __all__ = ["BASIN_X_M", "BASIN_Y_M", "REFERENCE_NAMES", "ReferenceEnvelope", "attainable_load_box"]
 
@@ -40,7 +41,9 @@ BASIN_Y_M = (-3.2, 3.2)
 REFERENCE_NAMES = ("eta_r", "nu_d", "nu_d_dot", "tau_manual", "wp_from", "wp_to", "U_d")
 
 
-def attainable_load_box(layout: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def attainable_load_box(
+    layout: ThrusterLayout | Mapping[str, Any],
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-axis range ``(tau_lo, tau_hi)`` (3,) [N, N, N m] of ``tau = B f`` over every force
     vector the thrusters can give.
 
@@ -53,28 +56,35 @@ def attainable_load_box(layout: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarr
     Parameters
     ----------
     layout : mapping
-        A bundle's ``meta["layout"]`` (`gnc.allocation.layout_meta`, 3 DOF ``B``).
+        A bundle's ``manifest.layout`` (`gnc.rt.manifest.ThrusterLayout`) or its JSON form
+        (`gnc.allocation.layout_meta`), 3 DOF ``B``.
 
     Returns
     -------
     tau_lo, tau_hi : numpy.ndarray
         Lower and upper bounds (3,).
     """
-    B = np.asarray(layout["B"], dtype=float)
+    if isinstance(layout, ThrusterLayout):
+        B = layout.B
+        thrusters = [(t.index, t.n_forces, t.kind, t.force_min_N, t.force_max_N)
+                     for t in layout.thrusters]  # fmt: skip
+    else:
+        B = np.asarray(layout["B"], dtype=float)
+        thrusters = [(int(t["index"]), int(t["n_forces"]), t["kind"],
+                      float(t["force_min_N"]) if t["kind"] == "fixed" else 0.0,
+                      float(t["force_max_N"]))
+                     for t in layout["thrusters"]]  # fmt: skip
     if B.ndim != 2 or B.shape[0] != 3:
         raise DimensionError(f"layout B must be (3, n), got {B.shape}")
     lo, hi = np.zeros(3), np.zeros(3)
-    for t in layout["thrusters"]:
-        i, n = int(t["index"]), int(t["n_forces"])
+    for i, n, kind, f_min, f_max in thrusters:
         b = B[:, i : i + n]
-        f_max = float(t["force_max_N"])
-        if t["kind"] == "fixed":
-            f_min = float(t["force_min_N"])
+        if kind == "fixed":
             a, c = b[:, 0] * f_min, b[:, 0] * f_max
             lo += np.minimum(a, c)
             hi += np.maximum(a, c)
         else:
-            norm = np.linalg.norm(b, axis=1) if t["kind"] == "azimuth" else np.abs(b).sum(axis=1)
+            norm = np.linalg.norm(b, axis=1) if kind == "azimuth" else np.abs(b).sum(axis=1)
             lo -= f_max * norm
             hi += f_max * norm
     return lo, hi
@@ -149,7 +159,9 @@ class ReferenceEnvelope:
             object.__setattr__(self, "tau_hi", hi)
 
     @classmethod
-    def for_layout(cls, layout: Mapping[str, Any], **kwargs: Any) -> ReferenceEnvelope:
+    def for_layout(
+        cls, layout: ThrusterLayout | Mapping[str, Any], **kwargs: Any
+    ) -> ReferenceEnvelope:
         """The default envelope with the manual-load range of a thruster layout."""
         lo, hi = attainable_load_box(layout)
         return cls(tau_lo=tuple(lo), tau_hi=tuple(hi), **kwargs)

@@ -54,6 +54,7 @@ from gnc.rt.compiled import (
     _fmt,
     check_inputs,
 )
+from gnc.rt.manifest import Manifest
 
 __all__ = [
     "MANIFEST_FORMAT",
@@ -169,15 +170,18 @@ class FunctionMap:
 
 
 class Runtime(FunctionMap):
-    """A loaded library: functions by name (``rt["f"]`` or ``rt.f``), ``meta``, ``manifest``,
-    ``hash``. Create with `load`.
+    """A loaded library: functions by name (``rt["f"]`` or ``rt.f``), ``manifest``, ``hash``.
+    Create with `load`.
 
     Attributes
     ----------
     functions : Mapping[str, FunctionInfo]
         Every function with its port names and shapes.
-    meta : dict
-        The bundle's meta data (e.g. ``dt``, thruster layout, gains), as written at build.
+    manifest : gnc.rt.manifest.Manifest
+        The bundle contract (rates, thruster layout, tick layouts, EKF noise, mode codes,
+        gains), as written at build and checked at load.
+    manifest_json : Mapping
+        The whole ``manifest.json`` as read (ports, hashes, signature, toolchain).
     """
 
     def __init__(
@@ -190,9 +194,9 @@ class Runtime(FunctionMap):
     ) -> None:
         self.path = path
         self.directory = path.parent
-        self.manifest = manifest
+        self.manifest_json = manifest
         self.hash = str(manifest["hash"])
-        self.meta = json.loads(json.dumps(manifest.get("meta") or {}))
+        self.manifest = Manifest.from_json(manifest.get("meta"), source=f"manifest of {path}")
         self.name = str(manifest["bundle"])
         self._lib = lib
         int_type = ctypes.c_longlong if int(manifest["casadi_int_size"]) == 8 else ctypes.c_int  # type: ignore[arg-type]
@@ -325,6 +329,10 @@ def _read_manifest(path: Path) -> tuple[Path, dict]:
         cf.validate(manifest, MANIFEST_SCHEMA, source=f"manifest {mpath}")
     except cf.ConfigError as exc:
         raise CodegenError(f"malformed {exc}") from None
+    try:  # the bundle contract, before anything is opened
+        Manifest.from_json(manifest.get("meta"), source=f"manifest {mpath}")
+    except cf.ConfigError as exc:
+        raise CodegenError(f"malformed bundle contract: {exc}") from None
     lib_path = mpath.parent / manifest["library"]
     if path.is_file() and path.name != MANIFEST_NAME and path.resolve() != lib_path.resolve():
         raise CodegenError(f"{path} is not the library named by its manifest ({lib_path.name})")
@@ -535,6 +543,8 @@ def load(
         )
     try:
         rt = Runtime(lib_path, manifest, lib, threads=threads)
+    except cf.ConfigError as exc:
+        raise CodegenError(f"malformed bundle contract: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise CodegenError(
             f"{lib_path}: malformed manifest ({type(exc).__name__}: {exc})"

@@ -5,8 +5,8 @@ allocation -> actuator commands, every tick, through the functions of one vessel
 (`gnc.bundles.vessel_bundle`) loaded as a runtime: the compiled library (`gnc.rt.runtime.load`,
 no CasADi) or the CasADi Functions (`gnc.codegen.casadi_runtime`). Everything the stack needs
 besides the functions (rates, thruster layout, EKF noise, tick layouts) is read from the
-runtime's ``meta``; this module imports only NumPy and casadi-free parts of gnc, so it runs on
-the vessel.
+runtime's typed bundle contract ``manifest`` (`gnc.rt.manifest.Manifest`); this module imports
+only NumPy and casadi-free parts of gnc, so it runs on the vessel.
 
 Frames and units: 3 DOF, NED pose ``eta = [x, y, psi]`` [m, m, rad], body velocity
 ``nu = [u, v, r]``, body load ``tau = [X, Y, N]`` [N, N, N m], forces ``f`` [N].
@@ -87,7 +87,7 @@ class ControlStack:
     (`gnc.tick`), which composes the bundle's observer, DP (reference filter and PID),
     PI-RFF velocity controller, multiplexer and allocator Functions. The multiplexer passes
     the active `mode`'s load and blends a mode change (bumpless). The stack holds the states
-    in one array, `state`, packed as the bundle's ``meta["ticks"]`` layout says (the
+    in one array, `state`, packed as the bundle's ``manifest.ticks`` layout says (the
     simulation periods of the harness take the same array).
 
     Parameters
@@ -124,7 +124,7 @@ class ControlStack:
     Examples
     --------
     The harness builds it as ``ControlStack(runtime.load(lib.path), observer="ekf")``, calls
-    `reset` with the initial pose and then `tick` every ``runtime.meta["control_dt"]``.
+    `reset` with the initial pose and then `tick` every ``runtime.manifest.control_dt``.
     """
 
     def __init__(
@@ -136,24 +136,15 @@ class ControlStack:
         envelope: ReferenceEnvelope | None = None,
     ) -> None:
         observer = ObserverKind.parse(observer)
-        meta = runtime.meta
-        try:
-            self.vessel = str(meta["vessel"])
-            self.dt = float(meta["control_dt"])
-            self.layout = meta["layout"]
-            self._P0 = np.asarray(meta["ekf"]["P0"], dtype=float)
-            self._ekf_meta = {
-                "Q": np.asarray(meta["ekf"]["Q"], dtype=float),
-                "R_pose": np.asarray(meta["ekf"]["R_pose"], dtype=float),
-                "gate": meta["ekf"].get("gate"),
-            }
-            ticks = meta["ticks"]
-            modes = {str(k): int(v) for k, v in meta["modes"].items()}
-        except KeyError as exc:
-            raise ArgumentError(
-                f"runtime meta lacks {exc.args[0]!r}: not a vessel bundle "
-                "(gnc.bundles.vessel_bundle), or one built before this version"
-            ) from exc
+        manifest = runtime.manifest.require_vessel("ControlStack")
+        self.vessel = str(manifest.vessel)
+        self.dt = float(manifest.control_dt)  # type: ignore[arg-type]
+        self.layout = manifest.layout
+        self._P0 = np.array(manifest.ekf.P0)  # type: ignore[union-attr]
+        e = manifest.ekf
+        self._ekf_meta = {"Q": e.Q, "R_pose": e.R_pose, "gate": e.gate}  # type: ignore[union-attr]
+        ticks = manifest.ticks
+        modes = dict(manifest.modes)
         self.prefix = f"{self.vessel}_3dof"
         if modes != Mode.codes():
             raise ArgumentError(
@@ -166,24 +157,24 @@ class ControlStack:
         if name not in runtime or name not in ticks:
             raise ArgumentError(f"the runtime has no {name}: rebuild the vessel bundle")
         self.tick_name = name
-        self.tick_meta = ticks[name]
+        self.tick_layout = ticks[name]
         self._tick = runtime[name]
         self._rt = runtime
-        self.n_f = int(self.layout["n_forces"])
-        self.n_thrusters = len(self.layout["thrusters"])
-        self._azimuths = [t["name"] for t in self.layout["thrusters"] if t["kind"] == "azimuth"]
+        self.n_f = self.layout.n_forces
+        self.n_thrusters = len(self.layout.thrusters)
+        self._azimuths = list(self.layout.azimuth_names)
         # one state array; each state port is a view into it
-        self.state = np.zeros(sum(int(e[1]) for e in self.tick_meta["state"]))
+        self.state = np.zeros(self.tick_layout.state_size)
         self._views: dict[str, np.ndarray] = {}
         self._feeds: list[tuple[np.ndarray, str]] = []
         off = 0
-        for port, size, source in self.tick_meta["state"]:
+        for port, size, source in self.tick_layout.state:
             view = self.state[off : off + int(size)]
             self._views[port] = view
             self._feeds.append((view, source))
             off += int(size)
         self._obs = self._views["obs"]
-        self._ref = {p: np.zeros(int(n)) for p, n in self.tick_meta["ref"]}
+        self._ref = {p: np.zeros(int(n)) for p, n in self.tick_layout.ref}
         self._mode_in = self._ref.pop("mode")
         self.mask = np.ones(self.n_thrusters)
         self._x_true = np.zeros(6)

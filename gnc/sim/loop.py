@@ -214,7 +214,7 @@ def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
 def _state_slice(stack: ControlStack, port: str) -> slice:
     """Where the tick state ``port`` lies in the packed state (`gnc.tick.tick_layout`)."""
     off = 0
-    for name, size, _src in stack.tick_meta["state"]:
+    for name, size, _src in stack.tick_layout.state:
         if name == port:
             return slice(off, off + int(size))
         off += int(size)
@@ -283,7 +283,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     scenario : Scenario
     rt : runtime
         ``gnc.rt.runtime.load(...)`` of `gnc.bundles.vessel_bundle` (or ``casadi_runtime``);
-        its ``meta["control_dt"]`` and ``plant_dt`` must match the scenario's rates.
+        its ``manifest.control_dt`` and ``plant_dt`` must match the scenario's rates.
     progress : bool
         Show a progress bar (simulated ticks).
 
@@ -291,14 +291,15 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     -------
     RunResult
     """
-    meta = rt.meta
-    if meta.get("vessel") != scenario.vessel:
+    manifest = rt.manifest.require_vessel("a simulation run")
+    if manifest.vessel != scenario.vessel:
         raise ArgumentError(
-            f"the runtime is for {meta.get('vessel')!r}, the scenario for {scenario.vessel!r}"
+            f"the runtime is for {manifest.vessel!r}, the scenario for {scenario.vessel!r}"
         )
     for key, want in (("plant_dt", scenario.plant_dt), ("control_dt", scenario.control_dt)):
-        if abs(float(meta[key]) - want) > 1e-12:
-            raise ArgumentError(f"bundle {key} = {meta[key]} s but the scenario needs {want} s")
+        have = float(getattr(manifest, key))
+        if abs(have - want) > 1e-12:
+            raise ArgumentError(f"bundle {key} = {have} s but the scenario needs {want} s")
     k = scenario.steps_per_control
     n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
     seeds = np.random.SeedSequence(scenario.seed).spawn(2)
@@ -322,7 +323,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
     basin = scenario.plant.kind == "basin"
-    period = rt[stack.tick_meta["period"]["basin" if basin else str(scenario.plant_dof)]]
+    period = rt[stack.tick_layout.period["basin" if basin else str(scenario.plant_dof)]]
     # The period's own input buffers are the loop's state: written in place, no copy per call.
     ins = period.inputs
     x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
@@ -346,13 +347,13 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         acts = np.full((n_ticks, period.outputs["act"].size), np.nan)
     pose[:] = 0.0
     s[:] = stack.state
-    thruster_names = [t["name"] for t in meta["layout"]["thrusters"]]
+    thruster_names = list(manifest.layout.names)
     health = scenario.health_mask(n_ticks, thruster_names)
     mask = ins["mask"]
     mask[:] = health[0]
     changes = set(np.flatnonzero(np.any(np.diff(health, axis=0) != 0, axis=1)) + 1)
     part, off = {}, 0
-    for name, size in stack.tick_meta["ref"]:
+    for name, size in stack.tick_layout.ref:
         part[name] = ref[off : off + int(size)]
         off += int(size)
     ref[:] = 0.0
@@ -360,7 +361,7 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     part["eta_r"][:] = x0[:3]
     part["nu_d"][:] = x0[3:]
     eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
-    row_layout = stack.tick_meta["row"]
+    row_layout = stack.tick_layout.row
     width = sum(int(n) for _name, n in row_layout)
     rows = np.full((n_ticks, width), np.nan)
     poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
@@ -456,8 +457,8 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     meta_out = {
         "scenario": scenario_dict,
         "bundle_hash": getattr(rt, "hash", None),
-        "vessel_display_name": meta.get("display_name", scenario.vessel),
-        "force_labels": list(meta["layout"]["labels"]),
+        "vessel_display_name": manifest.display_name,
+        "force_labels": list(manifest.layout.labels),
         "thruster_names": thruster_names,
         "azimuth_names": stack.azimuth_names,
         "sequencer_legs": []
