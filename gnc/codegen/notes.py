@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from importlib import resources
 
+from gnc.rt.manifest import Manifest
+
 __all__ = ["conventions_text", "linking_note"]
 
 
@@ -16,17 +18,17 @@ def conventions_text() -> str:
 
 def _tick_tables(manifest: Mapping[str, object]) -> str:
     """This library's control ticks: their state, reference and loop-input ports, in order."""
-    ticks = (manifest.get("meta") or {}).get("ticks") or {}  # type: ignore[union-attr]
+    ticks = Manifest.from_json(manifest.get("meta")).ticks
     if not ticks:
         return ""
     parts = ["## This library's control ticks\n"]
     for name, t in ticks.items():
-        state = ", ".join(f"`{p}` ({n}) <- `{src}`" for p, n, src in t["state"])
-        ref = ", ".join(f"`{p}` ({n})" for p, n in t["ref"])
+        state = ", ".join(f"`{p}` ({n}) <- `{src}`" for p, n, src in t.state)
+        ref = ", ".join(f"`{p}` ({n})" for p, n in t.ref)
         parts.append(
             f"- `{name}`: state {state}; references {ref}; simulation periods "
-            + ", ".join(f"`{v}`" for v in t.get("period", {}).values())
-            + (f"; observer alone `{t['observe']}`" if "observe" in t else "")
+            + ", ".join(f"`{v}`" for v in t.period.values())
+            + (f"; observer alone `{t.observe}`" if t.observe else "")
         )
     return "\n".join(parts) + "\n"
 
