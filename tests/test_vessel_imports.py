@@ -251,3 +251,29 @@ def test_the_numpy_gauss_markov_recursion_is_scipys_lfilter():
     for phi in (0.0, 0.5, math.exp(-0.01 / 5.0), -0.9):
         expected = lfilter([1.0], [1.0, -phi], u, axis=0)
         assert np.array_equal(first_order_recursion(u, phi), expected), phi
+
+
+#: The public names of the lazy packages that are submodules; every other name is an object.
+_SUBMODULE_NAMES = {"gnc.models": {"fleet", "waves"}, "gnc.allocation": set()}
+
+
+@pytest.mark.parametrize("package", sorted(_SUBMODULE_NAMES))
+def test_the_lazy_packages_keep_their_public_names(package):
+    """Every name of ``__all__`` resolves (loaded on first use) to what it named before the
+    packages became lazy, also after every submodule was imported on its own (importing
+    ``gnc.models.shoebox`` sets the package attribute ``shoebox`` to the module: the
+    function must win)."""
+    import importlib
+    import types
+
+    pkg = importlib.import_module(package)
+    for info in pkgutil.iter_modules(pkg.__path__):
+        importlib.import_module(f"{package}.{info.name}")
+    for name in pkg.__all__:
+        value = getattr(pkg, name)
+        is_module = isinstance(value, types.ModuleType)
+        assert is_module == (name in _SUBMODULE_NAMES[package]), name
+        if not is_module:
+            assert getattr(value, "__module__", package).startswith(package), name
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        _ = pkg.nonexistent
