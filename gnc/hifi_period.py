@@ -1,0 +1,100 @@
+"""One control period of the closed loop on the high-fidelity plant (`gnc.plant_hifi`).
+
+As `gnc.tick.basin_period_function`, with the time of the period start as an input (the wave
+loads depend on it) and the fluid-memory state inside the plant state::
+
+    <tick>_period_hifi[<suffix>](x, a, t, s, pose, pose_valid, ref, mask, env, p_plant)
+        -> (x_next, a_next, s_next, row, poses, act)
+
+``x = [eta (6); nu (6); x_r (n_r)]`` (`gnc.plant_hifi`), ``t`` [s] the time of the tick; plant
+step ``k`` of the period starts at ``t + k plant_dt``. The other ports are the basin period's:
+the harness (`gnc.sim.loop`) runs this tier exactly as the basin tier, adding ``t``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from gnc.errors import ArgumentError, check_positive
+from gnc.models.params import STATE3_INDEX
+from gnc.plant import actuator_forces
+from gnc.tick import _tick_in_period
+
+__all__ = ["hifi_period_function"]
+
+
+def hifi_period_function(
+    tick: ca.Function,
+    step: ca.Function,
+    params: Any,
+    steps: int,
+    plant_dt: float,
+    *,
+    suffix: str = "",
+) -> ca.Function:
+    """One control period on the hifi plant: the tick, then ``steps`` hifi plant steps.
+
+    Parameters
+    ----------
+    tick : casadi.Function
+        A control tick (`gnc.tick.control_tick_function`).
+    step : casadi.Function
+        ``<vessel>_plant_hifi_step`` (`gnc.plant_hifi.hifi_step_function`).
+    params : VesselParams
+        The vessel (its thruster layout orders the actuator state).
+    steps : int
+        Plant steps per control period (>= 1).
+    plant_dt : float
+        The step's ``h`` [s] (the times of the steps within the period).
+    suffix : str
+        Appended to the Function's name (one period per sea state in a bundle).
+
+    Returns
+    -------
+    casadi.Function
+        ``<tick>_period_hifi<suffix>``; ports as the module docstring, outputs as
+        `gnc.tick.basin_period_function`'s.
+    """
+    if steps < 1:
+        raise ArgumentError(f"steps must be >= 1, got {steps}")
+    plant_dt = check_positive("plant_dt", plant_dt)
+    if "t" not in step.name_in():
+        raise ArgumentError(f"{step.name()} is not a hifi plant step (no input 't')")
+    x = ca.MX.sym("x", int(step.numel_in("x")))
+    a = ca.MX.sym("a", int(step.numel_in("a")))
+    t = ca.MX.sym("t", 1)
+    p_plant = ca.MX.sym("p_plant", int(step.numel_in("p_plant")))
+    ports, r, s_next, row = _tick_in_period(tick, x[list(STATE3_INDEX)])
+    env = ca.MX.sym("env", 8 * steps)
+    n_az = int(step.numel_in("alpha_cmd"))
+    has_alpha = "alpha" in tick.name_out()
+    alpha_cmd = r["alpha"] if has_alpha else ca.MX.zeros(n_az)
+    given = ca.MX(1.0 if has_alpha else 0.0)
+    f_act0, alpha_act0 = actuator_forces(params, a)
+    xk, ak = x, a
+    poses, used = [], None
+    for k in range(steps):
+        out = step(
+            x=xk,
+            a=ak,
+            t=t + k * plant_dt,
+            f_cmd=r["f"],
+            alpha_cmd=alpha_cmd,
+            alpha_given=given,
+            env=env[8 * k : 8 * k + 8],
+            p_plant=p_plant,
+        )
+        xk, ak = out["x_next"], out["a_next"]
+        used = out["alpha_used"] if used is None else used
+        poses.append(xk[[0, 1, 5]])
+    act = ca.vertcat(f_act0, alpha_act0, used)
+    names = ["x", "a", "t", *ports, "env", "p_plant"]
+    return ca.Function(
+        f"{tick.name()}_period_hifi{suffix}",
+        [x, a, t, *ports.values(), env, p_plant],
+        [xk, ak, s_next, row, ca.vertcat(*poses), act],
+        names,
+        ["x_next", "a_next", "s_next", "row", "poses", "act"],
+    )
