@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
-from gnc.errors import ArgumentError
+from gnc.errors import ArgumentError, ConfigError
+from gnc.rt.configfile import parse_toml
 from gnc.rt.modes import ObserverKind
 
 __all__ = ["register"]
@@ -40,8 +40,8 @@ def _overrides(items: list[str]) -> dict[str, dict[str, Any]]:
         if not sep or not dot:
             raise ArgumentError(f"--set needs section.key=value, got {item!r}")
         try:
-            parsed = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
+            parsed = parse_toml(f"v = {value}", source=f"--set {item}")["v"]
+        except ConfigError:
             parsed = value  # a bare string
         out.setdefault(sec, {})[name] = parsed
     return out

@@ -65,7 +65,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
+    import tomli as tomllib
 
 from gnc.errors import ConfigError
 
@@ -84,6 +87,7 @@ __all__ = [
     "Str",
     "Table",
     "load",
+    "parse_toml",
     "read_toml",
     "schema_from_dataclass",
     "validate",
@@ -153,14 +157,37 @@ def read_toml(path: str | os.PathLike[str], *, what: str = "config file") -> dic
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{what} {p} is not UTF-8 text (byte {exc.start})") from None
+    return parse_toml(text, source=f"{what} {p}")
+
+
+def parse_toml(text: str, *, source: str) -> dict:
+    """Parse TOML text (the one TOML parser of the package: `tomllib`, or `tomli` on 3.10).
+
+    Parameters
+    ----------
+    text : str
+        The document.
+    source : str
+        What the text is, for the messages (``"gains file gains/voyager.toml"``).
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ConfigError
+        Not valid TOML, or nested deeper than `MAX_DEPTH` levels.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {p} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{source} is not valid TOML: {exc}") from None
     except RecursionError:
-        raise ConfigError(f"{what} {p} is nested too deeply") from None
+        raise ConfigError(f"{source} is nested too deeply") from None
     if not _depth_ok(data, MAX_DEPTH):
-        raise ConfigError(f"{what} {p} is nested deeper than {MAX_DEPTH} levels")
+        raise ConfigError(f"{source} is nested deeper than {MAX_DEPTH} levels")
     return data
 
 

@@ -18,8 +18,6 @@ import math
 import os
 from collections.abc import Mapping
 
-import tomllib
-
 from gnc.errors import SafetyError
 from gnc.rt import configfile as cf
 from gnc.rt.runtime import file_sha256
@@ -171,7 +169,8 @@ def check_library_gains(
         return sha
     if not gains_toml:
         raise SafetyError(f"library {library} records no gains; cannot check gains file {path}")
-    held = cf.validate(tomllib.loads(gains_toml), SCHEMA, source=f"library {library} gains")
+    source = f"library {library} gains"
+    held = cf.validate(cf.parse_toml(gains_toml, source=source), SCHEMA, source=source)
     diff = gains_difference(doc, held)  # type: ignore[arg-type]
     if diff is None:
         return sha
