@@ -10,6 +10,7 @@ workstation would build it for the Pi.
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import shutil
@@ -40,16 +41,37 @@ def _run(argv: list[str], **kwargs) -> subprocess.CompletedProcess:
     return proc
 
 
+def _python_310() -> str | None:
+    """A Python 3.10 interpreter (the oldest the package supports), if the machine has one."""
+    pyenv = sorted(glob.glob(str(Path.home() / ".pyenv/versions/3.10*/bin/python3.10")))
+    check = "import sys; assert sys.version_info[:2] == (3, 10)"
+    for candidate in (shutil.which("python3.10"), *pyenv):
+        ok = candidate and subprocess.run([candidate, "-c", check], capture_output=True)
+        if ok and ok.returncode == 0:
+            return candidate
+    return None
+
+
 @pytest.fixture(scope="module")
-def vessel_python(tmp_path_factory) -> Path:
-    """The interpreter of a fresh venv holding ``basin-gnc[vessel]`` from a wheel."""
-    tmp = tmp_path_factory.mktemp("vessel_install")
+def wheel(tmp_path_factory) -> Path:
+    """A wheel of the repository's working tree (``pip wheel --no-deps``)."""
+    tmp = tmp_path_factory.mktemp("wheel")
     source = tmp / "source"
     shutil.copytree(ROOT, source, ignore=_NOT_SOURCE)
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp), str(source)])
-    (wheel,) = tmp.glob("basin_gnc-*.whl")
-    venv = tmp / "venv"
-    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)])
+    (built,) = tmp.glob("basin_gnc-*.whl")
+    return built
+
+
+@pytest.fixture(scope="module", params=["current", "3.10"], ids=lambda v: f"python-{v}")
+def vessel_python(request, wheel, tmp_path_factory) -> Path:
+    """The interpreter of a fresh venv holding ``basin-gnc[vessel]`` from the wheel: on this
+    interpreter's Python, and on 3.10 (tomli instead of tomllib) where the machine has it."""
+    base = sys.executable if request.param == "current" else _python_310()
+    if base is None:
+        pytest.skip("no Python 3.10 interpreter on this machine")
+    venv = tmp_path_factory.mktemp("vessel_install") / "venv"
+    _run([base, "-m", "venv", "--without-pip", str(venv)])
     python = venv / "bin" / "python"
     # this environment's pip installs into the fresh one (which has no pip of its own)
     pip = [sys.executable, "-m", "pip", "--python", str(python)]
