@@ -20,6 +20,7 @@ from gnc.hardware.fake import FakeStack
 from gnc.hardware.hil import merge_hil_logs
 from gnc.hardware.interfaces import Command, thrust_matrix_3dof
 from gnc.models import VesselModel, fleet, rk4
+from gnc.rt.angles import wrap_angle
 from gnc.rt.runlog import RunLog
 
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1")
@@ -127,7 +128,7 @@ def _reference_sim(eta_ref: np.ndarray, n_ticks: int) -> np.ndarray:
     x = np.zeros(6)
     xs = [x.copy()]
     for k in range(n_ticks):
-        eta = np.array([x[0], x[1], (x[2] + np.pi) % (2 * np.pi) - np.pi])
+        eta = np.array([x[0], x[1], wrap_angle(x[2])])
         out = stack.tick(k / RATE, eta, None, cmd)
         f, _, _ = cal.decode(cal.apply(setpoints_from_f(cal.specs, out.f)).pulses_us)
         tau = B @ f

@@ -8,6 +8,7 @@ import pytest
 
 from gnc.models import fleet
 from gnc.rt import runtime
+from gnc.rt.angles import wrap_angle
 from gnc.sim.loop import run
 from gnc.sim.plant import ActuatorOverride, PlantConfig
 from gnc.sim.presets import apply_preset, basin_hull
@@ -35,7 +36,7 @@ def test_basin_preset_holds_every_actuator_limit(rt):
     # servo range +-90 deg (thrust reversal beyond it)
     assert np.all(np.abs(log["alpha_act"]) <= np.pi / 2 + 1e-12)
     # commanded azimuth directions never jump more than slew x dt per tick
-    d_cmd = np.abs((np.diff(log["alpha_cmd"], axis=0) + np.pi) % (2 * np.pi) - np.pi)
+    d_cmd = np.abs(wrap_angle(np.diff(log["alpha_cmd"], axis=0)))
     assert d_cmd.max() <= slew * sc.control_dt + 1e-9
     f_act = log["f_act"]
     assert np.all(np.abs(f_act[:, 0]) <= 1.0 + 1e-12)
@@ -83,7 +84,7 @@ def test_stack_commands_the_allocators_servo_angles(rt):
         eta_r = np.array([0.3, -0.2, 0.5]) if k < 150 else np.array([-0.2, 0.3, -0.4])
         out = stack.tick(pose=None, x_true=x, eta_r=eta_r)
         if prev is not None:
-            d = np.abs((out.alpha - prev + np.pi) % (2 * np.pi) - np.pi)
+            d = np.abs(wrap_angle(out.alpha - prev))
             worst = max(worst, float(d.max()))
         prev = out.alpha.copy()
         assert np.all(np.abs(out.alpha) <= np.pi / 2 + 1e-12)
