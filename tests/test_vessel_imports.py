@@ -278,3 +278,21 @@ def test_the_lazy_packages_keep_their_public_names(package):
             assert getattr(value, "__module__", package).startswith(package), name
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         _ = pkg.nonexistent
+
+
+def test_the_blocked_modules_are_the_design_extra_of_pyproject():
+    """`gnc.cli.DESIGN_MODULES` (what the CLI names and this test blocks) is the ``design``
+    extra of pyproject.toml (each of its distributions imports under its own name)."""
+    import re
+
+    import tomllib
+
+    project = tomllib.loads((ROOT.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    extra = project["project"]["optional-dependencies"]["design"]
+    names = {re.match(r"[A-Za-z0-9_.-]+", req).group(0).lower() for req in extra}
+    assert names == set(DESIGN_MODULES)
+    base = {
+        re.match(r"[A-Za-z0-9_.-]+", req).group(0).lower()
+        for req in project["project"]["dependencies"]
+    }
+    assert not base & set(DESIGN_MODULES)
