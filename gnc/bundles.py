@@ -18,7 +18,7 @@ from gnc.allocation.config import DynamicConfig
 from gnc.allocation.layout import configuration_matrix, layout_meta
 from gnc.codegen import Bundle
 from gnc.design.gains import ControllerGains, default_gains, dumps_gains
-from gnc.errors import ArgumentError, check_positive
+from gnc.errors import ArgumentError, ParameterError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
 from gnc.plant import actuator_state_size, basin_step_function, plant_parameter_layout
@@ -44,6 +44,18 @@ DEFAULT_DYNAMIC_ALLOCATOR: tuple[tuple[str, float], ...] = (
 )
 
 
+def _check_gains(gains: ControllerGains, params: VesselParams, control_dt: float) -> None:
+    """Refuse gains of another vessel or designed for another controller rate (one line)."""
+    where = f"gains {gains.source!r}" if gains.source else "gains"
+    if gains.vessel != params.name:
+        raise ParameterError(f"{where}: vessel is {gains.vessel!r}, not {params.name!r}")
+    if abs(gains.controller_rate_hz * control_dt - 1.0) > 1e-9:
+        raise ParameterError(
+            f"{where}: controller_rate_hz is {gains.controller_rate_hz:g} Hz, the bundle's "
+            f"control_dt {control_dt:g} s runs at {1.0 / control_dt:g} Hz"
+        )
+
+
 def vessel_bundle(
     params: VesselParams,
     *,
@@ -63,7 +75,9 @@ def vessel_bundle(
     control_dt : float
         Controller, observer and allocator sample time [s]; a whole multiple of ``plant_dt``.
     gains : ControllerGains, optional
-        Default: designed for this vessel by `gnc.design.default_gains`.
+        Default: designed for this vessel by `gnc.design.default_gains`. Gains read from a
+        file (`gnc.design.load_gains`, ``gnc codegen --gains FILE``) must be this vessel's and
+        designed at ``1 / control_dt``; the manifest records the file's SHA-256.
     allocator : tuple of (name, value)
         Options of the dynamic allocator (`gnc.allocation.DynamicConfig`), besides ``dt``.
     feedforward : bool
@@ -80,7 +94,9 @@ def vessel_bundle(
         tick `gnc.tick.tick_layout` and its simulation periods ``period``: ``"6"`` / ``"3"``
         (ideal plant of that DOF) or ``"basin"`` (`gnc.tick.basin_period_function`) -> name),
         ``plant`` (the basin plant: its step's name, actuator state size, ``p_plant`` layout),
-        ``modes`` (multiplexer mode codes, `gnc.rt.modes.Mode.codes`) and ``gains_toml``.
+        ``modes`` (multiplexer mode codes, `gnc.rt.modes.Mode.codes`), ``gains_toml`` (the
+        complete gains, `gnc.design.dumps_gains`) and ``gains_file_sha256`` (of the gains
+        file, ``None`` for designed defaults; `gnc.rt.gainsfile.check_library_gains`).
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     control_dt = check_positive("control_dt", control_dt)
@@ -91,6 +107,7 @@ def vessel_bundle(
         )
     if gains is None:
         gains = default_gains(params, controller_rate_hz=1.0 / control_dt)
+    _check_gains(gains, params, control_dt)
     plant6 = rk4(VesselModel(params, dof=6), plant_dt)
     plant3 = rk4(VesselModel(params, dof=3), plant_dt)
     functions = [
@@ -147,6 +164,7 @@ def vessel_bundle(
             gate=float(gate) if np.isfinite(gate) else None,
         ),
         gains_toml=dumps_gains(gains),
+        gains_file_sha256=gains.file_sha256,
         feedforward=bool(feedforward),
         plant=PlantRecord(
             basin_step=basin_step.name(),

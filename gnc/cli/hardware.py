@@ -58,11 +58,23 @@ def _load(args: argparse.Namespace):
 
 
 def _runtime(args: argparse.Namespace):
+    gains = getattr(args, "gains", None)
     if not args.bundle:
+        if gains is not None:
+            raise ArgumentError("--gains is checked against the library of --bundle: give both")
         return None
     from gnc.rt import runtime
 
-    return runtime.load(args.bundle)
+    rt = runtime.load(args.bundle)
+    if gains is not None:  # the vessel cannot rebuild: the library must hold the file's gains
+        from gnc.rt.gainsfile import check_library_gains
+
+        m = rt.manifest
+        check_library_gains(
+            gains, vessel=m.vessel or args.vessel, gains_toml=m.gains_toml,
+            gains_sha256=m.gains_file_sha256, library=str(args.bundle),
+        )  # fmt: skip
+    return rt
 
 
 def _specs(cfg, vessel: str, rt=None):
@@ -370,6 +382,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         q.add_argument("--duration", type=float, default=None, help="seconds of loop/plant time")
         q.add_argument("--log", default=None, help="run-log directory (default: under log_dir)")
         q.add_argument("--bundle", default=None, help="compiled vessel library (gnc.rt.runtime)")
+        q.add_argument("--gains", type=Path, default=None, metavar="FILE",
+                       help="gains file the --bundle library must hold (built with gnc codegen "
+                       "--gains FILE); refused if its gains differ")  # fmt: skip
 
     r = sub.add_parser("run", help="the fixed-rate loop")
     common(r)
