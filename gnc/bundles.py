@@ -28,6 +28,7 @@ from gnc.tick import (
     OBSERVER_STATE_SIZE,
     basin_period_function,
     control_tick_function,
+    observe_function,
     sim_period_function,
     tick_layout,
 )
@@ -123,10 +124,13 @@ def vessel_bundle(
     gate = float(chi2.ppf(noise.gate_probability, 3)) if noise.gate_probability < 1 else np.inf
     by_name = {f.name(): f for f in functions}
     prefix = f"{params.name}_3dof"
+    observer_noise = {"Q": noise.Q, "R_pose": noise.R_pose, "gate": gate}
     ticks = [
-        control_tick_function(
-            by_name, prefix, observer=obs, Q=noise.Q, R_pose=noise.R_pose, gate=gate
-        )
+        control_tick_function(by_name, prefix, observer=obs, **observer_noise)
+        for obs in OBSERVER_STATE_SIZE
+    ]
+    observes = [
+        observe_function(by_name, prefix, observer=obs, **observer_noise)
         for obs in OBSERVER_STATE_SIZE
     ]
     steps = round(ratio)
@@ -136,15 +140,17 @@ def vessel_bundle(
     basin_step = basin_step_function(params, plant_dt)
     functions.append(basin_step)
     tick_meta = {}
-    for tick in ticks:
+    for tick, observe in zip(ticks, observes, strict=True):
         periods = {
             str(dof): sim_period_function(tick, plant, B, steps)
             for dof, (plant, B) in plants.items()
         }
         periods["basin"] = basin_period_function(tick, basin_step, params, steps)
-        functions += [tick, *periods.values()]
+        functions += [tick, observe, *periods.values()]
         tick_meta[tick.name()] = TickLayout(
-            **tick_layout(tick), period={key: f.name() for key, f in periods.items()}
+            **tick_layout(tick),
+            period={key: f.name() for key, f in periods.items()},
+            observe=observe.name(),
         )
     sd0 = np.full(6, 0.1)
     meta = Manifest(

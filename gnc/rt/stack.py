@@ -141,16 +141,13 @@ class ControlStack:
         self.dt = float(manifest.control_dt)  # type: ignore[arg-type]
         self.layout = manifest.layout
         self._P0 = np.array(manifest.ekf.P0)  # type: ignore[union-attr]
-        e = manifest.ekf
-        self._ekf_meta = {"Q": e.Q, "R_pose": e.R_pose, "gate": e.gate}  # type: ignore[union-attr]
         ticks = manifest.ticks
-        modes = dict(manifest.modes)
-        self.prefix = f"{self.vessel}_3dof"
-        if modes != Mode.codes():
+        if dict(manifest.modes) != Mode.codes():
             raise ArgumentError(
-                f"the bundle's mode codes {modes} are not this version's "
+                f"the bundle's mode codes {dict(manifest.modes)} are not this version's "
                 f"{Mode.codes()} (gnc.rt.modes.Mode): rebuild the vessel bundle"
             )
+        self.prefix = f"{self.vessel}_3dof"
         self.observer_kind = observer
         self.mode = Mode.parse(mode).label
         name = f"{self.prefix}_tick_{observer}"
@@ -159,6 +156,7 @@ class ControlStack:
         self.tick_name = name
         self.tick_layout = ticks[name]
         self._tick = runtime[name]
+        self._observe = runtime[self.tick_layout.observe]
         self._rt = runtime
         self.n_f = self.layout.n_forces
         self.n_thrusters = len(self.layout.thrusters)
@@ -405,34 +403,18 @@ class ControlStack:
         """
         pose, valid = self._pose_input(pose)
         tau = self._zero3 if tau_applied is None else check_shape("tau_applied", tau_applied, (3,))
-        rt, e = self._rt, self._ekf_meta
-        has_pose = valid is self._valid
-        accepted = has_pose
-        if self.observer_kind == "ekf":
-            # the tick's sequence (gnc.tick._Observer): recovering pose gate, then prediction
-            x = self._obs[:6].copy()
-            P = self._obs[6:42].reshape(6, 6, order="F").copy()
-            if has_pose:
-                gate = np.inf if e["gate"] is None else float(e["gate"])
-                r = rt[f"{self.prefix}_ekf_update_pose_recover"].call(
-                    x, P, self._obs[42:43], pose, e["R_pose"], gate
-                )
-                x[:], P[:] = r["x_next"], r["P_next"]
-                self._obs[42:43] = r["c_next"]
-                accepted = bool(r["accepted"] > 0.5)
-                if not accepted:
-                    self.n_gated += 1
-            self.out.x_hat[:] = x
-            r = rt[f"{self.prefix}_ekf_predict"].call(x, P, tau, np.zeros(2), e["Q"])
-            self._obs[:6] = r["x_next"]
-            self._obs[6:42] = np.asarray(r["P_next"]).ravel(order="F")
-        elif self.observer_kind == "passive":
-            r = rt[f"{self.prefix}_passive_observer"].call(self._obs, pose, tau, valid)
-            self._obs[:] = r["x_next"]
-            self.out.x_hat[:3] = r["eta_hat"]
-            self.out.x_hat[3:] = r["nu_hat"]
-        elif has_pose:
-            self.out.x_hat[:3] = pose
+        if self.observer_kind == "truth" and valid is self._valid:
+            self._x_true[:3] = pose  # the 'truth' estimate follows the measured pose
+        # the compiled observer alone: the tick's own sequence (gnc.tick.observe_function)
+        r = self._observe.call(self._obs, self._x_true, pose, valid, tau)
+        self._obs[:] = r["obs_next"]
+        self.out.x_hat[:] = r["x_hat"]
+        accepted = bool(r["accepted"] > 0.5)
+        if valid is self._valid and not accepted and self.observer_kind == "ekf":
+            self.n_gated += 1
+        if float(np.asarray(r["state_fault"]).reshape(-1)[0]) > 0.5:
+            self.n_state_faults += 1
+            log.warning("%s: corrupted observer state reset", self._observe.name)
         self.out.pose_accepted = accepted
         return self.out.x_hat
 
