@@ -54,7 +54,8 @@ def _python_310() -> str | None:
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """A wheel of the repository's working tree (``pip wheel --no-deps``)."""
+    """A wheel of the repository's working tree (``pip wheel --no-deps``), built from a copy
+    in ``source/`` beside it."""
     tmp = tmp_path_factory.mktemp("wheel")
     source = tmp / "source"
     shutil.copytree(ROOT, source, ignore=_NOT_SOURCE)
@@ -94,12 +95,14 @@ def test_the_vessel_install_has_numpy_and_not_the_design_side(vessel_python, tmp
     assert "voyager" in out
 
 
-def test_every_vessel_side_module_imports_in_the_install(vessel_python, tmp_path):
+def test_every_vessel_side_module_imports_in_the_install(wheel, vessel_python, tmp_path):
     """The blocker test of tests/test_vessel_imports.py on a real install: every module of
-    the source tree outside `DESIGN_SIDE` is in the wheel and imports (on each Python)."""
+    the wheel's source tree outside `DESIGN_SIDE` is in the wheel and imports (on each
+    Python)."""
     from test_vessel_imports import _IMPORT_ALL, ENTRY_POINTS, _design_side, _walk
 
-    names = [m for m in ["gnc", *_walk(ROOT / "gnc", "gnc")] if not _design_side(m)]
+    source = wheel.parent / "source" / "gnc"  # the tree the wheel was built from
+    names = [m for m in ["gnc", *_walk(source, "gnc")] if not _design_side(m)]
     names = [m for m in names if m not in ENTRY_POINTS and m != "gnc.hardware.dds"]
     out = _run([str(vessel_python), "-c", _IMPORT_ALL, json.dumps(names)], cwd=tmp_path).stdout
     failed = {m: e for m, e in json.loads(out.splitlines()[-1]).items() if e}
