@@ -255,7 +255,11 @@ def test_the_numpy_gauss_markov_recursion_is_scipys_lfilter():
 
 
 #: The public names of the lazy packages that are submodules; every other name is an object.
-_SUBMODULE_NAMES = {"gnc.models": {"fleet", "waves"}, "gnc.allocation": set()}
+_SUBMODULE_NAMES = {
+    "gnc.models": {"fleet", "waves"},
+    "gnc.allocation": set(),
+    "gnc.observers": set(),
+}
 
 
 @pytest.mark.parametrize("package", sorted(_SUBMODULE_NAMES))

@@ -26,9 +26,9 @@ thruster limits inside the compiled function whatever the state.
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
+from gnc._lazy import lazy_names
 from gnc.allocation.config import DynamicConfig, PinvConfig, QpConfig
 from gnc.allocation.layout import configuration_matrix, force_labels, force_slices, layout_meta
 from gnc.allocation.outputs import CommandMapper, commands_from_forces
@@ -62,10 +62,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'gnc.allocation' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, _LAZY)
 
 
 def bundle_functions(

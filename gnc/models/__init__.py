@@ -9,8 +9,9 @@ module on first use (PEP 562), so reading a fleet TOML (`fleet`, `params`, `actu
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from gnc._lazy import lazy_names
 
 # ``shoebox`` and ``simulate`` name both a submodule and the function it defines: loading the
 # submodule sets the package attribute to the module, so these two are bound here, once, to
@@ -72,16 +73,4 @@ _HOME = {
     "check_state": "gnc.models.vessel",
 }
 
-
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'gnc.models' has no attribute {name!r}")
-    module = importlib.import_module(home)
-    value = module if home == f"{__name__}.{name}" else getattr(module, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _HOME)

@@ -18,12 +18,10 @@ Typical 3 DOF use (motion capture at 50 Hz)::
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from gnc._lazy import lazy_names
 
 __all__ = [
     "RECOVERY",
-    "CasadiCalls",
     "Ekf",
     "EkfFunctions",
     "EkfNoise",
@@ -43,7 +41,6 @@ __all__ = [
 ]
 
 _LAZY = {
-    "CasadiCalls": "ekf",
     "EkfFunctions": "ekf",
     "ekf_functions": "ekf",
     "GateRecovery": "ekf",
@@ -64,12 +61,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'gnc.observers' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"gnc.observers.{mod}"), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_names(__name__, {n: f"{__name__}.{m}" for n, m in _LAZY.items()})
