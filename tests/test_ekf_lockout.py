@@ -116,11 +116,12 @@ def test_inflation_recovers_a_marginal_drift_with_a_kalman_update(fs) -> None:
 def test_ekf_wrapper_recovers_through_the_same_function(fs) -> None:
     """`Ekf(recover=True)`: rejected for ``n_reinit - 1`` poses, then re-initialised; the plain
     gate (``recover=False``) never takes the offset pose."""
-    from gnc.observers import CasadiCalls, Ekf, load_ekf_noise
+    from gnc.codegen import casadi_runtime
+    from gnc.observers import Ekf, load_ekf_noise
 
     noise = load_ekf_noise(P, dof=3, dt=DT)
     kw = dict(prefix="voyager_3dof", dt=DT, x0=np.zeros(6), P0=_P_steady(), Q=noise.Q)
-    rt = CasadiCalls(fs.functions)
+    rt = casadi_runtime(fs.functions)
     ekfs = [Ekf(rt, R_pose=R, recover=flag, **kw) for flag in (True, False)]
     rng = np.random.default_rng(0)
     for ekf in ekfs:

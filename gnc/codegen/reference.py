@@ -8,7 +8,7 @@ and compares; both return dense row-major arrays by output name, converted by th
 from __future__ import annotations
 
 import types
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -99,8 +99,18 @@ class CasadiRuntime(FunctionMap):
         return f"<CasadiRuntime {self.name} ({len(self)} functions)>"
 
 
-def casadi_runtime(bundle: Bundle) -> CasadiRuntime:
-    """A runtime-like object evaluating the bundle's functions with CasADi.
+def casadi_runtime(
+    bundle: Bundle | Sequence[ca.Function], *, name: str = "casadi"
+) -> CasadiRuntime:
+    """A runtime evaluating the bundle's functions with CasADi, with the compiled runtime's
+    interface (`gnc.rt.runtime.Runtime`): the same call styles, output shapes and buffers.
+
+    Parameters
+    ----------
+    bundle : Bundle or sequence of casadi.Function
+        The functions (a bare sequence is wrapped in ``Bundle(name, functions)``).
+    name : str
+        Name of that bundle.
 
     Examples
     --------
@@ -110,6 +120,11 @@ def casadi_runtime(bundle: Bundle) -> CasadiRuntime:
     >>> crt.toy_twice(x=[1.0, 2.0])["y"].tolist()
     [2.0, 4.0]
     """
+    if isinstance(bundle, Sequence) and not isinstance(bundle, (str, bytes)):
+        bundle = Bundle(name, list(bundle))
     if not isinstance(bundle, Bundle):
-        raise ArgumentError(f"bundle must be a gnc.codegen.Bundle, got {type(bundle).__name__}")
+        raise ArgumentError(
+            "bundle must be a gnc.codegen.Bundle or a sequence of casadi.Function, "
+            f"got {type(bundle).__name__}"
+        )
     return CasadiRuntime(bundle)

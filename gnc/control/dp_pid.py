@@ -25,10 +25,11 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Rz, Stateful, ssa
+from gnc.control._common import Rz, ssa
 from gnc.design._common import check_mass_damping, per_dof
 from gnc.design.dp import DpGains
 from gnc.errors import ArgumentError, check_choice, check_positive
+from gnc.rt.stateful import Stateful
 
 __all__ = ["AntiWindup", "DpPid", "anti_windup_increment", "dp_pid_function"]
 

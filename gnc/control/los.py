@@ -21,9 +21,10 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Rz, Stateful, ssa
+from gnc.control._common import Rz, ssa
 from gnc.design.gains import LosGains
 from gnc.errors import ArgumentError, check_positive, check_shape
+from gnc.rt.stateful import Stateful
 
 __all__ = ["Los", "los_function"]
 

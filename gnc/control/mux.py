@@ -16,9 +16,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Stateful
 from gnc.errors import check_positive
 from gnc.rt.modes import Mode
+from gnc.rt.stateful import Stateful
 
 __all__ = ["Mux", "mux_function"]
 

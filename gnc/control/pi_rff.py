@@ -16,11 +16,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Stateful
 from gnc.control.dp_pid import ANTI_WINDUP, AntiWindup, anti_windup_increment
 from gnc.design._common import check_mass_damping, per_dof
 from gnc.design.velocity import VelocityGains
 from gnc.errors import check_choice, check_positive
+from gnc.rt.stateful import Stateful
 
 __all__ = ["PiRff", "pi_rff_function"]
 

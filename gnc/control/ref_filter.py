@@ -22,10 +22,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from gnc.control._common import Stateful, ssa
+from gnc.control._common import ssa
 from gnc.design._common import zoh
 from gnc.design.gains import RefFilterGains
 from gnc.errors import check_positive
+from gnc.rt.stateful import Stateful
 
 __all__ = ["RefFilter", "ref_filter_function", "ref_filter_matrices"]
 

@@ -57,7 +57,6 @@ constants `RECOVERY`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -70,7 +69,6 @@ from gnc.symbolic import Rz, ssa
 
 __all__ = [
     "RECOVERY",
-    "CasadiCalls",
     "EkfFunctions",
     "GateRecovery",
     "ekf_functions",
@@ -420,32 +418,3 @@ def nis_gate(probability: float, m: int) -> float:
     from scipy.stats import chi2
 
     return float(chi2.ppf(probability, m))
-
-
-class CasadiCalls:
-    """Minimal stand-in for the runtime call interface backed by CasADi Functions.
-
-    ``calls[name](**inputs) -> dict`` of NumPy arrays shaped as the compiled runtime shapes them
-    (a column ``(n, 1)`` becomes ``(n,)``, a ``(1, 1)`` output a 0-d array). Used when no
-    ``gnc.codegen.casadi_runtime`` is given.
-    """
-
-    def __init__(self, functions: list[ca.Function]) -> None:
-        self._f = {f.name(): f for f in functions}
-
-    def __getitem__(self, name: str) -> Callable[..., dict]:
-        f = self._f[name]
-
-        def call(**inputs: object) -> dict:
-            out = f.call({k: ca.DM(np.asarray(v, dtype=float)) for k, v in inputs.items()})
-            res = {}
-            for k, v in out.items():
-                a = np.array(v)
-                res[k] = (
-                    a.reshape(-1)
-                    if a.shape[1] == 1 and a.shape[0] > 1
-                    else (a.reshape(()) if a.size == 1 else a)
-                )
-            return res
-
-        return call

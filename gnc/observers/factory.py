@@ -7,10 +7,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from gnc.codegen.reference import casadi_runtime
 from gnc.errors import check_choice
 from gnc.models.params import VesselParams
 from gnc.models.vessel import VesselModel
-from gnc.observers.ekf import CasadiCalls, ekf_functions
+from gnc.observers.ekf import ekf_functions
 from gnc.observers.filters import Ekf, PassiveObserver
 from gnc.observers.noise import load_ekf_noise
 from gnc.observers.passive import passive_observer
@@ -74,7 +75,7 @@ def make_ekf(
     ----------
     runtime : optional
         Runtime holding the EKF Functions (compiled or ``casadi_runtime``); default: the
-        CasADi Functions built here (`CasadiCalls`).
+        CasADi Functions built here, in a `gnc.codegen.casadi_runtime`.
     x0, P0 : optional
         Initial estimate (default zeros) and covariance (default ``diag`` of 0.1 m, 0.1 rad,
         0.1 m/s, 0.1 rad/s and 1 N / 1 N m bias standard deviations).
@@ -84,7 +85,7 @@ def make_ekf(
     n = noise.Q.shape[0]
     if runtime is None:
         fs = ekf_functions(VesselModel(params, dof=dof), dt=dt, bias=bias)
-        runtime = CasadiCalls(fs.functions)
+        runtime = casadi_runtime(fs.functions, name=f"{params.name}_ekf")
     if P0 is None:
         sd = np.concatenate([np.full(2 * dof, 0.1), np.ones(n - 2 * dof)])
         P0 = np.diag(sd**2)
@@ -108,5 +109,5 @@ def make_passive_observer(
 ) -> PassiveObserver:
     """A `PassiveObserver` of a vessel (gains from its data files)."""
     if runtime is None:
-        runtime = CasadiCalls([passive_observer(params, dt=dt)])
+        runtime = casadi_runtime([passive_observer(params, dt=dt)], name=f"{params.name}_passive")
     return PassiveObserver(runtime, prefix=f"{params.name}_3dof", x0=x0)

@@ -2,8 +2,8 @@
 
 The wrappers call the Functions through the runtime call interface
 ``runtime[name](**inputs) -> mapping of output arrays``, so they work unchanged with the
-compiled library (`gnc.rt.runtime.load`), with ``gnc.codegen.casadi_runtime(bundle)`` and with
-`gnc.observers.ekf.CasadiCalls`. Outputs are copied (runtime buffers are reused).
+compiled library (`gnc.rt.runtime.load`) and with ``gnc.codegen.casadi_runtime`` (the same
+interface and output shapes). Outputs are copied (runtime buffers are reused).
 
 Measurements holding NaN or inf are rejected with a `MeasurementWarning` and counted, never
 passed to the filter.
@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError, check_finite, check_positive, check_shape
+from gnc.rt.stateful import Stateful
 
 __all__ = ["Ekf", "MeasurementWarning", "PassiveObserver", "warn_rejected"]
 
@@ -261,18 +262,15 @@ class PassiveObserver:
     """
 
     def __init__(self, runtime: Any, *, prefix: str, x0: object | None = None) -> None:
-        self._rt = runtime
-        self._name = f"{prefix}_passive_observer"
-        self._x = (
-            np.zeros(15) if x0 is None else check_finite("x0", check_shape("x0", x0, (15,))).copy()
-        )
+        x0 = np.zeros(15) if x0 is None else check_shape("x0", x0, (15,))
+        self._s = Stateful(runtime[f"{prefix}_passive_observer"], "x", x0)
         self.n_invalid = 0
         self._out: dict[str, np.ndarray] = {}
 
     @property
     def state(self) -> np.ndarray:
         """Observer state (copy), (15,)."""
-        return self._x.copy()
+        return self._s.state.copy()
 
     def step(self, y: object | None, tau: object) -> dict[str, np.ndarray]:
         """Advance one step with pose measurement ``y`` (None/NaN: dead reckoning).
@@ -292,10 +290,6 @@ class PassiveObserver:
                 self.n_invalid += 1
                 warn_rejected("pose", self.n_invalid, stacklevel=2)
                 y, valid = np.zeros(3), 0.0
-        out = self._rt[self._name](x=self._x, y=y, tau=tau, valid=valid)
-        self._x = np.array(out["x_next"], dtype=float).reshape(15)
-        self._out = {
-            k: np.array(out[k], dtype=float).reshape(3)
-            for k in ("eta_hat", "nu_hat", "b_hat", "eta_w_hat")
-        }
+        out = self._s.call(y=y, tau=tau, valid=valid)
+        self._out = {k: out[k] for k in ("eta_hat", "nu_hat", "b_hat", "eta_w_hat")}
         return dict(self._out)
