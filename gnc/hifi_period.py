@@ -3,12 +3,15 @@
 As `gnc.tick.basin_period_function`, with the time of the period start as an input (the wave
 loads depend on it) and the fluid-memory state inside the plant state::
 
-    <tick>_period_hifi[<suffix>](x, a, t, s, pose, pose_valid, ref, mask, env, p_plant)
+    <tick>_period_hifi(x, a, t, s, pose, pose_valid, ref, mask, env, p_plant, wave)
         -> (x_next, a_next, s_next, row, poses, act)
 
 ``x = [eta (6); nu (6); x_r (n_r)]`` (`gnc.plant_hifi`), ``t`` [s] the time of the tick; plant
-step ``k`` of the period starts at ``t + k plant_dt``. The other ports are the basin period's:
-the harness (`gnc.sim.loop`) runs this tier exactly as the basin tier, adding ``t``.
+step ``k`` of the period starts at ``t + k plant_dt``; ``wave`` the sea
+(`gnc.sim.hifi_inputs.wave_vector`), its tables interpolated at the heading of the tick
+(`gnc.plant_hifi.wave_coefficient_function`) and held over the period. The other ports are the
+basin period's: the harness (`gnc.sim.loop`) runs this tier as the basin tier, adding ``t`` and
+``wave``.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ def hifi_period_function(
     steps: int,
     plant_dt: float,
     *,
-    suffix: str = "",
+    coefficients: ca.Function | None = None,
 ) -> ca.Function:
     """One control period on the hifi plant: the tick, then ``steps`` hifi plant steps.
 
@@ -48,13 +51,14 @@ def hifi_period_function(
         Plant steps per control period (>= 1).
     plant_dt : float
         The step's ``h`` [s] (the times of the steps within the period).
-    suffix : str
-        Appended to the Function's name (one period per sea state in a bundle).
+    coefficients : casadi.Function or None
+        ``(psi, wave) -> wave_c`` (`gnc.plant_hifi.wave_coefficient_function`) of the step's
+        waves; ``None`` for a step without waves (``wave`` is then empty).
 
     Returns
     -------
     casadi.Function
-        ``<tick>_period_hifi<suffix>``; ports as the module docstring, outputs as
+        ``<tick>_period_hifi``; ports as the module docstring, outputs as
         `gnc.tick.basin_period_function`'s.
     """
     if steps < 1:
@@ -68,6 +72,12 @@ def hifi_period_function(
     p_plant = ca.MX.sym("p_plant", int(step.numel_in("p_plant")))
     ports, r, s_next, row = _tick_in_period(tick, x[list(STATE3_INDEX)])
     env = ca.MX.sym("env", 8 * steps)
+    n_w = int(step.numel_in("wave_w"))
+    if (coefficients is None) != (n_w == 0):
+        raise ArgumentError("a hifi step with waves needs its coefficient function, and only it")
+    wave = ca.MX.sym("wave", 0 if coefficients is None else int(coefficients.numel_in("wave")))
+    w = wave[0:n_w]
+    c = ca.MX(0, 1) if coefficients is None else coefficients(x[5], wave)
     n_az = int(step.numel_in("alpha_cmd"))
     has_alpha = "alpha" in tick.name_out()
     alpha_cmd = r["alpha"] if has_alpha else ca.MX.zeros(n_az)
@@ -80,6 +90,8 @@ def hifi_period_function(
             x=xk,
             a=ak,
             t=t + k * plant_dt,
+            wave_w=w,
+            wave_c=c,
             f_cmd=r["f"],
             alpha_cmd=alpha_cmd,
             alpha_given=given,
@@ -90,10 +102,10 @@ def hifi_period_function(
         used = out["alpha_used"] if used is None else used
         poses.append(xk[[0, 1, 5]])
     act = ca.vertcat(f_act0, alpha_act0, used)
-    names = ["x", "a", "t", *ports, "env", "p_plant"]
+    names = ["x", "a", "t", *ports, "env", "p_plant", "wave"]
     return ca.Function(
-        f"{tick.name()}_period_hifi{suffix}",
-        [x, a, t, *ports.values(), env, p_plant],
+        f"{tick.name()}_period_hifi",
+        [x, a, t, *ports.values(), env, p_plant, wave],
         [xk, ak, s_next, row, ca.vertcat(*poses), act],
         names,
         ["x_next", "a_next", "s_next", "row", "poses", "act"],

@@ -15,23 +15,32 @@ Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
   in the fluid memory;
 - ``C_c`` is the off-diagonal part of the database's hydrostatic stiffness (e.g. heave-pitch),
   folded in as a constant (the diagonal is the potential restoring ``g(eta)`` of ``p_hull``);
-- ``tau_wave(t, eta)`` [N, N m, body] is a Function ``(t, eta) -> tau_wave`` built from a
-  `gnc.hydro.database.HydroDatabase` and `gnc.hydro.seastate.WaveComponents` by
-  `gnc.hydro.loads` (first-order loads, mean and slowly varying drift), the components folded in
-  as constants;
+- ``tau_wave(t, eta)`` [N, N m, body]: first-order loads, mean and slowly varying (Newman)
+  drift of the sea's components, with the arithmetic of `gnc.hydro.loads.WaveLoadModel`
+  (the NumPy oracle). The sea is an input vector ``wave`` (`gnc.sim.hifi_inputs.wave_vector`:
+  components and their frequency-interpolated tables, up to ``n_waves`` components), so one
+  library serves every sea state; the tables are interpolated in relative heading once per
+  control period (`wave_coefficient_function`, heading held over the period) and the loads
+  evaluated at every RK4 stage (`wave_load_expr`, blocks of components looped in the C);
 - ``A_r, B_r, C_r`` are folded in as constants (``None``: no fluid memory, ``n_r = 0``).
 
-The step (`hifi_step_function`) has the basin step's ports, the fluid-memory state appended to
-the hull state and the time ``t`` [s] of the step start::
+Why an input and not constants (measured on CSAD, N = 500, one control period with the passive
+tick and two plant steps, gcc -O3, one core): tables as C constants and the loads unrolled:
+8.9 MB of C, 196 s to compile per sea state, 1.7 ms per period; tables as an input, loads
+unrolled: 2.7 MB, 176 s once, 0.68 ms; blocks of 50 components looped: 0.8 MB, 44 s once (the
+tick dominates), 0.49 ms (40x real time at 50 Hz).
 
-    <vessel>_plant_hifi_step(x, a, t, f_cmd, alpha_cmd, alpha_given, env, p_plant)
-        -> (x_next, a_next, f_act, alpha_used)
+The step (`hifi_step_function`) has the basin step's ports, the fluid-memory state appended to
+the hull state, the time ``t`` [s] of the step start and the period's wave ports::
+
+    <vessel>_plant_hifi_step(x, a, t, wave_w, wave_c, f_cmd, alpha_cmd, alpha_given, env,
+                             p_plant) -> (x_next, a_next, f_act, alpha_used)
 
 ``x = [eta (6); nu (6); x_r (n_r)]``. Per step: the basin plant's actuator step, then one
 classical RK4 step (`gnc.models.integrators.rk4_stage`) of ``[x; t]`` with ``t_dot = 1``, so the
 wave loads are evaluated at the stage times ``t, t + h/2, t + h/2, t + h`` and stage poses,
 the thrust and ``env`` held (zero-order hold, as in the basin plant). With no waves and no
-fluid memory the hull state follows the basin plant's step exactly (the same operations).
+fluid memory the hull state follows the basin plant's step (the same operations).
 """
 
 from __future__ import annotations
@@ -52,7 +61,10 @@ __all__ = [
     "FluidMemoryMatrices",
     "hifi_dynamics_function",
     "hifi_step_function",
+    "hifi_wave_load_function",
     "memory_matrices",
+    "wave_coefficient_function",
+    "wave_load_expr",
 ]
 
 
@@ -104,36 +116,161 @@ def memory_matrices(memory: Any | None) -> FluidMemoryMatrices:
     return FluidMemoryMatrices(Ar, Br, Cr)
 
 
-def _check_wave_load(wave_load: ca.Function | None) -> None:
-    if wave_load is None:
-        return
-    if not isinstance(wave_load, ca.Function):
-        raise ArgumentError(f"wave_load must be a casadi.Function, got {type(wave_load).__name__}")
-    sizes = [int(wave_load.numel_in(i)) for i in range(wave_load.n_in())]
-    if sizes != [1, 6] or wave_load.n_out() < 1 or int(wave_load.numel_out(0)) != 6:
-        raise DimensionError(
-            f"wave_load must be (t (1), eta (6)) -> tau_wave (6), got {wave_load.name()} "
-            f"with inputs {sizes}"
-        )
+def _wave_symbols(n_waves: int, n_rows: int, sym=ca.SX) -> tuple:
+    """``w = [a; omega; phi; chi; k]`` (5 n) and the held coefficients ``c`` ((n_rows + 2) n)."""
+    return sym.sym("wave_w", 5 * n_waves), sym.sym("wave_c", (n_rows + 2) * n_waves)
+
+
+def wave_coefficient_function(
+    name: str,
+    *,
+    n_waves: int,
+    heading: object,
+    drift_dofs: tuple[int, ...],
+    interpolation: str = "polar",
+) -> ca.Function:
+    """``<name>_wave_coefficients(psi, wave) -> c``: the tables at the relative headings.
+
+    Per component ``k``: ``beta_k = chi_k - psi`` wrapped onto the closed heading grid, the
+    tables of ``wave`` (`gnc.sim.hifi_inputs.wave_vector`) interpolated linearly in heading
+    (as `gnc.hydro.loads.WaveLoadModel`), the force RAO as real and imaginary parts, and
+    ``cos chi_k``, ``sin chi_k``: ``c = vec([Re X (6); Im X (6); D (nd); cos chi; sin chi])``
+    ``((14 + nd) x n``, column-major). Called once per control period (the heading held over
+    it: at 0.1 rad/s yaw rate the tables move by 0.002 rad in 20 ms).
+    """
+    if interpolation not in ("polar", "complex"):
+        raise ArgumentError(f"interpolation must be 'polar' or 'complex', got {interpolation!r}")
+    if n_waves < 2:
+        raise ArgumentError(f"n_waves must be at least 2, got {n_waves}")
+    h = np.asarray(heading, dtype=float)
+    nd = len(drift_dofs)
+    m = 12 + nd
+    psi = ca.MX.sym("psi")
+    wave = ca.MX.sym("wave", 5 * n_waves + m * n_waves * h.size)
+    chi = wave[3 * n_waves : 4 * n_waves]
+    V = wave[5 * n_waves :]
+    lut = ca.interpolant(
+        f"{name}_wave_tables",
+        "linear",
+        [np.arange(n_waves, dtype=float), h],
+        m,
+        {"lookup_mode": ["exact", "binary"]},
+    )
+    beta = chi - psi
+    beta = beta - 2.0 * np.pi * ca.floor((beta - h[0]) / (2.0 * np.pi))
+    pts = ca.horzcat(ca.DM(np.arange(n_waves, dtype=float)), beta).T
+    out = lut.map(n_waves, [False, True], [False])(pts, V)  # (m, n)
+    # per component: the RAO as real and imaginary parts, cos and sin of the direction
+    o, ch = ca.SX.sym("o", m), ca.SX.sym("chi")
+    ra, rb = o[0:6], o[6:12]
+    re, im = (ra * ca.cos(rb), ra * ca.sin(rb)) if interpolation == "polar" else (ra, rb)
+    conv = ca.Function(
+        f"{name}_wave_coefficient_{interpolation}",
+        [o, ch],
+        [ca.vertcat(re, im, o[12:m], ca.cos(ch), ca.sin(ch))],
+    )
+    c = conv.map(n_waves)(out, chi.T)
+    return ca.Function(
+        f"{name}_wave_coefficients", [psi, wave], [ca.vec(c)], ["psi", "wave"], ["wave_c"]
+    )
+
+
+#: Components per unrolled block of the wave load: the generated C loops over blocks (a map),
+#: each block's code is straight-line (measured, N = 500 on CSAD: unrolled 0.68 ms per period
+#: and 176 s of gcc, one call per component 0.91 ms, blocks of 50 in between).
+_BLOCK = 50
+
+
+def _block_size(n: int) -> int:
+    return max(b for b in range(1, min(n, _BLOCK) + 1) if n % b == 0)
+
+
+def _block_function(nd: int, nb: int) -> ca.Function:
+    """Sums over a block of ``nb`` components at ``(t, x, y)``: ``[tau_wf (6); sum D A (nd);
+    sum D B (nd); sum A; sum B]``, ``A = a cos theta``, ``B = a sin theta``."""
+    t, x, y = ca.SX.sym("t"), ca.SX.sym("x"), ca.SX.sym("y")
+    W = ca.SX.sym("w", 5, nb)  # rows a, omega, phi, chi (unused: cos, sin are in c), k
+    C = ca.SX.sym("c", 14 + nd, nb)
+    th = W[1, :] * t - W[4, :] * (x * C[12 + nd, :] + y * C[13 + nd, :]) + W[2, :]
+    A, B = (W[0, :] * ca.cos(th)).T, (W[0, :] * ca.sin(th)).T
+    D = C[12 : 12 + nd, :]
+    out = ca.vertcat(C[0:6, :] @ A - C[6:12, :] @ B, D @ A, D @ B, ca.sum1(A), ca.sum1(B))
+    return ca.Function(f"hifi_wave_block_{nd}_{nb}", [t, x, y, W, C], [out])
+
+
+def wave_load_expr(
+    t: ca.SX, eta: ca.SX, w: ca.SX, c: ca.SX, n_waves: int, drift_dofs: tuple[int, ...]
+) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """``(tau_wave, tau_wf, tau_2)`` (6 each, body [N, N m]) at ``t`` and pose ``eta``.
+
+    First order ``tau_wf = sum_k a_k (Re X_k cos theta_k - Im X_k sin theta_k)``; second order
+    (mean plus Newman slow drift) ``tau_2 = (sum D A) (sum A) + (sum D B) (sum B)`` with
+    ``A_k = a_k cos theta_k``, ``B_k = a_k sin theta_k`` (`gnc.hydro.loads`), ``theta_k =
+    omega_k t - k_k (x cos chi_k + y sin chi_k) + phi_k``; ``w``, ``c`` as
+    `wave_coefficient_function`. The per-component terms are one small Function mapped over
+    the components (a loop in the generated C, not ``n`` unrolled copies), summed by the map.
+    """
+    n, nd = n_waves, len(drift_dofs)
+    W = ca.reshape(w, n, 5).T
+    C = ca.reshape(c, 14 + nd, n)
+    nb = _block_size(n)
+    total = _block_function(nd, nb).map(n // nb, [True, True, True, False, False], [True])
+    s = total(t, eta[0], eta[1], W, C)
+    tau_wf = s[0:6]
+    rows = [ca.MX(0.0)] * 6 if isinstance(s, ca.MX) else [ca.SX(0.0)] * 6
+    for r, i in enumerate(drift_dofs):
+        rows[int(i)] = s[6 + r] * s[6 + 2 * nd] + s[6 + nd + r] * s[7 + 2 * nd]
+    tau_2 = ca.vertcat(*rows)
+    return tau_wf + tau_2, tau_wf, tau_2
+
+
+def hifi_wave_load_function(
+    name: str,
+    *,
+    n_waves: int,
+    heading: object,
+    drift_dofs: tuple[int, ...],
+    interpolation: str = "polar",
+) -> ca.Function:
+    """``<name>_hifi_wave_load(t, eta, wave) -> (tau_wave, tau_wf, tau_2)``: the plant's wave
+    load at one instant (coefficients at ``eta[5]``), for logs and tests."""
+    coef = wave_coefficient_function(
+        name, n_waves=n_waves, heading=heading, drift_dofs=drift_dofs, interpolation=interpolation
+    )
+    t = ca.MX.sym("t")
+    eta = ca.MX.sym("eta", 6)
+    wave = ca.MX.sym("wave", int(coef.numel_in("wave")))
+    c = coef(eta[5], wave)
+    outs = wave_load_expr(t, eta, wave[0 : 5 * n_waves], c, n_waves, drift_dofs)
+    return ca.Function(
+        f"{name}_hifi_wave_load",
+        [t, eta, wave],
+        list(outs),
+        ["t", "eta", "wave"],
+        ["tau_wave", "tau_wf", "tau_2"],
+    )
 
 
 def hifi_dynamics_function(
     name: str,
     *,
+    n_waves: int = 0,
+    drift_dofs: tuple[int, ...] = (),
     memory: Any | None = None,
-    wave_load: ca.Function | None = None,
     C_coupling: object | None = None,
 ) -> ca.Function:
-    """``<name>_plant_hifi_dynamics(x, tau, nu_c, p_hull) -> x_dot`` of ``x = [eta; nu; x_r; t]``.
+    """``<name>_plant_hifi_dynamics(x, tau, nu_c, p_hull, wave_w, wave_c) -> x_dot``.
 
     Parameters
     ----------
     name : str
         Vessel name (the prefix of the Function).
+    n_waves : int
+        Wave components (0: calm water, no wave ports' contents used).
+    drift_dofs : tuple of int
+        DOFs with drift loads.
     memory : FluidMemory or None
         Fluid memory (``Ar``, ``Br``, ``Cr``); ``None``: none.
-    wave_load : casadi.Function or None
-        ``(t [s], eta (6) NED pose) -> tau_wave (6) [N, N m, body]``; ``None``: calm water.
     C_coupling : (6, 6) array_like or None
         Restoring coupling ``C_c`` added to the potential restoring (its diagonal must be zero:
         the diagonal is ``p_hull``'s); ``None``: none.
@@ -141,12 +278,11 @@ def hifi_dynamics_function(
     Returns
     -------
     casadi.Function
-        Ports ``x`` (13 + n_r: the hull state, the fluid-memory state and the time),
-        ``tau`` (6, body), ``nu_c`` (3, NED current [m/s]), ``p_hull``; ``x_dot`` with
-        ``t_dot = 1``. Never inlined, so a step calls one copy of the wave loads per stage.
+        ``x = [eta; nu; x_r; t]`` (13 + n_r), ``tau`` (6, body), ``nu_c`` (3, NED current
+        [m/s]), ``p_hull``, the wave ports of `wave_load_expr`; ``x_dot`` with ``t_dot = 1``.
+        Never inlined, so a step holds one copy of the wave loads and calls it per stage.
     """
     mem = memory_matrices(memory)
-    _check_wave_load(wave_load)
     Cc = np.zeros((6, 6)) if C_coupling is None else np.asarray(C_coupling, dtype=float)
     if Cc.shape != (6, 6) or not np.all(np.isfinite(Cc)):
         raise DimensionError(f"C_coupling must be a finite (6, 6) array, got {Cc.shape}")
@@ -154,27 +290,28 @@ def hifi_dynamics_function(
         raise ArgumentError("C_coupling must have a zero diagonal (the diagonal is p_hull's G)")
     nr = mem.n
     base = parametric_dynamics(name, 6)
-    x = ca.SX.sym("x", 13 + nr)
-    tau = ca.SX.sym("tau", 6)
-    nu_c = ca.SX.sym("nu_c", 3)
-    p = ca.SX.sym("p_hull", hull_parameter_size())
+    x = ca.MX.sym("x", 13 + nr)
+    tau = ca.MX.sym("tau", 6)
+    nu_c = ca.MX.sym("nu_c", 3)
+    p = ca.MX.sym("p_hull", hull_parameter_size())
+    w, c = _wave_symbols(n_waves, 12 + len(drift_dofs), ca.MX)
     eta, nu, xr, t = x[0:6], x[6:12], x[12 : 12 + nr], x[12 + nr]
     load = tau
     if nr:
         load = load - ca.DM(mem.Cr) @ xr
     if np.any(Cc != 0.0):
         load = load - ca.DM(Cc) @ eta
-    if wave_load is not None:
-        load = load + wave_load(t, eta)
+    if n_waves:
+        load = load + wave_load_expr(t, eta, w, c, n_waves, drift_dofs)[0]
     parts = [base(x[0:12], load, nu_c, p)]
     if nr:
         parts.append(ca.DM(mem.Ar) @ xr + ca.DM(mem.Br) @ nu)
-    parts.append(ca.SX(1.0))
+    parts.append(ca.MX(1.0))
     return ca.Function(
         f"{name}_plant_hifi_dynamics",
-        [x, tau, nu_c, p],
+        [x, tau, nu_c, p, w, c],
         [ca.vertcat(*parts)],
-        ["x", "tau", "nu_c", "p_hull"],
+        ["x", "tau", "nu_c", "p_hull", "wave_w", "wave_c"],
         ["x_dot"],
         {"never_inline": True},
     )
@@ -184,12 +321,12 @@ def hifi_step_function(
     params: Any,
     plant_dt: float,
     *,
+    n_waves: int = 0,
+    drift_dofs: tuple[int, ...] = (),
     memory: Any | None = None,
-    wave_load: ca.Function | None = None,
     C_coupling: object | None = None,
-    suffix: str = "",
 ) -> ca.Function:
-    """``<vessel>_plant_hifi_step[<suffix>]``: actuators, then one RK4 step of the hifi hull.
+    """``<vessel>_plant_hifi_step``: actuators, then one RK4 step of the hifi hull.
 
     Parameters
     ----------
@@ -197,21 +334,20 @@ def hifi_step_function(
         The vessel (its thruster layout orders ``a`` and ``f_cmd``).
     plant_dt : float
         Step ``h`` [s].
-    memory, wave_load, C_coupling
+    n_waves, drift_dofs, memory, C_coupling
         As `hifi_dynamics_function`.
-    suffix : str
-        Appended to the Function's name (a bundle holding several sea states keeps them apart).
 
     Returns
     -------
     casadi.Function
-        ``(x, a, t, f_cmd, alpha_cmd, alpha_given, env, p_plant) -> (x_next, a_next, f_act,
-        alpha_used)``; ``x`` has ``12 + n_r`` entries, ``t`` is the time of the step start [s],
-        the other ports are the basin step's (`gnc.plant.basin_step_function`).
+        ``(x, a, t, wave_w, wave_c, f_cmd, alpha_cmd, alpha_given, env, p_plant) -> (x_next,
+        a_next, f_act, alpha_used)``; ``x`` has ``12 + n_r`` entries, ``t`` is the time of the
+        step start [s], ``wave_w`` / ``wave_c`` the components and the coefficients of the
+        period (`wave_coefficient_function`), the other ports are the basin step's.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     f = hifi_dynamics_function(
-        params.name, memory=memory, wave_load=wave_load, C_coupling=C_coupling
+        params.name, n_waves=n_waves, drift_dofs=drift_dofs, memory=memory, C_coupling=C_coupling
     )
     nr = int(f.numel_in(0)) - 13
     nf = sum(t.n_forces for t in params.thrusters)
@@ -221,6 +357,7 @@ def hifi_step_function(
     x = ca.SX.sym("x", 12 + nr)
     a = ca.SX.sym("a", actuator_state_size(params))
     t = ca.SX.sym("t", 1)
+    w, c = _wave_symbols(n_waves, 12 + len(drift_dofs))
     f_cmd = ca.SX.sym("f_cmd", nf)
     alpha_cmd = ca.SX.sym("alpha_cmd", n_az)
     alpha_given = ca.SX.sym("alpha_given", 1)
@@ -231,11 +368,11 @@ def hifi_step_function(
         params, a, f_cmd, alpha_cmd, alpha_given, p[nh + 6 * nf :]
     )
     load, nu_c = external_load(env, x[5], 6)
-    xt_next = rk4_stage(f, ca.vertcat(x, t), (B6 @ f_act + load, nu_c, p[0:nh]), plant_dt)
+    xt_next = rk4_stage(f, ca.vertcat(x, t), (B6 @ f_act + load, nu_c, p[0:nh], w, c), plant_dt)
     return ca.Function(
-        f"{params.name}_plant_hifi_step{suffix}",
-        [x, a, t, f_cmd, alpha_cmd, alpha_given, env, p],
+        f"{params.name}_plant_hifi_step",
+        [x, a, t, w, c, f_cmd, alpha_cmd, alpha_given, env, p],
         [xt_next[0 : 12 + nr], a_next, f_act, alpha_used],
-        ["x", "a", "t", "f_cmd", "alpha_cmd", "alpha_given", "env", "p_plant"],
+        ["x", "a", "t", "wave_w", "wave_c", "f_cmd", "alpha_cmd", "alpha_given", "env", "p_plant"],
         ["x_next", "a_next", "f_act", "alpha_used"],
     )

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -18,12 +17,20 @@ from scipy.linalg import expm
 
 from gnc.errors import ArgumentError, DimensionError
 from gnc.hifi_period import hifi_period_function
+from gnc.hydro.seastate import SeaState, realise_sea
 from gnc.models import fleet
 from gnc.models.hull_params import hull_parameter_size
 from gnc.models.parametric import parametric_dynamics
 from gnc.models.params import RigidBody
 from gnc.plant import basin_step_function
-from gnc.plant_hifi import FluidMemoryMatrices, hifi_dynamics_function, hifi_step_function
+from gnc.plant_hifi import (
+    FluidMemoryMatrices,
+    hifi_dynamics_function,
+    hifi_step_function,
+    hifi_wave_load_function,
+    wave_coefficient_function,
+)
+from gnc.sim.hifi_inputs import HifiRecord, wave_vector
 from gnc.sim.plant import HullMismatch, PlantConfig, plant_vector
 from gnc.tick import basin_period_function
 
@@ -53,7 +60,7 @@ def test_calm_water_without_memory_is_the_basin_plant(vessel):
     for _ in range(5):
         ins = _random_inputs(basin, rng)
         want = basin(**ins, p_plant=pp)
-        got = hifi(**ins, t=rng.uniform(0, 100), p_plant=pp)
+        got = hifi(**ins, t=rng.uniform(0, 100), wave_w=[], wave_c=[], p_plant=pp)
         for name in ("x_next", "a_next", "f_act", "alpha_used"):
             np.testing.assert_allclose(
                 np.array(got[name]), np.array(want[name]), rtol=0, atol=1e-12, err_msg=name
@@ -91,10 +98,11 @@ def test_fluid_memory_in_surge_equals_the_closed_form():
     x = np.zeros(14)
     a = np.zeros(int(step.numel_in("a")))
     n = 300
+    al = np.zeros(int(step.numel_in("alpha_cmd")))
     for k in range(n):
         out = step(
-            x=x, a=a, t=k * DT, f_cmd=np.zeros(nf), alpha_cmd=np.zeros(int(step.numel_in(
-                "alpha_cmd"))), alpha_given=0.0, env=env, p_plant=pp,
+            x=x, a=a, t=k * DT, wave_w=[], wave_c=[], f_cmd=np.zeros(nf), alpha_cmd=al,
+            alpha_given=0.0, env=env, p_plant=pp,
         )  # fmt: skip
         x = np.array(out["x_next"]).ravel()
     m = p.M[0, 0]
@@ -114,63 +122,95 @@ def test_fluid_memory_in_surge_equals_the_closed_form():
     assert abs(z[1] - X / d * (1 - np.exp(-d / m * n * DT))) > 0.01 * abs(z[1])
 
 
-def _regular_wave_load(F, w, k, chi):
-    """A stand-in wave load: a regular wave's force of fixed amplitudes per DOF, phase
-    ``w t - k (x cos chi + y sin chi)`` at the body origin, rotated by nothing (tests only)."""
-    t = ca.SX.sym("t")
-    eta = ca.SX.sym("eta", 6)
-    th = w * t - k * (eta[0] * np.cos(chi) + eta[1] * np.sin(chi))
-    tau = ca.DM(F) * ca.cos(th - eta[5])
-    fn = ca.Function("regular_wave_load", [t, eta], [tau], ["t", "eta"], ["tau_wave"])
+@pytest.fixture(scope="module")
+def csad_sea():
+    """CSAD's database (MCSimPython's installed data) and a short-crested sea on it."""
+    pytest.importorskip("MCSimPython")
+    from gnc.hydro.csad import load_csad
+    from gnc.hydro.loads import wave_load_model
 
-    def numpy(tt, e):
-        th = w * tt - k * (e[0] * np.cos(chi) + e[1] * np.sin(chi))
-        return np.asarray(F) * np.cos(th - e[5])
+    db = load_csad()
+    sea = realise_sea(SeaState(Hs=0.04, Tp=1.1, n_components=100, seed=2, spreading=3.0), g=db.g)
+    model = wave_load_model(db, sea)
+    dd = tuple(int(i) for i in model.drift_dofs)
+    record = HifiRecord(
+        step="", n_r=0, n_waves=120, heading=tuple(model.heading), drift_dofs=dd,
+        interpolation=model.interpolation, A_inf=tuple(db.A_inf.ravel()),
+        C=tuple(db.C.ravel()), database=db.source,
+    )  # fmt: skip
+    return db, model, record
 
-    return fn, numpy
+
+def test_wave_load_equals_the_numpy_loads(csad_sea):
+    _db, model, rec = csad_sea
+    fn = hifi_wave_load_function(
+        "csad", n_waves=rec.n_waves, heading=rec.heading, drift_dofs=rec.drift_dofs
+    )
+    wave = wave_vector(model, rec)  # 100 components padded to 120
+    rng = np.random.default_rng(4)
+    for _ in range(6):
+        t = rng.uniform(0.0, 600.0)
+        eta = np.concatenate(
+            [rng.uniform(-3, 3, 2), rng.normal(size=3) * 0.05, [rng.uniform(-7, 7)]]
+        )
+        got = fn(t, eta, wave)
+        want = model.evaluate(t, eta)
+        scale = np.max(np.abs(want["tau_wf"]))
+        assert scale > 1.0  # a real load [N]
+        np.testing.assert_allclose(np.array(got[1]).ravel(), want["tau_wf"], atol=1e-9 * scale)
+        np.testing.assert_allclose(
+            np.array(got[2]).ravel(), want["tau_mean"] + want["tau_sv"], atol=1e-9 * scale
+        )
+        np.testing.assert_allclose(np.array(got[0]).ravel(), want["tau_wave"], atol=1e-9 * scale)
+    calm = fn(1.0, np.zeros(6), wave_vector(None, rec))
+    assert np.all(np.array(calm[0]) == 0.0)
 
 
-def test_waves_enter_at_the_stage_times_and_poses():
+def test_waves_enter_at_the_stage_times_and_poses(csad_sea):
+    _db, model, rec = csad_sea
     p = fleet.load("drillship")
-    F = np.array([2.0, 1.0, 0.0, 0.0, 0.0, 0.3])
-    w, chi = 4.0, 0.4
-    k = w**2 / 9.81
-    load, load_np = _regular_wave_load(F, w, k, chi)
     Ar = np.array([[-2.0]])
     Br = np.zeros((1, 6))
     Br[0, 1] = 20.0
     Cr = np.zeros((6, 1))
     Cr[1, 0] = 1.5
     mem = FluidMemoryMatrices(Ar, Br, Cr)
-    step = hifi_step_function(p, DT, memory=mem, wave_load=load)
+    dd = rec.drift_dofs
+    step = hifi_step_function(p, DT, n_waves=rec.n_waves, drift_dofs=dd, memory=mem)
+    coef = wave_coefficient_function(
+        p.name, n_waves=rec.n_waves, heading=rec.heading, drift_dofs=dd
+    )
     pp = plant_vector(p, PlantConfig(kind="basin"), DT)
     nh = hull_parameter_size()
     base = parametric_dynamics(p.name, 6)
+    wave = wave_vector(model, rec)
+    x0 = np.zeros(13)
+    x0[5] = 0.7  # heading: the tables are held at it (the step takes them as an input)
+    c = np.array(coef(x0[5], wave)).ravel()
 
     def rhs(t, z):
         xr = z[12:13]
-        tau = load_np(t, z[0:6]) - Cr @ xr
+        eta_held = np.concatenate([z[0:5], [x0[5]]])
+        tau = model.evaluate(t, eta_held)["tau_wave"] - Cr @ xr
         xd = np.array(base(z[0:12], tau, np.zeros(3), pp[:nh])).ravel()
         return np.concatenate([xd, Ar @ xr + Br @ z[6:12]])
 
-    x0 = np.zeros(13)
-    x0[5] = 0.7  # heading: the load rotates with it
-    T = 1.0
-    ref = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
+    t0, T = 40.0, 1.0
+    ref = solve_ivp(rhs, (t0, t0 + T), x0, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
     x = x0.copy()
     nf, n_az = int(step.numel_in("f_cmd")), int(step.numel_in("alpha_cmd"))
     a = np.zeros(int(step.numel_in("a")))
-    t0 = 0.0
+    w = wave[: 5 * rec.n_waves]
     for kk in range(round(T / DT)):
         out = step(
-            x=x, a=a, t=t0 + kk * DT, f_cmd=np.zeros(nf), alpha_cmd=np.zeros(n_az),
-            alpha_given=0.0, env=np.zeros(8), p_plant=pp,
+            x=x, a=a, t=t0 + kk * DT, wave_w=w, wave_c=c, f_cmd=np.zeros(nf),
+            alpha_cmd=np.zeros(n_az), alpha_given=0.0, env=np.zeros(8), p_plant=pp,
         )  # fmt: skip
         x = np.array(out["x_next"]).ravel()
-    scale = np.max(np.abs(ref[[6, 7, 11]]))
-    assert scale > 1e-3  # the wave moves the vessel
-    # RK4 at h = 0.01 s: error ~ (w h)^4; a load held over the step would be ~ w h = 4e-2 off
-    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-6 * scale)
+    scale = np.max(np.abs(ref[[6, 7, 8, 11]]))
+    assert scale > 1e-3  # the waves move the vessel
+    # RK4 at h = 0.01 s: error ~ (w h)^4 ~ 1e-5; a load held over the step: ~ w h ~ 6e-2
+    np.testing.assert_allclose(x, ref, rtol=0, atol=2e-5 * max(scale, np.max(np.abs(ref))))
 
 
 def test_period_equals_the_basin_period_in_calm_water():
@@ -189,7 +229,7 @@ def test_period_equals_the_basin_period_in_calm_water():
     ins["mask"] = np.ones(int(basin.numel_in("mask")))
     ins["p_plant"] = plant_vector(p, PlantConfig(kind="basin"), DT)
     want = basin(**ins)
-    got = hifi(**ins, t=12.5)
+    got = hifi(**ins, t=12.5, wave=np.zeros(0))
     for name in want:
         np.testing.assert_allclose(np.array(got[name]), np.array(want[name]), atol=1e-12)
 
@@ -198,10 +238,10 @@ def test_bad_inputs_are_one_line_errors():
     p = fleet.load("voyager")
     with pytest.raises(ArgumentError, match="Hurwitz"):
         FluidMemoryMatrices(np.array([[0.5]]), np.zeros((1, 6)), np.zeros((6, 1)))
-    t = ca.SX.sym("t")
-    bad = ca.Function("bad", [t], [ca.vertcat(*([t] * 6))])
-    with pytest.raises(DimensionError, match="wave_load"):
-        hifi_step_function(p, DT, wave_load=bad)
+    with pytest.raises(DimensionError, match="C_coupling"):
+        hifi_step_function(p, DT, C_coupling=np.eye(3))
+    with pytest.raises(ArgumentError, match="n_waves"):
+        wave_coefficient_function("v", n_waves=1, heading=[0.0, 6.3], drift_dofs=())
     with pytest.raises(ArgumentError, match="zero diagonal"):
         hifi_step_function(p, DT, C_coupling=np.eye(6))
     with pytest.raises(ArgumentError, match="Ar, Br, Cr"):

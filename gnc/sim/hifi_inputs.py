@@ -1,0 +1,195 @@
+"""Run-time inputs of the high-fidelity plant tier (NumPy only): the wave vector and ``p_plant``.
+
+The hifi plant (`gnc.plant_hifi`) is compiled once per vessel database, for every sea state of
+up to ``n_waves`` components: the sea enters as the input vector ``wave`` of its period,
+packed here from the tables of `gnc.hydro.loads.WaveLoadModel` (the database interpolated in
+frequency onto the components)::
+
+    wave = [a (n); omega (n); phi (n); chi (n); k (n); vec(V)]
+
+``n = n_waves`` (a smaller sea is padded with components of zero amplitude), ``V`` of shape
+``(m, n, nh + 1)`` flattened column-major (``m`` fastest, then the component, then the
+heading): ``m = 12 + nd`` rows ``[rao_a (6); rao_b (6); drift of the drift DOFs (nd)]`` per
+component and closed heading node (`HifiRecord.heading`, periodic: last = first + 2 pi).
+
+``p_plant`` has the basin plant's layout (`gnc.plant.plant_parameter_layout`); for this tier
+the hull's added mass is the database's infinite-frequency added mass ``A_inf`` and the
+restoring diagonal the database's hydrostatic stiffness, the rest (rigid body, viscous damping,
+thrusters, actuators) as the scenario's basin plant (`gnc.sim.plant.plant_vector`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gnc.errors import ArgumentError
+from gnc.models.hull_params import HULL_LAYOUT
+from gnc.models.params import VesselParams
+from gnc.sim.plant import PlantConfig, plant_vector
+
+__all__ = ["HifiRecord", "hifi_plant_vector", "wave_vector"]
+
+_FIELDS = ("amplitude", "omega", "phase", "direction", "k")
+
+
+@dataclass(frozen=True)
+class HifiRecord:
+    """What a library's hifi tier was built for (the manifest's ``extra["hifi"]``).
+
+    Attributes
+    ----------
+    step : str
+        Name of the plant step Function.
+    n_r : int
+        Fluid-memory states appended to the hull state.
+    n_waves : int
+        Wave components of the ``wave`` input.
+    heading : tuple of float
+        Closed relative-heading grid [rad] of ``V``.
+    drift_dofs : tuple of int
+        DOFs with drift coefficients (rows ``12 ..`` of ``V``).
+    interpolation : str
+        ``"polar"`` or ``"complex"`` (`gnc.hydro.loads`).
+    A_inf : tuple of 36 float
+        Infinite-frequency added mass, row-major [kg, kg m, kg m^2].
+    C : tuple of 36 float
+        Hydrostatic stiffness, row-major (its diagonal goes into ``p_hull``, the rest is folded
+        into the library).
+    database : str
+        The database's vessel and provenance.
+    """
+
+    step: str
+    n_r: int
+    n_waves: int
+    heading: tuple[float, ...]
+    drift_dofs: tuple[int, ...]
+    interpolation: str
+    A_inf: tuple[float, ...]
+    C: tuple[float, ...]
+    database: str
+
+    @classmethod
+    def from_json(cls, data: Any) -> HifiRecord:
+        """From the manifest's ``extra["hifi"]`` (a plain mapping)."""
+        if not isinstance(data, dict):
+            raise ArgumentError("the bundle has no hifi plant: rebuild it with a database")
+        try:
+            return cls(
+                step=str(data["step"]),
+                n_r=int(data["n_r"]),
+                n_waves=int(data["n_waves"]),
+                heading=tuple(float(v) for v in data["heading"]),
+                drift_dofs=tuple(int(v) for v in data["drift_dofs"]),
+                interpolation=str(data["interpolation"]),
+                A_inf=tuple(float(v) for v in data["A_inf"]),
+                C=tuple(float(v) for v in data["C"]),
+                database=str(data["database"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArgumentError(f"the bundle's hifi record is malformed: {exc}") from None
+
+    def to_json(self) -> dict:
+        """Plain values for the manifest."""
+        return {
+            "step": self.step,
+            "n_r": self.n_r,
+            "n_waves": self.n_waves,
+            "heading": list(self.heading),
+            "drift_dofs": list(self.drift_dofs),
+            "interpolation": self.interpolation,
+            "A_inf": list(self.A_inf),
+            "C": list(self.C),
+            "database": self.database,
+        }
+
+    @property
+    def rows(self) -> int:
+        """``m = 12 + nd``: table rows per component and heading node."""
+        return 12 + len(self.drift_dofs)
+
+    @property
+    def wave_size(self) -> int:
+        """Length of the ``wave`` input."""
+        return 5 * self.n_waves + self.rows * self.n_waves * len(self.heading)
+
+
+def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
+    """The ``wave`` input of a hifi period for a sea (module docstring).
+
+    Parameters
+    ----------
+    model : WaveLoadModel
+        `gnc.hydro.loads.wave_load_model` of the library's database and the sea's components
+        (``None``: calm water, every amplitude zero).
+    record : HifiRecord
+        The library's hifi record.
+
+    Returns
+    -------
+    numpy.ndarray, shape (``record.wave_size``,)
+    """
+    n, h, m = record.n_waves, np.asarray(record.heading), record.rows
+    out = np.zeros(record.wave_size)
+    if model is None:
+        out[n : 2 * n] = 1.0  # padding: unit frequency, zero amplitude
+        return out
+    nk = int(np.size(model.amplitude))
+    if nk > n:
+        raise ArgumentError(
+            f"the sea has {nk} components, the library's hifi plant takes at most {n}: "
+            "fewer components or a bundle built with more"
+        )
+    if model.interpolation != record.interpolation:
+        raise ArgumentError(
+            f"the wave tables use {model.interpolation!r} interpolation, the library "
+            f"{record.interpolation!r}"
+        )
+    heading = np.asarray(model.heading, dtype=float)
+    if heading.shape != h.shape or np.max(np.abs(heading - h)) > 1e-12:
+        raise ArgumentError("the wave tables' heading grid is not the library's database grid")
+    dd = list(record.drift_dofs)
+    other = [i for i in range(6) if i not in dd]
+    if other and np.any(np.asarray(model.drift)[:, :, other] != 0.0):
+        raise ArgumentError(
+            f"the sea's drift loads act on DOFs {other}, the library only on {dd}: rebuild it"
+        )
+    for j, name in enumerate(_FIELDS):
+        out[j * n : j * n + nk] = np.asarray(getattr(model, name), dtype=float)
+    out[n + nk : 2 * n] = 1.0
+    V = np.zeros((m, n, h.size))
+    V[0:6, :nk] = np.moveaxis(np.asarray(model.rao_a, dtype=float), 2, 0)
+    V[6:12, :nk] = np.moveaxis(np.asarray(model.rao_b, dtype=float), 2, 0)
+    V[12:, :nk] = np.moveaxis(np.asarray(model.drift, dtype=float)[:, :, dd], 2, 0)
+    out[5 * n :] = V.reshape(-1, order="F")
+    return out
+
+
+def hifi_plant_vector(
+    nominal: VesselParams, config: PlantConfig, plant_dt: float, record: HifiRecord
+) -> np.ndarray:
+    """``p_plant`` of the hifi plant: the basin plant's, with ``M_A = A_inf`` and the
+    restoring diagonal of the database (module docstring)."""
+    from dataclasses import replace
+
+    basin = replace(config, kind="basin")
+    p = plant_vector(nominal, basin, plant_dt).copy()
+    A_inf = np.asarray(record.A_inf, dtype=float).reshape(6, 6)
+    C = np.asarray(record.C, dtype=float).reshape(6, 6)
+    off, parts = 0, {}
+    for name, size in HULL_LAYOUT:
+        parts[name] = slice(off, off + size)
+        off += size
+    p[parts["M_A"]] = A_inf.reshape(-1, order="F")
+    p[parts["G_diag"]] = np.diag(C)
+    M_RB = p[parts["M_RB"]].reshape(6, 6, order="F")
+    M = M_RB + A_inf
+    try:
+        M_inv = np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        raise ArgumentError("M_RB + A_inf of the hifi plant is singular") from None
+    p[parts["M_inv"]] = M_inv.reshape(-1, order="F")
+    return p
