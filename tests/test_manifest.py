@@ -164,6 +164,9 @@ def test_the_record_is_read_only(bundles) -> None:
         extra["a"][1]["b"] = 3  # type: ignore[index]
 
 
-def test_layout_of_accepts_the_json_form(bundles) -> None:
+def test_layout_json_form_is_layout_meta(bundles) -> None:
+    from gnc.allocation import layout_meta
+
     lay = bundles["enterprise"].manifest.layout
-    assert ThrusterLayout.of(lay.to_json()) == lay and ThrusterLayout.of(lay) is lay
+    assert lay.to_json() == json.loads(json.dumps(layout_meta(fleet.load("enterprise"), 3)))
+    assert ThrusterLayout.from_json(lay.to_json()) == lay

@@ -203,11 +203,6 @@ class ThrusterLayout:
         d = cf.validate(dict(data), _LAYOUT, source=source)
         return _layout(d)  # type: ignore[arg-type]
 
-    @classmethod
-    def of(cls, layout: ThrusterLayout | Mapping[str, Any]) -> ThrusterLayout:
-        """``layout`` itself, or parsed from its JSON form (`gnc.allocation.layout_meta`)."""
-        return layout if isinstance(layout, ThrusterLayout) else cls.from_json(layout)
-
     def to_json(self) -> dict:
         """The JSON form (as `gnc.allocation.layout_meta` writes it)."""
         return {
@@ -417,9 +412,8 @@ class Manifest:
         try:  # a deep, read-only copy: the caller keeps no handle on it
             extra = json.loads(json.dumps(dict(self.extra), allow_nan=False))
         except (TypeError, ValueError) as exc:
-            raise ArgumentError(f"manifest extra must be JSON data (finite numbers): {exc}") from (
-                None
-            )
+            msg = f"manifest extra must be JSON data (finite numbers): {exc}"
+            raise ArgumentError(msg) from None
         object.__setattr__(self, "extra", _readonly(extra))
 
     @classmethod
