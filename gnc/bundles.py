@@ -65,6 +65,9 @@ def vessel_bundle(
     gains: ControllerGains | None = None,
     allocator: tuple[tuple[str, float], ...] = DEFAULT_DYNAMIC_ALLOCATOR,
     feedforward: bool = True,
+    hydro: object | None = None,
+    n_waves: int = 500,
+    fluid_memory: object | None = None,
 ) -> Bundle:
     """Bundle of one vessel: plant, observers, controllers and allocators.
 
@@ -84,6 +87,15 @@ def vessel_bundle(
     feedforward : bool
         DP PID with the reference feed-forward ``M nu_d_dot + D nu_d`` (default); ``False`` is
         the lab's published configuration (PID alone).
+    hydro : HydroDatabase, optional
+        Adds the high-fidelity plant tier (`gnc.plant_hifi.hifi_functions`): a ``"hifi"``
+        period per tick (`gnc.hifi_period`) for any sea of up to ``n_waves`` components
+        (an input of the period), and its record in ``meta.extra["hifi"]``
+        (`gnc.sim.hifi_inputs.HifiRecord`).
+    n_waves : int
+        Wave components of the hifi tier.
+    fluid_memory : FluidMemory, optional
+        The database's fluid memory (`gnc.hydro.fluid_memory`); ``None``: none.
 
     Returns
     -------
@@ -139,6 +151,13 @@ def vessel_bundle(
     plants = {6: (plant6, B6), 3: (plant3, B3)}
     basin_step = basin_step_function(params, plant_dt)
     functions.append(basin_step)
+    hifi = None
+    if hydro is not None:
+        from gnc.hifi_period import hifi_period_function
+        from gnc.plant_hifi import hifi_functions
+
+        hifi = hifi_functions(params, plant_dt, hydro, n_waves=n_waves, memory=fluid_memory)
+        functions += [hifi[0], hifi[2]]
     tick_meta = {}
     for tick, observe in zip(ticks, observes, strict=True):
         periods = {
@@ -146,6 +165,10 @@ def vessel_bundle(
             for dof, (plant, B) in plants.items()
         }
         periods["basin"] = basin_period_function(tick, basin_step, params, steps)
+        if hifi is not None:
+            periods["hifi"] = hifi_period_function(
+                tick, hifi[0], params, steps, plant_dt, coefficients=hifi[1]
+            )
         functions += [tick, observe, *periods.values()]
         tick_meta[tick.name()] = TickLayout(
             **tick_layout(tick),
@@ -177,5 +200,6 @@ def vessel_bundle(
             actuator_state_size=actuator_state_size(params),
             p_layout=plant_parameter_layout(params),
         ),
+        extra={} if hifi is None else {"hifi": hifi[3]},
     ).require_vessel(f"vessel_bundle({params.name})")
     return Bundle(params.name, functions, params=params, meta=meta)
