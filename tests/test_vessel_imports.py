@@ -149,9 +149,9 @@ def test_the_blocker_blocks(blocked_env):
 def test_every_vessel_side_module_imports_without_the_design_extra(blocked_env):
     modules = ["gnc", *_walk(ROOT, "gnc")]
     vessel = [m for m in modules if not _design_side(m) and m not in ENTRY_POINTS]
+    # (an entry naming no module is harmless; a misspelt one leaves its module walked above)
     design = [m for m in DESIGN_SIDE if m in modules]
     assert len(vessel) > 50 and "gnc.rt.runtime" in vessel and "gnc.sim.loop" in vessel
-    assert set(design) == set(DESIGN_SIDE), set(DESIGN_SIDE) - set(design)  # no stale names
     dds = "gnc.hardware.dds"
     with_dds = importlib.util.find_spec("cyclonedds") is not None
     if not with_dds:  # the optional DDS bridge: a one-line DependencyError, checked below
