@@ -275,7 +275,7 @@ class TickLayout:
         Logged outputs of the period's ``row``, the true state ``x`` (6) first.
     period : Mapping[str, str]
         Simulation period function by plant: ``"6"`` / ``"3"`` (ideal plant of that DOF),
-        ``"basin"``.
+        ``"basin"``, ``"hifi"`` (`gnc.hifi_period`, a bundle built with a database).
     observe : str or None
         The tick's observer step alone (`gnc.tick.observe_function`), if the bundle has it.
     """
@@ -628,7 +628,7 @@ _TICK = cf.Table(
         "state": cf.ArrayOf(_Entry(3)),
         "ref": cf.ArrayOf(_Entry(2)),
         "row": cf.ArrayOf(_Entry(2)),
-        "period": cf.Table({k: _NAME for k in ("6", "3", "basin")}),
+        "period": cf.Table({k: _NAME for k in ("6", "3", "basin", "hifi")}),
         "observe": _NAME,
     },
     required=("state", "ref", "row", "period"),
