@@ -377,7 +377,8 @@ class Manifest:
     dof, dt, state_names
         A model export (``gnc codegen``): DOF, RK4 step [s], state names.
     extra : Mapping[str, object]
-        Free data of ad-hoc bundles (tests, tools); read-only, never read by gnc itself.
+        Free data (read-only): of ad-hoc bundles (tests, tools), and records whose schema lives
+        with their reader (``extra["hifi"]``, `gnc.sim.hifi_inputs.HifiRecord`).
     """
 
     schema_version: int = SCHEMA_VERSION
