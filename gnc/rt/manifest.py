@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import types
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, Literal, NamedTuple
 
@@ -497,23 +497,22 @@ class Manifest:
     __hash__ = None  # type: ignore[assignment]
 
 
-class _ReadOnlyDict(Mapping):
-    """A read-only view of a JSON table (nested tables and arrays read-only too)."""
+class _ReadOnlyDict(dict):
+    """A read-only JSON table (a `dict`, so JSON and ``isinstance(x, dict)`` readers accept it;
+    every mutator raises ``TypeError``; nested tables and arrays are read-only too)."""
 
-    def __init__(self, data: dict) -> None:
-        self._d = {k: _readonly(v) for k, v in data.items()}
+    def __init__(self, data: Mapping[str, object]) -> None:
+        super().__init__((k, _readonly(v)) for k, v in data.items())
 
-    def __getitem__(self, key: str) -> object:
-        return self._d[key]
+    def _refuse(self, *args: object, **kwargs: object) -> None:
+        raise TypeError("the manifest's extra data is read-only")
 
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._d)
+    __setitem__ = __delitem__ = _refuse  # type: ignore[assignment]
+    clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+    __ior__ = _refuse  # type: ignore[assignment]
 
-    def __len__(self) -> int:
-        return len(self._d)
-
-    def __repr__(self) -> str:
-        return repr(_plain(self))
+    def __reduce__(self) -> tuple:  # copy and pickle rebuild it, never set items
+        return (_ReadOnlyDict, (dict(self),))
 
 
 def _readonly(v: object) -> object:
