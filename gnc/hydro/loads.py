@@ -34,11 +34,14 @@ below the first frequency and zero above the last (it decays like ``exp(-k T)``)
 goes linearly to zero between ``w = 0`` and the first frequency and stays constant above the
 last (MCSimPython's choices, kept so the two agree on the same components).
 
-In CasADi the heading interpolation is one linear `casadi.interpolant` over the grid
-(component index, heading) with all tables as outputs, called once per component inside the
-SX graph: O(log n_heading) per component and call, with the ``N x (n_heading + 1)`` tables
-as constants of the generated C. The NumPy evaluation `WaveLoadModel.evaluate` uses the same
-tables and arithmetic (tests compare the two to 1e-12).
+In CasADi one SX kernel per component (heading interpolation by a parametric linear
+`casadi.interpolant` on the component's own table, exact lookup on a uniform heading grid,
+then the loads) is mapped over the components with the sums reduced, inside an MX Function
+``<vessel>_wave_load`` that is never inlined: the generated C is a loop over the components
+with the tables as one constant array (builds in seconds; N = 500 on CSAD costs about 110 us
+per call with ``"polar"``, 60 us with ``"complex"``, ``benchmarks/bench_waveloads.py``). An SX
+plant calling `wave_load_sx` keeps that one call. The NumPy evaluation
+`WaveLoadModel.evaluate` uses the same tables and arithmetic (tests compare them to 1e-12).
 
 Agreement with MCSimPython 0.1.6 ``WaveLoad`` on the CSAD data: equal to 5e-13 (relative) on
 the same components (``tests/test_hydro_loads_mcsim.py``) once its departures are fed or
@@ -244,69 +247,89 @@ class WaveLoadModel:
     # ---------------------------------------------------------------- CasADi
     def sx(self, t: ca.SX, eta: ca.SX) -> dict[str, ca.SX]:
         """The loads as CasADi SX expressions of ``t`` (scalar) and ``eta`` (6,), same keys as
-        `evaluate`; the components and tables are constants."""
+        `evaluate`; the components and tables are constants.
+
+        The expressions are one call of `function` (never inlined), so the C code of a plant
+        that uses them keeps the loop over the components instead of N unrolled copies.
+        """
         import casadi as ca
 
         if eta.numel() != 6 or t.numel() != 1:
             raise ArgumentError(f"t must be scalar and eta (6,), got {t.shape} and {eta.shape}")
-        eta = ca.vec(eta)
-        zero = ca.SX.zeros(6, 1)
+        out = self.function()(t, ca.vec(eta))
+        return dict(zip(("tau_wave", "tau_wf", "tau_mean", "tau_sv"), out, strict=True))
+
+    def _parts(self, t: ca.MX, eta: ca.MX) -> dict[str, ca.MX]:
+        import casadi as ca
+
+        zero = ca.MX.zeros(6, 1)
         if self.n == 0:
-            return {"tau_wave": zero, "tau_wf": zero, "tau_mean": zero, "tau_sv": zero}
-        n, h = self.n, self.heading
-        dd = self.drift_dofs
-        nd = dd.size
-        m = 12 + nd
-        # values (m, N', nh + 1), outputs fastest, then the component, then the heading
-        V = np.concatenate([self.rao_a, self.rao_b, self.drift[:, :, dd]], axis=2)
-        V = np.moveaxis(V, 2, 0)
-        kgrid = np.arange(n, dtype=float)
-        if n == 1:  # a grid needs two nodes: repeat the only component
-            V = np.concatenate([V, V], axis=1)
-            kgrid = np.array([0.0, 1.0])
-        lut = ca.interpolant(
-            f"{self.vessel}_wave_tables",
-            "linear",
-            [kgrid, h],
-            V.ravel(order="F"),
-            {"lookup_mode": ["exact", "binary"]},
-        )
-        chi = ca.DM(self.direction)
-        beta = chi - eta[5]
-        beta = beta - _TWO_PI * ca.floor((beta - h[0]) / _TWO_PI)
-        out = lut.map(n)(ca.vertcat(ca.DM(np.arange(n, dtype=float)).T, beta.T))  # (m, N)
-        ra, rb, Dd = out[0:6, :], out[6:12, :], out[12:m, :]
-        a = ca.DM(self.amplitude)
-        th = (
-            ca.DM(self.omega) * t
-            - ca.DM(self.k) * (eta[0] * ca.cos(chi) + eta[1] * ca.sin(chi))
-            + ca.DM(self.phase)
-        )
-        ct, st = ca.cos(th), ca.sin(th)
-        if self.interpolation == "polar":
-            tau_wf = ca.mtimes(ra * ca.cos(ca.repmat(th.T, 6, 1) + rb), a)
-        else:
-            tau_wf = ca.mtimes(ra * ca.repmat(ct.T, 6, 1) - rb * ca.repmat(st.T, 6, 1), a)
-        c, s = a * ct, a * st
-        mean_d = ca.mtimes(Dd, a**2)
+            return {"tau_wf": zero, "tau_mean": zero, "tau_sv": zero}
+        dd = [int(i) for i in self.drift_dofs]
+        cols = [self.amplitude, self.omega, self.phase, self.direction, np.cos(self.direction),
+                np.sin(self.direction), self.k]
+        out = self._component_map()(*[ca.DM(c).T for c in cols], ca.DM(self._tables_flat()),
+                                    t, eta[0], eta[1], eta[5])
+        tau_wf, mean_d = out[0], out[1]
         if self.qtf == "newman":
-            tau2_d = ca.mtimes(Dd, c) * ca.sum1(c) + ca.mtimes(Dd, s) * ca.sum1(s)
+            yr, yi, zr, zi = out[2:6]
+            tau2_d = yr * zr + yi * zi
         else:
-            P, M = ca.sqrt(ca.fmax(Dd, 0)), ca.sqrt(ca.fmax(-Dd, 0))
-            tau2_d = (
-                ca.mtimes(P, c) ** 2 + ca.mtimes(P, s) ** 2
-                - ca.mtimes(M, c) ** 2 - ca.mtimes(M, s) ** 2
-            )
-        tau_mean, tau_sv = ca.SX.zeros(6, 1), ca.SX.zeros(6, 1)
-        for r, i in enumerate(dd):
-            tau_mean[int(i)] = mean_d[r]
-            tau_sv[int(i)] = tau2_d[r] - mean_d[r]
-        return {
-            "tau_wave": tau_wf + tau_mean + tau_sv,
-            "tau_wf": tau_wf,
-            "tau_mean": tau_mean,
-            "tau_sv": tau_sv,
-        }
+            pr, pi, mr, mi = out[2:6]
+            tau2_d = pr**2 + pi**2 - mr**2 - mi**2
+        rows_mean = [mean_d[dd.index(i)] if i in dd else ca.MX(0) for i in range(6)]
+        rows_sv = [tau2_d[dd.index(i)] - mean_d[dd.index(i)] if i in dd else ca.MX(0)
+                   for i in range(6)]
+        return {"tau_wf": tau_wf, "tau_mean": ca.vertcat(*rows_mean),
+                "tau_sv": ca.vertcat(*rows_sv)}
+
+    def _tables_flat(self) -> np.ndarray:
+        """Per component (column) its tables on the heading grid, heading-major, outputs
+        fastest: ``[rao_a (6), rao_b (6), drift of drift_dofs]`` per heading."""
+        V = np.concatenate([self.rao_a, self.rao_b, self.drift[:, :, self.drift_dofs]], axis=2)
+        return V.reshape(self.n, -1).T  # (m (nh + 1), N)
+
+    def _component_map(self) -> ca.Function:
+        """The per-component kernel mapped over the N components (a loop in the C code) with
+        its outputs summed: ``(a, w, phi, chi, cos chi, sin chi, k_wave, tables; t, x, y,
+        psi)`` -> first-order load (6), then per drift DOF the mean and two O(N) factor sums."""
+        import casadi as ca
+
+        n, h, dd = self.n, self.heading, self.drift_dofs
+        m = 12 + dd.size
+        steps = np.diff(h)
+        uniform = np.ptp(steps) <= 1e-12 * steps.mean()
+        lut = ca.interpolant(
+            f"{self.vessel}_wave_tables", "linear", [h], m,
+            {"lookup_mode": ["exact" if uniform else "binary"]},
+        )
+        a, w, phi, chi, cchi, schi, kw = (
+            ca.SX.sym(s) for s in ("a", "w", "phi", "chi", "cchi", "schi", "kw")
+        )
+        T = ca.SX.sym("tables", m * h.size)
+        t, x, y, psi = (ca.SX.sym(s) for s in ("t", "x", "y", "psi"))
+        beta = chi - psi
+        beta = beta - _TWO_PI * ca.floor((beta - h[0]) / _TWO_PI)
+        tab = lut(beta, T)
+        ra, rb, D = tab[0:6], tab[6:12], tab[12:m]
+        th = w * t - kw * (x * cchi + y * schi) + phi
+        c, s = a * ca.cos(th), a * ca.sin(th)
+        if self.interpolation == "polar":
+            wf = a * ra * ca.cos(th + rb)
+        else:
+            wf = ra * c - rb * s
+        if self.qtf == "newman":
+            parts = [D * c, D * s, c, s]
+        else:
+            P, M = ca.sqrt(ca.fmax(D, 0)), ca.sqrt(ca.fmax(-D, 0))
+            parts = [P * c, P * s, M * c, M * s]
+        kernel = ca.Function(
+            f"{self.vessel}_wave_component",
+            [a, w, phi, chi, cchi, schi, kw, T, t, x, y, psi],
+            [wf, a**2 * D, *parts],
+        )
+        return kernel.map(f"{self.vessel}_wave_components", "serial", n,
+                          [8, 9, 10, 11], [0, 1, 2, 3, 4, 5])
 
     def function(
         self,
@@ -323,16 +346,17 @@ class WaveLoadModel:
         """
         import casadi as ca
 
-        t = ca.SX.sym("t")
-        eta = ca.SX.sym("eta", 6)
-        parts = self.sx(t, eta)
-        total = _select(parts, first_order, mean_drift, slow_drift, ca.SX.zeros(6, 1))
+        t = ca.MX.sym("t")
+        eta = ca.MX.sym("eta", 6)
+        parts = self._parts(t, eta)
+        total = _select(parts, first_order, mean_drift, slow_drift, ca.MX.zeros(6, 1))
         return ca.Function(
             name or f"{self.vessel}_wave_load",
             [t, eta],
             [total, parts["tau_wf"], parts["tau_mean"], parts["tau_sv"]],
             ["t", "eta"],
             ["tau_wave", "tau_wf", "tau_mean", "tau_sv"],
+            {"never_inline": True},
         )
 
 
