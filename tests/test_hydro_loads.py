@@ -203,8 +203,15 @@ def test_compiled_equals_numpy(tmp_path):
 
     db = synthetic_db()
     waves = components(100, seed=5)
+    import casadi as ca
+
     f = wave_load_function(db, waves)
-    rt = runtime.load(build(Bundle("synth_waves", (f,)), cache_dir=tmp_path).path)
+    # an SX function using the SX twin, as a plant does: one call node, compiled alike
+    t_s, eta_s = ca.SX.sym("t"), ca.SX.sym("eta", 6)
+    g = ca.Function("synth_twice", [t_s, eta_s], [2 * wave_load_sx(db, waves, t_s, eta_s)],
+                    ["t", "eta"], ["y"])
+    assert g.n_nodes() < 100  # not N inlined copies
+    rt = runtime.load(build(Bundle("synth_waves", (f, g)), cache_dir=tmp_path).path)
     m = wave_load_model(db, waves)
     rng = np.random.default_rng(2)
     for _ in range(20):
@@ -212,6 +219,8 @@ def test_compiled_equals_numpy(tmp_path):
         eta = rng.normal(size=6) * [5, 5, 0.1, 0.1, 0.1, 4]
         ref = m.evaluate(t, eta)
         out = rt["synth_wave_load"](t=np.array([t]), eta=eta)
+        np.testing.assert_allclose(rt["synth_twice"](t=np.array([t]), eta=eta)["y"],
+                                   2 * out["tau_wave"], rtol=1e-14, atol=1e-14)
         for key, val in ref.items():
             np.testing.assert_allclose(out[key], val, rtol=1e-11,
                                        atol=1e-11 * np.abs(ref["tau_wave"]).max())
