@@ -313,7 +313,7 @@ class HydroDatabase:
         path = Path(path)
         ds = self.to_dataset()
         _require("h5netcdf")
-        enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
+        enc = {v: {"zlib": True, "complevel": 9, "shuffle": True} for v in ds.data_vars}
         path.parent.mkdir(parents=True, exist_ok=True)
         ds.to_netcdf(path, engine="h5netcdf", encoding=enc, invalid_netcdf=False)
         return path

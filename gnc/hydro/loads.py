@@ -80,6 +80,7 @@ if TYPE_CHECKING:
 __all__ = [
     "WaveLoadModel",
     "drift_double_sum",
+    "mean_drift_spectrum",
     "wave_load",
     "wave_load_function",
     "wave_load_model",
@@ -498,6 +499,42 @@ def wave_load_function(
     return model.function(
         name, first_order=first_order, mean_drift=mean_drift, slow_drift=slow_drift
     )
+
+
+def mean_drift_spectrum(
+    db: HydroDatabase, omega: object, S: object, beta: float
+) -> np.ndarray:
+    """Mean drift load of a long-crested sea from its spectrum: ``2 int S(w) D(w, beta) dw``.
+
+    The realisation-free counterpart of ``tau_mean`` (``sum_k a_k^2 D_k`` with
+    ``a_k^2 = 2 S(w_k) dw``), with the same interpolation of ``D`` in frequency and heading as
+    `wave_load_model` (trapezoidal rule on the given frequencies).
+
+    Parameters
+    ----------
+    db : HydroDatabase
+    omega : (n,) array
+        Frequencies [rad/s], ascending.
+    S : (n,) array
+        One-sided elevation spectrum [m^2 s/rad].
+    beta : float
+        Relative heading [rad] (database convention).
+
+    Returns
+    -------
+    numpy.ndarray
+        (6,) body FRD [N, N m].
+    """
+    w = check_shape("omega", omega, (None,))
+    Sv = check_shape("S", S, (w.size,))
+    h = np.concatenate([db.heading, [db.heading[0] + _TWO_PI]])
+    D = _close_heading(_drift_at(db, w))  # (n, nh + 1, 6)
+    b = float(_wrap_from(np.array(beta, dtype=float), h[0]))
+    j = int(np.clip(np.searchsorted(h, b, side="right") - 1, 0, h.size - 2))
+    s = (b - h[j]) / (h[j + 1] - h[j])
+    Db = (1.0 - s) * D[:, j] + s * D[:, j + 1]
+    f = 2.0 * Sv[:, None] * Db
+    return np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(w)[:, None], axis=0)
 
 
 def drift_double_sum(
