@@ -7,7 +7,7 @@ basin plant, passive observer, an LOS path mission) and the hardware loop (stepp
 scripted poses, the real control stack on the compiled library). It imports either layout
 (``sim``/``hardware`` top-level before the split, ``gnc.sim``/``gnc.hardware`` after).
 
-    python scripts/split_equivalence.py run OUT_DIR
+    python scripts/split_equivalence.py run OUT_DIR [RUN ...]   (default: every run)
     python scripts/split_equivalence.py compare OLD_DIR NEW_DIR
 """
 
@@ -73,13 +73,16 @@ def _hardware_loop_log(out: Path) -> None:
     np.savez(out / "hardware_loop.npz", **{k: np.asarray(v) for k, v in lg.data.items()})
 
 
-def run(out: Path) -> None:
-    """Write one ``.npz`` per run into ``out``."""
+def run(out: Path, only: tuple[str, ...] = ()) -> None:
+    """Write one ``.npz`` per run into ``out`` (the runs named in ``only``, default all)."""
     out.mkdir(parents=True, exist_ok=True)
     for name, args in SIM_RUNS.items():
+        if only and name not in only:
+            continue
         cmd = [sys.executable, "-m", "gnc.cli", "verify", *args, "--out", str(out / f"{name}.npz")]
         subprocess.run(cmd, check=True, capture_output=True)
-    _hardware_loop_log(out)
+    if not only or "hardware_loop" in only:
+        _hardware_loop_log(out)
 
 
 def compare(old: Path, new: Path) -> int:
@@ -109,6 +112,6 @@ def compare(old: Path, new: Path) -> int:
 
 if __name__ == "__main__":
     if sys.argv[1] == "run":
-        run(Path(sys.argv[2]))
+        run(Path(sys.argv[2]), tuple(sys.argv[3:]))
     else:
         sys.exit(compare(Path(sys.argv[2]), Path(sys.argv[3])))

@@ -4,6 +4,11 @@ give the same logs as the last commit before it.
 Oracle: the code of commit ``PRE_SPLIT`` (checked out into a temporary git worktree and
 imported through ``PYTHONPATH``), run on the same seeded scenarios by
 ``scripts/split_equivalence.py``. Timing channels (wall clock) are left out.
+
+The passive-observer run is held against ``PRE_PASSIVE_MODEL`` instead: the last commit
+before the passive observer took the model's full dynamics (a deliberate change of its
+numbers, `gnc.observers.passive`). That commit was itself checked equal to ``PRE_SPLIT`` on
+all five runs (0 difference), so the chain split -> today holds for every run.
 """
 
 from __future__ import annotations
@@ -17,30 +22,39 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PRE_SPLIT = "0672846"  # last commit with top-level sim/ and hardware/ packages
+PRE_PASSIVE_MODEL = "99a41e4"  # after the split, before the passive observer's model change
+#: reference commit per run of the script (the others: PRE_SPLIT)
+REFERENCE = {"four_corner_passive": PRE_PASSIVE_MODEL}
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
+
+
+def _run_at(commit: str, out: Path, tmp: Path, *only: str) -> None:
+    """Run the script with the code of ``commit`` (a temporary worktree) into ``out``."""
+    tree = tmp / f"tree_{commit}"
+    git = ["git", "-C", str(ROOT)]
+    subprocess.run([*git, "worktree", "add", "--detach", str(tree), commit], check=True)
+    try:
+        env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
+        cmd = [sys.executable, str(SCRIPT), "run", str(out), *only]
+        subprocess.run(cmd, cwd=tree, env=env, check=True)
+    finally:
+        subprocess.run([*git, "worktree", "remove", "--force", str(tree)], check=False)
 
 
 @pytest.mark.slow
 def test_logs_equal_the_pre_split_code(tmp_path):
-    old = tmp_path / "old"
-    git = ["git", "-C", str(ROOT)]
-    subprocess.run([*git, "worktree", "add", "--detach", str(old), PRE_SPLIT], check=True)
-    try:
-        env = {**os.environ, "PYTHONPATH": str(old), "OPENBLAS_NUM_THREADS": "1"}
-        subprocess.run(
-            [sys.executable, str(SCRIPT), "run", str(tmp_path / "a")], cwd=old, env=env, check=True
-        )
-        env.pop("PYTHONPATH")
-        subprocess.run(
-            [sys.executable, str(SCRIPT), "run", str(tmp_path / "b")], cwd=ROOT, env=env, check=True
-        )
-        out = subprocess.run(
-            [sys.executable, str(SCRIPT), "compare", str(tmp_path / "a"), str(tmp_path / "b")],
-            capture_output=True,
-            text=True,
-        )
-    finally:
-        subprocess.run([*git, "worktree", "remove", "--force", str(old)], check=False)
+    old, new = tmp_path / "old", tmp_path / "new"
+    _run_at(PRE_SPLIT, old, tmp_path)
+    for name, commit in REFERENCE.items():  # these runs against their own reference
+        _run_at(commit, tmp_path / commit, tmp_path, name)
+        (tmp_path / commit / f"{name}.npz").replace(old / f"{name}.npz")
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, str(SCRIPT), "run", str(new)], cwd=ROOT, env=env, check=True)
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "compare", str(old), str(new)],
+        capture_output=True,
+        text=True,
+    )
     print(out.stdout)
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.count("largest difference 0\n") == 5, out.stdout

@@ -6,8 +6,21 @@ Fossen (2021), Handbook of Marine Craft Hydrodynamics and Motion Control, 2nd ed
     xi_dot    = A_w xi + K_1(omega_0) y~
     eta_dot   = R(psi_y) nu + K_2 y~
     b_dot     = -T^-1 b + K_3 y~
-    M nu_dot  = -D nu + R(psi_y)^T b + tau + R(psi_y)^T K_4 y~
+    M nu_dot + C(nu) nu + D(nu) nu = R(psi_y)^T b + tau + R(psi_y)^T K_4 y~
     y^ = eta + C_w xi,   y~ = y - y^ (yaw entry wrapped to (-pi, pi])
+
+The velocity equation is the vessel model's own 3 DOF dynamics (`gnc.models.VesselModel`:
+``M = M_RB + M_A``, Coriolis-centripetal ``C_RB(nu) + C_A(nu)`` and the model's damping,
+linear and quadratic), driven by the same injection terms, where the handbook writes the
+low-speed form ``M nu_dot = -D nu + ...``. The low-speed form leaves the Munk moment
+``(Y_vdot - X_udot) u v`` of ``C_A`` to the bias estimate, which is too slow for it on a light
+hull: C/S Saucer (``X_udot`` 0.76 kg, ``Y_vdot`` 3.8 kg, ``I_z + N_rdot`` 0.11 kg m^2) moving
+diagonally at 45 deg yaw took a yaw estimate error of 0.46 rad, and its 4-corner test failed
+on the ideal plant (0/8 runs; with the model's dynamics 8/8, yaw RMSE 11.7 -> 0.85 deg).
+The handbook's passivity proof covers the low-speed form; with ``C(nu_hat) nu_hat`` the
+observer is exact on its own model, and the difference ``C(nu) nu - C(nu_hat) nu_hat`` is
+quadratic in the small model-ship speeds (< 0.3 m/s in the basin); no global proof is
+claimed for it.
 
 with the second-order wave model per DOF ``i``
 ``A_w = [[0, I], [-Omega^2, -2 Lambda Omega]]``, ``C_w = [0, I]``
@@ -20,7 +33,8 @@ with the second-order wave model per DOF ``i``
 
 ``K_3`` and ``K_4`` are chosen here inside that rule as ``K_4i = M_ii omega_ci omega_vi``
 (velocity-correction bandwidth ``omega_vi = velocity_ratio * omega_0i``) and
-``K_3i = K_4i bias_ratio omega_0i``. ``M`` and ``D`` are the 3 DOF linear matrices of the model.
+``K_3i = K_4i bias_ratio omega_0i``, with ``M`` the model's 3 DOF inertia (`PassiveGains.M`,
+``D``: the linear matrices, used for the gains; the dynamics are the model's).
 
 Discretisation: classical RK4 over one step ``dt`` with ``y``, ``tau`` and ``R(psi_y)`` held
 constant (zero-order hold). ``valid = 0`` sets ``y~ = 0`` and uses the estimated heading in
@@ -44,6 +58,7 @@ import numpy as np
 from gnc.errors import ArgumentError, ParameterError, check_positive
 from gnc.models.integrators import rk4_stage
 from gnc.models.params import VesselParams
+from gnc.models.vessel import VesselModel
 from gnc.observers.noise import load_config
 from gnc.symbolic import Rz, ssa
 
@@ -164,7 +179,6 @@ def passive_observer(
     valid = ca.SX.sym("valid")
     on = valid > 0.5
     R = Rz(ca.if_else(on, y[2], x[8]))  # measured heading; estimate when dead reckoning
-    Minv = ca.DM(np.linalg.inv(g.M))
     Aw = np.block(
         [
             [np.zeros((3, 3)), np.eye(3)],
@@ -172,8 +186,9 @@ def passive_observer(
         ]
     )
     Aw, K1, K2, K3, K4 = (ca.DM(a) for a in (Aw, g.K1, g.K2, g.K3, g.K4))
-    D = ca.DM(g.D)
     Tinv = ca.DM(1.0 / g.T)
+    model = VesselModel(params, dof=3)
+    no_current = ca.DM.zeros(model.ncurrent)
 
     def f(s: ca.SX) -> ca.SX:
         xi, eta, nu, b = s[0:6], s[6:9], s[9:12], s[12:15]
@@ -184,7 +199,8 @@ def passive_observer(
         xi_dot = Aw @ xi + K1 @ e
         eta_dot = R @ nu + K2 @ e
         b_dot = -Tinv * b + K3 @ e
-        nu_dot = Minv @ (-D @ nu + R.T @ b + tau + R.T @ (K4 @ e))
+        load = tau + R.T @ b + R.T @ (K4 @ e)
+        nu_dot = model.dynamics(ca.vertcat(eta, nu), load, no_current)[3:6]
         return ca.vertcat(xi_dot, eta_dot, nu_dot, b_dot)
 
     xn = rk4_stage(f, x, (), dt)
