@@ -11,9 +11,11 @@
   (``2 int S D dw``), from a seeded realisation, and MCSimPython's ``WaveLoad`` on the same
   components when it is installed (a parity column and plot).
 
+- ``gnc hydro build --vessel voyager [--out FILE]``: a box hull of the vessel's L, B and mass
+  solved by Capytaine (``bem`` extra; cached by a hash of mesh and settings).
+
 The CSAD database comes from the installed MCSimPython package (GPL-3.0, never copied);
-netCDF needs the ``hydro`` extra (xarray, h5netcdf). ``gnc hydro build`` (Capytaine) is not
-available yet.
+netCDF needs the ``hydro`` extra (xarray, h5netcdf).
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--out", type=out_path, required=True, metavar="FILE")
     export.set_defaults(func=_export)
 
+    bem = actions.add_parser("build", help="compute a box-hull database with Capytaine "
+                             "(bem extra)")
+    bem.add_argument("--vessel", required=True, help="a fleet vessel (its L, B and mass)")
+    bem.add_argument("--out", type=out_path, default=None, metavar="FILE",
+                     help="also write the database here (netCDF)")
+    bem.add_argument("--panel-size", type=float, default=0.04, metavar="M")
+    bem.add_argument("--cache-dir", type=Path, default=None, metavar="DIR")
+    bem.set_defaults(func=_build)
+
     table = actions.add_parser("drift-table",
                                help="mean drift loads over the basin's 44 sea states")
     _add_source(table)
@@ -82,7 +93,7 @@ def load_database(vessel: str | None, path: Path | None):
         if vessel.lower() != "csad":
             raise ConfigError(
                 f"no hydrodynamic database for vessel {vessel!r} (available: csad; "
-                "gnc hydro build via Capytaine is not available yet)"
+                "compute one with gnc hydro build --vessel NAME --out FILE)"
             )
         from gnc.hydro.csad import load_csad
 
@@ -120,6 +131,20 @@ def _export(args: argparse.Namespace) -> int:
     db = load_database(args.vessel, args.path)
     path = db.save(args.out)
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    from gnc.hydro.bem_capytaine import BoxSettings, box_database
+    from gnc.models import fleet
+
+    p = fleet.load(args.vessel)
+    settings = BoxSettings(vessel=p.name, L=p.L, B=p.B, mass=p.m, panel_size=args.panel_size,
+                           rho=p.rho, g=p.g)
+    db = box_database(settings, cache_dir=args.cache_dir)
+    print(db.summary())
+    if args.out is not None:
+        print(f"wrote {db.save(args.out)}")
     return 0
 
 

@@ -1,0 +1,233 @@
+"""Source 2 of a `HydroDatabase`: a box hull solved by Capytaine (optional ``bem`` extra).
+
+Capytaine (GPL-3.0, ``pip install 'basin-gnc[bem]'``) is imported only here, at call time.
+`box_database` meshes a rectangular box of the vessel's length and beam at the draft at which
+it floats with the vessel's real mass (``T = m / (rho L B)``; a box of Voyager's L, B and T
+would displace 30 kg, not 13.7 kg), closes its waterplane with a lid (irregular frequencies:
+the first is near 11.6 rad/s for a Voyager-size box), and solves radiation, diffraction and
+the Kochin functions (far-field mean drift, Capytaine's ``far_field_mean_drift_force``).
+
+Conversions into the project's conventions (each is a line of `_to_project`):
+
+- frame: Capytaine's body axes are x forward, y port, z up; ours FRD. Loads and motions map
+  with ``T = diag(1, -1, -1, 1, -1, -1)``, matrices as ``T A T``;
+- heading: Capytaine's wave direction is the propagation angle from +x towards +y (port);
+  ours towards starboard, so ``beta = -beta_capytaine``;
+- time: Capytaine's complex amplitudes multiply ``exp(-i w t)``, ours ``exp(+i w t)``: the
+  complex values are conjugated;
+- headings: solved on ``[0, pi]`` and mirrored to the full circle with the port-starboard
+  symmetry of the box (``X_i(-beta) = s_i X_i(beta)``, ``s = (1, -1, 1, -1, 1, -1)``).
+
+Motion RAOs add a linear viscous roll damping ``2 zeta_roll sqrt(C44 (I44 + A44))`` (without
+it the potential-flow roll RAO of a box peaks absurdly). Results are cached on disk by a
+SHA-256 of the mesh and the settings.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gnc.errors import ArgumentError, DependencyError, check_positive
+from gnc.hydro.database import HydroDatabase
+
+__all__ = ["BoxSettings", "box_database"]
+
+LOG = logging.getLogger(__name__)
+_T = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+_MIRROR = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class BoxSettings:
+    """What a box database is computed from (its hash names the cache entry).
+
+    Attributes
+    ----------
+    vessel : str
+    L, B : float
+        Length and beam [m].
+    mass : float
+        Vessel mass [kg]; the draft is ``mass / (rho L B)``.
+    kzz, kxx : float
+        Radii of gyration in yaw/pitch and roll as fractions of L and B.
+    z_g : float
+        Centre of gravity above the waterline [m] (negative: below).
+    omega : tuple of float
+        Frequencies [rad/s].
+    n_headings : int
+        Headings solved on ``[0, pi]`` (mirrored to the full circle).
+    panel_size : float
+        Largest panel radius [m].
+    zeta_roll : float
+        Viscous roll damping ratio of the motion RAOs.
+    rho, g : float
+    """
+
+    vessel: str
+    L: float
+    B: float
+    mass: float
+    kzz: float = 0.25
+    kxx: float = 0.35
+    z_g: float = 0.0
+    omega: tuple[float, ...] = tuple(np.round(np.linspace(1.0, 11.0, 21), 6))
+    n_headings: int = 7
+    panel_size: float = 0.04
+    zeta_roll: float = 0.05
+    rho: float = 1000.0
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name in ("L", "B", "mass", "kzz", "kxx", "panel_size", "rho", "g"):
+            check_positive(name, getattr(self, name))
+        check_positive("zeta_roll", self.zeta_roll, strict=False)
+        if self.n_headings < 2:
+            raise ArgumentError(f"n_headings must be at least 2, got {self.n_headings}")
+        w = np.asarray(self.omega, dtype=float)
+        if w.size < 2 or np.any(np.diff(w) <= 0) or w[0] <= 0:
+            raise ArgumentError("omega must hold at least 2 positive, ascending frequencies")
+
+    @property
+    def draft(self) -> float:
+        """Draft [m] at which the box floats with ``mass``."""
+        return self.mass / (self.rho * self.L * self.B)
+
+    def digest(self) -> str:
+        """SHA-256 of the settings and of the Capytaine version."""
+        import capytaine
+
+        text = json.dumps({**asdict(self), "capytaine": capytaine.__version__}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _capytaine():
+    try:
+        import capytaine as cpt
+    except ImportError:
+        raise DependencyError(
+            "Capytaine is needed to compute a hydrodynamic database: pip install 'basin-gnc[bem]'"
+        ) from None
+    return cpt
+
+
+def _solve(s: BoxSettings):
+    """Capytaine's dataset, motion RAOs and mean drift (its own conventions), panel counts."""
+    cpt = _capytaine()
+    import xarray as xr
+
+    T = s.draft
+    mesh = cpt.mesh_parallelepiped(size=(s.L, s.B, T), center=(0.0, 0.0, -T / 2),
+                                   faces_max_radius=s.panel_size, missing_sides={"top"})
+    lid = mesh.generate_lid(z=-1e-3 * T)
+    cog = (0.0, 0.0, s.z_g)
+    body = cpt.FloatingBody(mesh=mesh, lid_mesh=lid,
+                            dofs=cpt.rigid_body_dofs(rotation_center=(0.0, 0.0, 0.0)),
+                            center_of_mass=cog, mass=s.mass, name=s.vessel)
+    body.hydrostatic_stiffness = body.compute_hydrostatic_stiffness(rho=s.rho, g=s.g)
+    m = s.mass
+    M = np.zeros((6, 6))
+    M[:3, :3] = m * np.eye(3)
+    I44, I55 = m * (s.kxx * s.B) ** 2, m * (s.kzz * s.L) ** 2
+    M[3, 3], M[4, 4], M[5, 5] = I44, I55, I55
+    zg = s.z_g  # coupling of translations and rotations through the COG height (FLU)
+    M[0, 4] = M[4, 0] = m * zg
+    M[1, 3] = M[3, 1] = -m * zg
+    body.inertia_matrix = body.add_dofs_labels_to_matrix(M)
+    headings = np.linspace(0.0, np.pi, s.n_headings)
+    theta = np.linspace(-0.2, 2 * np.pi + 0.2, 181)
+    test = xr.Dataset(coords={
+        "omega": np.asarray(s.omega, dtype=float),
+        "wave_direction": headings,
+        "radiating_dof": list(body.dofs),
+        "water_depth": [np.inf],
+        "rho": [s.rho],
+        "g": [s.g],
+        "theta": theta,
+    })
+    ds = cpt.BEMSolver().fill_dataset(test, body, n_threads=1, progress_bar=False)
+    ds = ds.squeeze(drop=False)
+    A44 = float(ds["added_mass"].sel(radiating_dof="Roll", influenced_dof="Roll").mean())
+    C44 = float(ds["hydrostatic_stiffness"].sel(radiating_dof="Roll", influenced_dof="Roll"))
+    B_visc = np.zeros((6, 6))
+    B_visc[3, 3] = 2.0 * s.zeta_roll * np.sqrt(max(C44, 0.0) * (I44 + A44))
+    X = cpt.post_pro.rao(ds, dissipation=body.add_dofs_labels_to_matrix(B_visc))
+    drift = cpt.post_pro.far_field_mean_drift_force(X, ds)
+    return ds, X, drift, len(mesh.faces), len(lid.faces)
+
+
+def _to_project(s: BoxSettings, ds, X, drift, panels: tuple[int, int]) -> HydroDatabase:
+    """Frame, heading and time conventions into ours (module docstring), then the mirror."""
+    dofs = ["Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw"]
+    rad = {"radiating_dof": dofs, "influenced_dof": dofs}
+    # Capytaine: added_mass[omega, radiating j, influenced i] is the load in i due to j
+    A = np.swapaxes(ds["added_mass"].sel(**rad).transpose("omega", "radiating_dof",
+                                                           "influenced_dof").values, 1, 2)
+    B = np.swapaxes(ds["radiation_damping"].sel(**rad).transpose("omega", "radiating_dof",
+                                                                  "influenced_dof").values, 1, 2)
+    C = ds["hydrostatic_stiffness"].sel(**rad).transpose("influenced_dof", "radiating_dof").values
+    F = ds["excitation_force"].sel(influenced_dof=dofs).transpose(
+        "omega", "wave_direction", "influenced_dof").values
+    Xi = X.sel(radiating_dof=dofs).transpose("omega", "wave_direction", "radiating_dof").values
+    D = np.zeros(F.shape)
+    for i, var in ((0, "drift_force_surge"), (1, "drift_force_sway"), (5, "drift_force_yaw")):
+        # Capytaine gives the bidirectional form (directions k, l): one sea is its diagonal
+        pair = drift[var].transpose("omega", "wave_direction_k", "wave_direction_l").values
+        D[..., i] = np.real(np.diagonal(pair, axis1=1, axis2=2))
+    TT = np.outer(_T, _T)
+    A, B, C = A * TT, B * TT, C * TT
+    F, Xi, D = np.conj(F) * _T, np.conj(Xi) * _T, D * _T
+    beta_c = np.asarray(ds["wave_direction"].values, dtype=float)
+    # ours at beta = -beta_c (0, -dh, ..., -pi); mirrored: +dh .. +pi - dh
+    n = beta_c.size
+    heading = np.concatenate([beta_c, 2 * np.pi - beta_c[-2:0:-1]])  # 0 .. 2 pi - dh
+    # our value at +beta_c equals the mirror of ours at -beta_c; at 0 and pi (their own
+    # mirrors) the symmetric part, which removes the mesh's numerical asymmetry
+    def full(V: np.ndarray) -> np.ndarray:
+        pos = V * _MIRROR
+        for j in (0, n - 1):
+            pos[:, j] = 0.5 * (V[:, j] + pos[:, j])
+        return np.concatenate([pos, V[:, -2:0:-1]], axis=1)
+
+    F_full, X_full, D_full = full(F), full(Xi), full(D)
+    w = np.asarray(ds["omega"].values, dtype=float)
+    A_inf = A[-1]
+    return HydroDatabase(
+        vessel=s.vessel,
+        source=(f"Capytaine box L={s.L} B={s.B} T={s.draft:.4f} m (mass {s.mass} kg), "
+                f"{panels[0]} panels + lid {panels[1]}, zeta_roll {s.zeta_roll}; A_inf = A at "
+                f"{w[-1]:g} rad/s; settings {s.digest()[:12]}"),
+        omega=w, heading=heading, A=A, B=B, A_inf=A_inf, C=C,
+        force_rao=F_full, motion_rao=X_full, drift=D_full, rho=s.rho, g=s.g, L=s.L,
+    )
+
+
+def box_database(settings: BoxSettings, *, cache_dir: str | Path | None = None) -> HydroDatabase:
+    """Compute (or read from the cache) the database of a box hull with Capytaine.
+
+    Parameters
+    ----------
+    settings : BoxSettings
+    cache_dir : path_like, optional
+        Cache folder (default ``~/.cache/gnc/hydro``); entries ``<vessel>-<hash16>.nc``.
+
+    Raises
+    ------
+    DependencyError
+        Capytaine or xarray is not installed.
+    """
+    _capytaine()
+    root = Path(cache_dir).expanduser() if cache_dir else Path.home() / ".cache" / "gnc" / "hydro"
+    path = root / f"{settings.vessel}-{settings.digest()[:16]}.nc"
+    if path.is_file():
+        LOG.info("hydro database from cache %s", path)
+        return HydroDatabase.load(path)
+    ds, X, drift, nf, nl = _solve(settings)
+    db = _to_project(settings, ds, X, drift, (nf, nl))
+    db.save(path)
+    return db

@@ -1,0 +1,67 @@
+"""Capytaine box database (optional bem extra): conventions against long-wave physics, the
+analytic waterplane stiffness, Newman's Haskind relation between radiation damping and
+excitation (deep water), mirror symmetry, and the cache."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("capytaine")
+pytest.importorskip("xarray")
+
+from gnc.hydro.bem_capytaine import BoxSettings, box_database
+
+
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    s = BoxSettings(vessel="voyager", L=0.99, B=0.312, mass=13.7, omega=(2.0, 3.5, 5.0),
+                    n_headings=7, panel_size=0.04)
+    cache = tmp_path_factory.mktemp("hydro_cache")
+    return s, cache, box_database(s, cache_dir=cache)
+
+
+def test_hydrostatics_and_draft(box):
+    s, _, db = box
+    assert s.draft == pytest.approx(13.7 / (1000 * 0.99 * 0.312))
+    assert db.C[2, 2] == pytest.approx(s.rho * s.g * s.L * s.B, rel=1e-6)  # rho g A_wp
+    assert db.heading.size == 12 and db.heading[1] == pytest.approx(np.pi / 6)
+
+
+def test_conventions_long_wave(box):
+    """As for CSAD: surge force leads by 90 deg in a following sea, sway force by 90 deg for
+    waves travelling to starboard, heave force is negative (z down)."""
+    _, _, db = box
+    assert np.angle(db.force_rao[0, 0, 0]) == pytest.approx(np.pi / 2, abs=0.05)
+    assert np.angle(db.force_rao[0, 3, 1]) == pytest.approx(np.pi / 2, abs=0.05)
+    assert db.force_rao[0, 0, 2].real < -0.5 * db.C[2, 2]
+    k = np.argmin(np.abs(db.omega - 5.0))
+    assert db.drift[k, 0, 0] > 0 > db.drift[k, 6, 0]  # drift along the travel direction
+    assert db.drift[k, 3, 1] > 0
+
+
+def test_mirror_symmetry(box):
+    _, _, db = box
+    s = np.array([1, -1, 1, -1, 1, -1])
+    mirror = (-np.arange(12)) % 12
+    np.testing.assert_allclose(db.force_rao[:, mirror] * s, db.force_rao, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(db.drift[:, mirror] * s, db.drift, rtol=1e-12, atol=1e-9)
+
+
+def test_haskind_heave(box):
+    """B33 = w^3 / (4 pi rho g^3) int_0^2pi |X3(beta)|^2 dbeta (Newman 1962, deep water)."""
+    _, _, db = box
+    integral = np.sum(np.abs(db.force_rao[:, :, 2]) ** 2, axis=1) * (2 * np.pi / db.nh)
+    haskind = db.omega**3 / (4 * np.pi * db.rho * db.g**3) * integral
+    np.testing.assert_allclose(db.B[:, 2, 2], haskind, rtol=0.03)
+
+
+def test_cache_hit(box):
+    s, cache, db = box
+    t0 = time.perf_counter()
+    again = box_database(s, cache_dir=cache)
+    assert time.perf_counter() - t0 < 5.0
+    assert again == db
+    assert len(list(cache.glob("voyager-*.nc"))) == 1
