@@ -15,7 +15,8 @@ What the file holds and how it maps onto the database (each point checked in
   zero-speed slice (speed index 0, the file's ``velocities`` is 0) is used.
 - Frame: body FRD about the body origin, like the project's. Checked from the data: heave
   force and motion RAOs tend to ``-C33`` and ``-1`` at low frequency (z down); the motion RAOs
-  solve ``(C - w^2 (M_RB + A) + i w B) xi = X`` with the file's own matrices.
+  solve ``(C - w^2 (M_RB + A) + i w B) xi = X`` with the file's own matrices (heave and pitch;
+  roll near resonance carries VERES' viscous roll damping).
 - Heading: the file's heading is the wave propagation direction relative to the bow,
   positive towards starboard, 0 = following sea: the project's convention unchanged. Checked
   from the long-wave limits: the surge force leads the elevation by 90 deg at 0 deg (the fluid
