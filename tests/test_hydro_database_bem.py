@@ -65,3 +65,29 @@ def test_cache_hit(box):
     assert time.perf_counter() - t0 < 5.0
     assert again == db
     assert len(list(cache.glob("voyager-*.nc"))) == 1
+
+
+def test_parametric_hull(tmp_path):
+    """The parametric hull floats at Voyager's draft with its mass (block coefficient), its
+    waterplane stiffness is rho g L B p / (p + 1), and Haskind holds for heave."""
+    from gnc.hydro.bem_capytaine import parametric_hull_mesh
+
+    s = BoxSettings(vessel="voyager", L=0.99, B=0.312, mass=13.7, T=0.098, shape="parametric",
+                    omega=(2.0, 4.0), n_headings=7, panel_size=0.03)
+    p = s.exponent
+    assert (p / (p + 1)) ** 2 == pytest.approx(13.7 / (1000 * 0.99 * 0.312 * 0.098))
+    v, f = parametric_hull_mesh(s.L, s.B, s.T, p, s.panel_size)
+    assert v[:, 2].min() == pytest.approx(-0.098) and v[:, 2].max() == 0.0
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n, cy = np.cross(b - a, c - a), (a + b + c)[:, 1] / 3
+    off = np.abs(cy) > 1e-3
+    assert np.all(np.sign(n[off, 1]) == np.sign(cy[off]))  # normals point out of the hull
+    # displaced volume by the divergence theorem (F = (0, 0, z); the waterplane adds 0)
+    volume = np.sum(0.5 * n[:, 2] * (a + b + c)[:, 2] / 3)
+    assert volume * s.rho == pytest.approx(13.7, rel=0.04)
+    db = box_database(s, cache_dir=tmp_path)
+    assert db.C[2, 2] == pytest.approx(s.rho * s.g * s.L * s.B * p / (p + 1), rel=0.01)
+    integral = np.sum(np.abs(db.force_rao[:, :, 2]) ** 2, axis=1) * (2 * np.pi / db.nh)
+    haskind = db.omega**3 / (4 * np.pi * db.rho * db.g**3) * integral
+    np.testing.assert_allclose(db.B[:, 2, 2], haskind, rtol=0.04)
+    assert "parametric hull" in db.source

@@ -11,7 +11,8 @@
   (``2 int S D dw``), from a seeded realisation, and MCSimPython's ``WaveLoad`` on the same
   components when it is installed (a parity column and plot).
 
-- ``gnc hydro build --vessel voyager [--out FILE]``: a box hull of the vessel's L, B and mass
+- ``gnc hydro build --vessel voyager [--shape parametric|box] [--out FILE]``: a parametric
+  hull of the vessel's L, B, T and block coefficient (or a box at the draft of its mass)
   solved by Capytaine (``bem`` extra; cached by a hash of mesh and settings).
 
 The CSAD database comes from the installed MCSimPython package (GPL-3.0, never copied);
@@ -60,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     bem.add_argument("--vessel", required=True, help="a fleet vessel (its L, B and mass)")
     bem.add_argument("--out", type=out_path, default=None, metavar="FILE",
                      help="also write the database here (netCDF)")
+    bem.add_argument("--shape", choices=("parametric", "box"), default="parametric",
+                     help="parametric hull at the vessel's draft and block coefficient, or a "
+                          "box at the draft of its mass")
     bem.add_argument("--panel-size", type=float, default=0.04, metavar="M")
     bem.add_argument("--cache-dir", type=Path, default=None, metavar="DIR")
     bem.set_defaults(func=_build)
@@ -140,7 +144,8 @@ def _build(args: argparse.Namespace) -> int:
 
     p = fleet.load(args.vessel)
     settings = BoxSettings(vessel=p.name, L=p.L, B=p.B, mass=p.m, panel_size=args.panel_size,
-                           rho=p.rho, g=p.g)
+                           rho=p.rho, g=p.g, shape=args.shape,
+                           T=p.T if args.shape == "parametric" else None)
     db = box_database(settings, cache_dir=args.cache_dir)
     print(db.summary())
     if args.out is not None:

@@ -1,9 +1,11 @@
-"""Source 2 of a `HydroDatabase`: a box hull solved by Capytaine (optional ``bem`` extra).
+"""Source 2 of a `HydroDatabase`: a hull solved by Capytaine (optional ``bem`` extra).
 
 Capytaine (GPL-3.0, ``pip install 'basin-gnc[bem]'``) is imported only here, at call time.
-`box_database` meshes a rectangular box of the vessel's length and beam at the draft at which
-it floats with the vessel's real mass (``T = m / (rho L B)``; a box of Voyager's L, B and T
-would displace 30 kg, not 13.7 kg), closes its waterplane with a lid (irregular frequencies:
+`box_database` meshes either a parametric hull ``|y| = (B/2)(1 - |2x/L|^p)(1 - (-z/T)^p)`` whose
+block coefficient ``(p / (p + 1))^2`` is the vessel's ``m / (rho L B T)`` (``shape =
+"parametric"``: it floats at the real draft with the real mass), or a rectangular box at the
+draft at which it floats with the real mass (``T = m / (rho L B)``; a box of Voyager's L, B
+and T would displace 30 kg, not 13.7 kg), closes the waterplane with a lid (irregular frequencies:
 the first is near 11.6 rad/s for a Voyager-size box), and solves radiation, diffraction and
 the Kochin functions (far-field mean drift, Capytaine's ``far_field_mean_drift_force``).
 
@@ -33,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc.errors import ArgumentError, DependencyError, check_positive
+from gnc.errors import ArgumentError, DependencyError, check_choice, check_positive
 from gnc.hydro.database import HydroDatabase
 
 __all__ = ["BoxSettings", "box_database"]
@@ -82,10 +84,22 @@ class BoxSettings:
     zeta_roll: float = 0.05
     rho: float = 1000.0
     g: float = 9.81
+    shape: str = "box"
+    T: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("L", "B", "mass", "kzz", "kxx", "panel_size", "rho", "g"):
             check_positive(name, getattr(self, name))
+        check_choice("shape", self.shape, ("box", "parametric"))
+        if self.shape == "parametric":
+            if self.T is None:
+                raise ArgumentError("shape='parametric' needs the draft T [m]")
+            check_positive("T", self.T)
+            if not 0.3 <= self.block_coefficient <= 0.95:
+                raise ArgumentError(
+                    f"block coefficient mass / (rho L B T) must be within [0.3, 0.95], got "
+                    f"{self.block_coefficient:.3f}"
+                )
         check_positive("zeta_roll", self.zeta_roll, strict=False)
         if self.n_headings < 2:
             raise ArgumentError(f"n_headings must be at least 2, got {self.n_headings}")
@@ -95,8 +109,21 @@ class BoxSettings:
 
     @property
     def draft(self) -> float:
-        """Draft [m] at which the box floats with ``mass``."""
+        """Draft [m]: ``T`` of a parametric hull, ``mass / (rho L B)`` of a box."""
+        if self.shape == "parametric":
+            return float(self.T)
         return self.mass / (self.rho * self.L * self.B)
+
+    @property
+    def block_coefficient(self) -> float:
+        """``mass / (rho L B T)`` (1 for the box)."""
+        return self.mass / (self.rho * self.L * self.B * self.draft)
+
+    @property
+    def exponent(self) -> float:
+        """Exponent ``p`` of the parametric hull, ``(p / (p + 1))^2 = C_B``."""
+        r = np.sqrt(self.block_coefficient)
+        return float(r / (1.0 - r)) if r < 1.0 else np.inf
 
     def digest(self) -> str:
         """SHA-256 of the settings and of the Capytaine version."""
@@ -116,14 +143,45 @@ def _capytaine():
     return cpt
 
 
+def parametric_hull_mesh(
+    L: float, B: float, T: float, p: float, panel: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and faces (triangles) of the wetted hull ``|y| = (B/2)(1 - |2x/L|^p)(1 - (-z/T)^p)``
+    (Capytaine's axes, z up, waterline at 0), normals outward. Its block coefficient is
+    ``(p / (p + 1))^2`` and its waterplane area ``L B p / (p + 1)``."""
+    nx = max(8, int(np.ceil(L / panel)) + 1)
+    nz = max(3, int(np.ceil(T / panel)) + 1)
+    xi = np.sin(np.linspace(-np.pi / 2, np.pi / 2, nx))  # finer at bow and stern
+    zeta = np.sin(np.linspace(0.0, np.pi / 2, nz))  # finer towards the keel
+    X, Z = np.meshgrid(xi, zeta, indexing="ij")
+    Y = 0.5 * B * (1.0 - np.abs(X) ** p) * (1.0 - Z**p)
+    verts, faces = [], []
+    for side in (1.0, -1.0):
+        base = sum(v.shape[0] for v in verts)
+        pts = np.stack([0.5 * L * X, side * Y, -T * Z], axis=-1).reshape(-1, 3)
+        verts.append(pts)
+        for i in range(nx - 1):
+            for j in range(nz - 1):
+                a, b, c, d = (base + k for k in (i * nz + j, (i + 1) * nz + j,
+                                                  (i + 1) * nz + j + 1, i * nz + j + 1))
+                # two flat triangles (a repeated last vertex) instead of a warped quad
+                tris = ([a, b, c, c], [a, c, d, d]) if side > 0 else ([a, c, b, b], [a, d, c, c])
+                faces.extend(tris)
+    return np.concatenate(verts), np.asarray(faces)
+
+
 def _solve(s: BoxSettings):
     """Capytaine's dataset, motion RAOs and mean drift (its own conventions), panel counts."""
     cpt = _capytaine()
     import xarray as xr
 
     T = s.draft
-    mesh = cpt.mesh_parallelepiped(size=(s.L, s.B, T), center=(0.0, 0.0, -T / 2),
-                                   faces_max_radius=s.panel_size, missing_sides={"top"})
+    if s.shape == "box":
+        mesh = cpt.mesh_parallelepiped(size=(s.L, s.B, T), center=(0.0, 0.0, -T / 2),
+                                       faces_max_radius=s.panel_size, missing_sides={"top"})
+    else:
+        mesh = cpt.Mesh(*parametric_hull_mesh(s.L, s.B, T, s.exponent, s.panel_size),
+                        name=f"{s.vessel}_hull")
     lid = mesh.generate_lid(z=-1e-3 * T)
     cog = (0.0, 0.0, s.z_g)
     body = cpt.FloatingBody(mesh=mesh, lid_mesh=lid,
@@ -199,7 +257,8 @@ def _to_project(s: BoxSettings, ds, X, drift, panels: tuple[int, int]) -> HydroD
     A_inf = A[-1]
     return HydroDatabase(
         vessel=s.vessel,
-        source=(f"Capytaine box L={s.L} B={s.B} T={s.draft:.4f} m (mass {s.mass} kg), "
+        source=(f"Capytaine {s.shape} hull L={s.L} B={s.B} T={s.draft:.4f} m (mass {s.mass} kg, "
+                f"C_B {s.block_coefficient:.3f}), "
                 f"{panels[0]} panels + lid {panels[1]}, zeta_roll {s.zeta_roll}; A_inf = A at "
                 f"{w[-1]:g} rad/s; settings {s.digest()[:12]}"),
         omega=w, heading=heading, A=A, B=B, A_inf=A_inf, C=C,
