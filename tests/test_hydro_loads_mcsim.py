@@ -26,6 +26,8 @@ one test or one line below (and listed in `gnc.hydro.loads`):
    drift) are not the groups of its own elevation. Ours are (`test_hydro_loads`: the Newman
    load of a constant drift coefficient is ``D`` times the squared envelope of the elevation).
    For the second-order comparison MCSimPython gets ``eps = +phi``.
+7. Its drift between 350 and 360 deg is held at the 350 deg value (no periodic closure):
+   `test_drift_held_beyond_the_last_heading`.
 """
 
 from __future__ import annotations
@@ -202,3 +204,26 @@ def test_raw_phase_interpolation_bug(mcsim_db, raw_phase):
 def teardown_module(module):
     if _WORST:
         print(f"\nworst relative difference to MCSimPython: {max(_WORST):.2e}")
+
+
+def test_drift_held_beyond_the_last_heading(mcsim_db):
+    """Point 7: between 350 and 360 deg MCSimPython holds the drift at its 350 deg value;
+    ours closes the circle (linear towards 0 deg). Theirs equals ours at exactly 350 deg."""
+    rng = np.random.default_rng(5)
+    n = 12
+    w = np.sort(rng.uniform(3.0, 8.0, n))
+    a = rng.uniform(0.002, 0.01, n)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    grid = np.linspace(0.0, 2 * np.pi, 360)
+    j = 355  # 356.0 deg
+    vessel_json, _ = csad_files()
+    theirs = WaveLoad(a, w, phi, np.full(n, grid[j]), str(vessel_json))
+    mean_theirs = np.einsum("k,dkk,k->d", a, theirs._Q[:, j], a)
+
+    def ours_at(beta):
+        comps = WaveComponents(amplitude=a, omega=w, phase=phi, direction=np.full(n, beta),
+                               k=w**2 / G)
+        return wave_load_model(mcsim_db, comps).evaluate(0.0, np.zeros(6))["tau_mean"]
+
+    np.testing.assert_allclose(mean_theirs, ours_at(350 * DEG), rtol=1e-9, atol=1e-12)
+    assert np.abs(ours_at(grid[j]) - mean_theirs)[0] > 1e-3 * np.abs(mean_theirs[0])
