@@ -16,7 +16,8 @@ one test or one line below (and listed in `gnc.hydro.loads`):
    `test_raw_phase_interpolation_bug` shows the effect where there is one.
 3. Its second-order load takes the mean of the components' relative headings and the nearest
    of 360 headings ``linspace(0, 2 pi, 360)`` (steps of 360/359 deg, not 1 deg); the comparison
-   is long-crested with the relative heading on that grid.
+   is long-crested with the relative heading on that grid
+   (`test_second_order_uses_the_mean_heading`: a sea from 5 and 355 deg becomes a head sea).
 4. Its ``__call__`` passes ``eta[-2]`` (pitch of a 6 DOF pose) as the heading of the
    second-order load: we call ``first_order_loads(t, eta)`` and ``second_order_loads(t, psi)``.
 5. Its second-order load ignores the vessel's position (phases at the NED origin): compared
@@ -227,3 +228,28 @@ def test_drift_held_beyond_the_last_heading(mcsim_db):
 
     np.testing.assert_allclose(mean_theirs, ours_at(350 * DEG), rtol=1e-9, atol=1e-12)
     assert np.abs(ours_at(grid[j]) - mean_theirs)[0] > 1e-3 * np.abs(mean_theirs[0])
+
+
+def test_second_order_uses_the_mean_heading(mcsim_db):
+    """Point 3: a sea from 5 and 355 deg (relative) is nearly a following sea, but
+    MCSimPython's second-order load uses the mean heading, 180 deg: a head sea."""
+    rng = np.random.default_rng(6)
+    n = 10
+    w = np.sort(rng.uniform(3.0, 8.0, n))
+    a = rng.uniform(0.002, 0.01, n)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    chi = np.where(np.arange(n) % 2 == 0, 5 * DEG, 355 * DEG)
+    vessel_json, _ = csad_files()
+    theirs = WaveLoad(a, w, phi, chi, str(vessel_json))
+    grid = np.linspace(0.0, 2 * np.pi, 360)
+    j = int(np.argmin(np.abs(grid - np.pi)))
+    t = 0.0
+    head = WaveComponents(amplitude=a, omega=w, phase=phi, direction=np.full(n, grid[j]),
+                          k=w**2 / G)
+    out_head = wave_load_model(mcsim_db, head).evaluate(t, np.zeros(6))
+    np.testing.assert_allclose(theirs.second_order_loads(t, 0.0),
+                               out_head["tau_mean"] + out_head["tau_sv"], rtol=1e-9, atol=1e-12)
+    ours = wave_load_model(mcsim_db, WaveComponents(amplitude=a, omega=w, phase=phi,
+                                                    direction=chi, k=w**2 / G))
+    surge = ours.evaluate(t, np.zeros(6))["tau_mean"][0]
+    assert surge > 0 > out_head["tau_mean"][0]  # following sea pushes forward, head sea back
