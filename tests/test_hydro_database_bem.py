@@ -91,3 +91,72 @@ def test_parametric_hull(tmp_path):
     haskind = db.omega**3 / (4 * np.pi * db.rho * db.g**3) * integral
     np.testing.assert_allclose(db.B[:, 2, 2], haskind, rtol=0.04)
     assert "parametric hull" in db.source
+
+
+def _box_triangles(L, B, zmin, zmax, n=6):
+    """Closed box surface as outward-oriented triangles (n x n quads per side)."""
+    tris = []
+    u = np.linspace(0.0, 1.0, n + 1)
+    corner = np.array([-L / 2, -B / 2, zmin])
+    size = np.array([L, B, zmax - zmin])
+    for axis in range(3):
+        a1, a2 = [k for k in range(3) if k != axis]
+        for side in (0.0, 1.0):
+            for i in range(n):
+                for j in range(n):
+                    q = []
+                    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        p = np.zeros(3)
+                        p[axis] = side
+                        p[a1], p[a2] = u[i + di], u[j + dj]
+                        q.append(corner + p * size)
+                    q = np.array(q)
+                    nrm = np.cross(q[1] - q[0], q[2] - q[0])
+                    if (nrm[axis] > 0) != (side > 0):
+                        q = q[::-1]
+                    tris += [q[[0, 1, 2]], q[[0, 2, 3]]]
+    return np.array(tris)
+
+
+def _write_stl(path, tris, binary):
+    if binary:
+        rec = np.zeros(len(tris), dtype=[("normal", "<f4", 3), ("v", "<f4", (3, 3)),
+                                         ("attr", "<u2")])
+        rec["v"] = tris
+        path.write_bytes(b"\0" * 80 + np.uint32(len(tris)).tobytes() + rec.tobytes())
+    else:
+        lines = ["solid box"]
+        for t in tris:
+            lines += [" facet normal 0 0 0", "  outer loop"]
+            lines += [f"   vertex {x:.17g} {y:.17g} {z:.17g}" for x, y, z in t]
+            lines += ["  endloop", " endfacet"]
+        path.write_text("\n".join([*lines, "endsolid box"]) + "\n")
+
+
+def test_stl_hull_clipped_at_the_waterline(tmp_path):
+    """A closed box STL with freeboard, clipped at z = 0: the waterplane stiffness is
+    rho g L B exactly and the draft is the file's; ASCII and binary read alike."""
+    from gnc.errors import ConfigError
+    from gnc.hydro.bem_capytaine import read_stl
+
+    L, B, T = 0.6, 0.25, 0.05
+    tris = _box_triangles(L, B, -T, 0.04)
+    _write_stl(tmp_path / "a.stl", tris, binary=False)
+    _write_stl(tmp_path / "b.stl", tris, binary=True)
+    va, fa = read_stl(tmp_path / "a.stl")
+    vb, fb = read_stl(tmp_path / "b.stl")
+    np.testing.assert_allclose(va, vb, atol=1e-7)
+    np.testing.assert_array_equal(fa, fb)
+    assert fa.shape == (6 * 36 * 2, 4) and va.shape[0] == 6 * 7 * 7 - 12 * 7 + 8
+    s = BoxSettings(vessel="stlbox", L=L, B=B, mass=1000 * L * B * T, shape="stl",
+                    mesh_file=str(tmp_path / "a.stl"), omega=(3.0, 5.0), n_headings=3,
+                    panel_size=0.05)
+    assert s.draft == pytest.approx(T)
+    db = box_database(s, cache_dir=tmp_path / "cache")
+    assert db.C[2, 2] == pytest.approx(1000 * 9.81 * L * B, rel=1e-9)
+    assert np.angle(db.force_rao[0, 0, 0]) == pytest.approx(np.pi / 2, abs=0.1)
+    (tmp_path / "bad.stl").write_text("solid x\n facet normal 0 0 0\n vertex 1 2\nendsolid\n")
+    with pytest.raises(ConfigError, match="not an ASCII STL mesh"):
+        read_stl(tmp_path / "bad.stl")
+    with pytest.raises(ConfigError, match="mesh file"):
+        read_stl(tmp_path / "missing.stl")

@@ -11,9 +11,10 @@
   (``2 int S D dw``), from a seeded realisation, and MCSimPython's ``WaveLoad`` on the same
   components when it is installed (a parity column and plot).
 
-- ``gnc hydro build --vessel voyager [--shape parametric|box] [--out FILE]``: a parametric
-  hull of the vessel's L, B, T and block coefficient (or a box at the draft of its mass)
-  solved by Capytaine (``bem`` extra; cached by a hash of mesh and settings).
+- ``gnc hydro build --vessel voyager [--shape parametric|box | --stl FILE] [--out FILE]``: a
+  parametric hull of the vessel's L, B, T and block coefficient (or a box at the draft of its
+  mass, or an STL hull clipped at the waterline) solved by Capytaine (``bem`` extra; cached
+  by a hash of mesh and settings).
 
 The CSAD database comes from the installed MCSimPython package (GPL-3.0, never copied);
 netCDF needs the ``hydro`` extra (xarray, h5netcdf).
@@ -64,6 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     bem.add_argument("--shape", choices=("parametric", "box"), default="parametric",
                      help="parametric hull at the vessel's draft and block coefficient, or a "
                           "box at the draft of its mass")
+    bem.add_argument("--stl", type=in_path, default=None, metavar="FILE",
+                     help="an STL hull instead (x forward, y port, z up, waterline z = 0), "
+                          "clipped at the waterline")
     bem.add_argument("--panel-size", type=float, default=0.04, metavar="M")
     bem.add_argument("--cache-dir", type=Path, default=None, metavar="DIR")
     bem.set_defaults(func=_build)
@@ -143,9 +147,11 @@ def _build(args: argparse.Namespace) -> int:
     from gnc.models import fleet
 
     p = fleet.load(args.vessel)
+    shape = "stl" if args.stl is not None else args.shape
     settings = BoxSettings(vessel=p.name, L=p.L, B=p.B, mass=p.m, panel_size=args.panel_size,
-                           rho=p.rho, g=p.g, shape=args.shape,
-                           T=p.T if args.shape == "parametric" else None)
+                           rho=p.rho, g=p.g, shape=shape,
+                           T=p.T if shape == "parametric" else None,
+                           mesh_file=None if args.stl is None else str(args.stl))
     db = box_database(settings, cache_dir=args.cache_dir)
     print(db.summary())
     if args.out is not None:

@@ -5,7 +5,9 @@ Capytaine (GPL-3.0, ``pip install 'basin-gnc[bem]'``) is imported only here, at 
 block coefficient ``(p / (p + 1))^2`` is the vessel's ``m / (rho L B T)`` (``shape =
 "parametric"``: it floats at the real draft with the real mass), or a rectangular box at the
 draft at which it floats with the real mass (``T = m / (rho L B)``; a box of Voyager's L, B
-and T would displace 30 kg, not 13.7 kg), closes the waterplane with a lid (irregular frequencies:
+and T would displace 30 kg, not 13.7 kg), or an STL hull (``shape = "stl"``, Capytaine's axes:
+x forward, y port, z up, waterline at z = 0) clipped at the waterline; it closes the
+waterplane with a lid (irregular frequencies:
 the first is near 11.6 rad/s for a Voyager-size box), and solves radiation, diffraction and
 the Kochin functions (far-field mean drift, Capytaine's ``far_field_mean_drift_force``).
 
@@ -35,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc.errors import ArgumentError, DependencyError, check_choice, check_positive
+from gnc.errors import ArgumentError, ConfigError, DependencyError, check_choice, check_positive
 from gnc.hydro.database import HydroDatabase
 
-__all__ = ["BoxSettings", "box_database"]
+__all__ = ["BoxSettings", "box_database", "parametric_hull_mesh", "read_stl"]
 
 LOG = logging.getLogger(__name__)
 _T = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
@@ -86,11 +88,14 @@ class BoxSettings:
     g: float = 9.81
     shape: str = "box"
     T: float | None = None
+    mesh_file: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("L", "B", "mass", "kzz", "kxx", "panel_size", "rho", "g"):
             check_positive(name, getattr(self, name))
-        check_choice("shape", self.shape, ("box", "parametric"))
+        check_choice("shape", self.shape, ("box", "parametric", "stl"))
+        if (self.shape == "stl") != (self.mesh_file is not None):
+            raise ArgumentError("shape='stl' and mesh_file go together (an STL hull file)")
         if self.shape == "parametric":
             if self.T is None:
                 raise ArgumentError("shape='parametric' needs the draft T [m]")
@@ -112,6 +117,8 @@ class BoxSettings:
         """Draft [m]: ``T`` of a parametric hull, ``mass / (rho L B)`` of a box."""
         if self.shape == "parametric":
             return float(self.T)
+        if self.shape == "stl":
+            return float(-read_stl(self.mesh_file)[0][:, 2].min())
         return self.mass / (self.rho * self.L * self.B)
 
     @property
@@ -129,7 +136,10 @@ class BoxSettings:
         """SHA-256 of the settings and of the Capytaine version."""
         import capytaine
 
-        text = json.dumps({**asdict(self), "capytaine": capytaine.__version__}, sort_keys=True)
+        fields = {**asdict(self), "capytaine": capytaine.__version__}
+        if self.mesh_file is not None:  # the file's content, not its name
+            fields["mesh_file"] = hashlib.sha256(Path(self.mesh_file).read_bytes()).hexdigest()
+        text = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -141,6 +151,43 @@ def _capytaine():
             "Capytaine is needed to compute a hydrodynamic database: pip install 'basin-gnc[bem]'"
         ) from None
     return cpt
+
+
+def read_stl(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (duplicates merged) and triangle faces ``[a, b, c, c]`` of an STL file (ASCII
+    or binary), NumPy only.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing or not an STL mesh.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"mesh file {path}: {exc.strerror or exc}") from None
+    if data[:5].lower() == b"solid" and b"facet" in data[:1000]:
+        words = data.decode("ascii", errors="replace").split()
+        pts = [words[i + 1:i + 4] for i, w in enumerate(words) if w == "vertex"]
+        try:
+            tri = np.asarray(pts, dtype=float).reshape(-1, 3, 3)
+        except ValueError:
+            raise ConfigError(f"{path}: not an ASCII STL mesh") from None
+    else:
+        if len(data) < 84:
+            raise ConfigError(f"{path}: not an STL mesh (too short)")
+        n = int(np.frombuffer(data[80:84], dtype="<u4")[0])
+        if len(data) < 84 + 50 * n:
+            raise ConfigError(f"{path}: binary STL with {n} triangles is truncated")
+        rec = np.frombuffer(data[84:84 + 50 * n], dtype=np.dtype(
+            [("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")]))
+        tri = rec["v"].astype(float)
+    if tri.shape[0] == 0:
+        raise ConfigError(f"{path}: no triangles")
+    verts, inverse = np.unique(np.round(tri.reshape(-1, 3), 9), axis=0, return_inverse=True)
+    faces = inverse.reshape(-1, 3)
+    return verts, np.concatenate([faces, faces[:, 2:3]], axis=1)
 
 
 def parametric_hull_mesh(
@@ -179,9 +226,11 @@ def _solve(s: BoxSettings):
     if s.shape == "box":
         mesh = cpt.mesh_parallelepiped(size=(s.L, s.B, T), center=(0.0, 0.0, -T / 2),
                                        faces_max_radius=s.panel_size, missing_sides={"top"})
-    else:
+    elif s.shape == "parametric":
         mesh = cpt.Mesh(*parametric_hull_mesh(s.L, s.B, T, s.exponent, s.panel_size),
                         name=f"{s.vessel}_hull")
+    else:  # an STL hull in Capytaine's axes (z up, waterline z = 0), clipped at the waterline
+        mesh = cpt.Mesh(*read_stl(s.mesh_file), name=f"{s.vessel}_stl").immersed_part()
     lid = mesh.generate_lid(z=-1e-3 * T)
     cog = (0.0, 0.0, s.z_g)
     body = cpt.FloatingBody(mesh=mesh, lid_mesh=lid,
