@@ -91,6 +91,9 @@ def test_parametric_hull(tmp_path):
     haskind = db.omega**3 / (4 * np.pi * db.rho * db.g**3) * integral
     np.testing.assert_allclose(db.B[:, 2, 2], haskind, rtol=0.04)
     assert "parametric hull" in db.source
+    # the infinite-frequency added mass (solved at omega = inf): symmetric, positive definite
+    assert np.abs(db.A_inf - db.A_inf.T).max() < 0.01 * np.abs(db.A_inf).max()
+    assert np.linalg.eigvalsh(0.5 * (db.A_inf + db.A_inf.T)).min() > 0
 
 
 def _box_triangles(L, B, zmin, zmax, n=6):

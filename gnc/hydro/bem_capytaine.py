@@ -265,6 +265,16 @@ def _solve(s: BoxSettings):
     B_visc[3, 3] = 2.0 * s.zeta_roll * np.sqrt(max(C44, 0.0) * (I44 + A44))
     X = cpt.post_pro.rao(ds, dissipation=body.add_dofs_labels_to_matrix(B_visc))
     drift = cpt.post_pro.far_field_mean_drift_force(X, ds)
+    # the infinite-frequency added mass (phi = 0 on the free surface), FLU, A_inf[i, j]
+    solver = cpt.BEMSolver()
+    dofs = ["Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw"]
+    A_inf = np.zeros((6, 6))
+    for j, dof in enumerate(dofs):
+        res = solver.solve(cpt.RadiationProblem(body=body, omega=np.inf, radiating_dof=dof,
+                                                rho=s.rho, g=s.g), keep_details=False)
+        for i, other in enumerate(dofs):
+            A_inf[i, j] = float(np.real(res.added_masses[other]))
+    ds.attrs["gnc_A_inf_flu"] = A_inf.ravel().tolist()
     return ds, X, drift, len(mesh.faces), len(lid.faces)
 
 
@@ -303,13 +313,13 @@ def _to_project(s: BoxSettings, ds, X, drift, panels: tuple[int, int]) -> HydroD
 
     F_full, X_full, D_full = full(F), full(Xi), full(D)
     w = np.asarray(ds["omega"].values, dtype=float)
-    A_inf = A[-1]
+    A_inf = np.asarray(ds.attrs["gnc_A_inf_flu"]).reshape(6, 6) * TT
     return HydroDatabase(
         vessel=s.vessel,
         source=(f"Capytaine {s.shape} hull L={s.L} B={s.B} T={s.draft:.4f} m (mass {s.mass} kg, "
                 f"C_B {s.block_coefficient:.3f}), "
-                f"{panels[0]} panels + lid {panels[1]}, zeta_roll {s.zeta_roll}; A_inf = A at "
-                f"{w[-1]:g} rad/s; settings {s.digest()[:12]}"),
+                f"{panels[0]} panels + lid {panels[1]}, zeta_roll {s.zeta_roll}; A_inf solved at "
+                f"omega = inf; settings {s.digest()[:12]}"),
         omega=w, heading=heading, A=A, B=B, A_inf=A_inf, C=C,
         force_rao=F_full, motion_rao=X_full, drift=D_full, rho=s.rho, g=s.g, L=s.L,
     )
