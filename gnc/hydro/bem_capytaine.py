@@ -45,6 +45,7 @@ __all__ = ["BoxSettings", "box_database", "parametric_hull_mesh", "read_stl"]
 LOG = logging.getLogger(__name__)
 _T = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 _MIRROR = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+_GENERATOR_VERSION = 2  # part of the cache key: bump when the computation changes
 
 
 @dataclass(frozen=True)
@@ -133,10 +134,12 @@ class BoxSettings:
         return float(r / (1.0 - r)) if r < 1.0 else np.inf
 
     def digest(self) -> str:
-        """SHA-256 of the settings and of the Capytaine version."""
+        """SHA-256 of the settings, the mesh file's content, Capytaine's and this generator's
+        versions."""
         import capytaine
 
-        fields = {**asdict(self), "capytaine": capytaine.__version__}
+        fields = {**asdict(self), "capytaine": capytaine.__version__,
+                  "generator": _GENERATOR_VERSION}
         if self.mesh_file is not None:  # the file's content, not its name
             fields["mesh_file"] = hashlib.sha256(Path(self.mesh_file).read_bytes()).hexdigest()
         text = json.dumps(fields, sort_keys=True)
