@@ -30,11 +30,19 @@ SIM_RUNS = {
 TIMING = {"compute_s"}  # wall-clock measurements: differ from run to run by nature
 
 
+def _old_layout() -> bool:
+    """True for the code before the split (``gnc/runtime.py`` beside ``gnc/__init__.py``).
+
+    Decided from the imported ``gnc``'s own folder, never by trying an import: an editable
+    install's finder would serve a missing ``gnc.rt`` of an old tree from the new one.
+    """
+    import gnc
+
+    return (Path(gnc.__file__).parent / "runtime.py").exists()
+
+
 def _module(new: str, old: str):
-    try:
-        return importlib.import_module(new)
-    except ImportError:
-        return importlib.import_module(old)
+    return importlib.import_module(old if _old_layout() else new)
 
 
 def _hardware_loop_log(out: Path) -> None:

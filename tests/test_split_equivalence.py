@@ -5,10 +5,11 @@ Oracle: the code of commit ``PRE_SPLIT`` (checked out into a temporary git workt
 imported through ``PYTHONPATH``), run on the same seeded scenarios by
 ``scripts/split_equivalence.py``. Timing channels (wall clock) are left out.
 
-The passive-observer run is held against ``PRE_PASSIVE_MODEL`` instead: the last commit
-before the passive observer took the model's full dynamics (a deliberate change of its
-numbers, `gnc.observers.passive`). That commit was itself checked equal to ``PRE_SPLIT`` on
-all five runs (0 difference), so the chain split -> today holds for every run.
+The passive-observer run is held against ``PASSIVE_MODEL`` instead, the commit where the
+passive observer took the model's full dynamics (a deliberate change of its numbers,
+`gnc.observers.passive`). The commit before it, 99a41e4 (the split complete), was checked
+equal to ``PRE_SPLIT`` on all five runs (0 difference); so every run is covered from the
+split to today.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PRE_SPLIT = "0672846"  # last commit with top-level sim/ and hardware/ packages
-PRE_PASSIVE_MODEL = "99a41e4"  # after the split, before the passive observer's model change
+PASSIVE_MODEL = "f61ec72"  # the passive observer on the model's dynamics (new numbers)
 #: reference commit per run of the script (the others: PRE_SPLIT)
-REFERENCE = {"four_corner_passive": PRE_PASSIVE_MODEL}
+REFERENCE = {"four_corner_passive": PASSIVE_MODEL}
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
 
 
