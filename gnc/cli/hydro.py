@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gnc.cli._args import in_path, out_path, positive_int
+from gnc.cli._args import finite_float, in_path, out_path, positive_float, positive_int
 from gnc.errors import ArgumentError, ConfigError
 
 __all__ = ["HS_GRID_M", "TP_GRID_S", "drift_table", "load_database", "register"]
@@ -68,14 +68,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     bem.add_argument("--stl", type=in_path, default=None, metavar="FILE",
                      help="an STL hull instead (x forward, y port, z up, waterline z = 0), "
                           "clipped at the waterline")
-    bem.add_argument("--panel-size", type=float, default=0.04, metavar="M")
+    bem.add_argument("--panel-size", type=positive_float, default=0.04, metavar="M")
     bem.add_argument("--cache-dir", type=Path, default=None, metavar="DIR")
     bem.set_defaults(func=_build)
 
     table = actions.add_parser("drift-table",
                                help="mean drift loads over the basin's 44 sea states")
     _add_source(table)
-    table.add_argument("--heading", type=float, default=135.0, metavar="DEG",
+    table.add_argument("--heading", type=finite_float, default=135.0, metavar="DEG",
                        help="relative wave heading [deg] (0 = following, 180 = head sea)")
     table.add_argument("--components", type=positive_int, default=100, metavar="N")
     table.add_argument("--seed", type=int, default=0)
