@@ -233,3 +233,64 @@ def test_symbolic_form_matches_matrices(csad):
     # only the block structure enters the graph
     nnz = np.count_nonzero(fm.Ar) + np.count_nonzero(fm.Br) + np.count_nonzero(fm.Cr)
     assert f.n_nodes() < 3 * nnz + 100
+
+
+# ------------------------------------------------------------------ a synthetic database
+
+_SCALE = np.array([1.0, 8.0, 20.0, 0.05, 10.0, 3.0])  # per DOF, of the known kernel
+_COUPLING = 0.3  # sway-yaw: K_15 = K_51 = 0.3 sqrt(s_1 s_5) K, so B(w) stays >= 0
+
+
+def _synthetic_kernel(w: np.ndarray) -> np.ndarray:
+    K = _known_kernel(w)[:, None, None] * np.diag(_SCALE)[None]
+    K[:, 1, 5] = K[:, 5, 1] = _COUPLING * np.sqrt(_SCALE[1] * _SCALE[5]) * _known_kernel(w)
+    return K
+
+
+@pytest.fixture(scope="module")
+def synthetic_db():
+    from gnc.hydro.database import HydroDatabase
+
+    w = np.linspace(0.1, 15.0, 60)
+    A_inf = np.diag(_A_INF * _SCALE)
+    A_inf[1, 5] = A_inf[5, 1] = 1.5
+    K = _synthetic_kernel(w)
+    z = np.zeros((w.size, 2, 6))
+    return HydroDatabase(vessel="synthetic", source="rational kernel of order 4 per pair",
+                         omega=w, heading=np.array([0.0, np.pi]),
+                         A=A_inf[None] + K.imag / w[:, None, None], B=K.real, A_inf=A_inf,
+                         C=np.zeros((6, 6)), force_rao=z, motion_rao=z, drift=z)
+
+
+def test_database_fit_uses_its_a_inf(synthetic_db):
+    db = synthetic_db
+    fm = fit_fluid_memory(db, tolerance=1e-6)
+    assert set(fm.pairs) == {(i, i) for i in range(6)} | {(1, 5), (5, 1)}
+    assert fm.a_inf_source == "database"
+    np.testing.assert_array_equal(fm.A_inf, db.A_inf)
+    assert fm.n_states == 4 * len(fm.pairs)
+    wd = np.linspace(0.05, 40.0, 300)
+    K = _synthetic_kernel(wd)
+    np.testing.assert_allclose(fm.kernel(wd), K, atol=1e-6 * np.abs(K).max())
+    assert fm.passivity.passive and fm.passivity.min_eig_fit > -1e-6
+    est = fit_fluid_memory(db, a_inf="estimate", tolerance=1e-6)
+    np.testing.assert_allclose(est.A_inf, db.A_inf, rtol=1e-6, atol=1e-9)
+
+
+def test_memory_load_in_time_domain_is_cummins(synthetic_db):
+    """Integrated in time, mu for nu_j = sin(w t) settles to B_ij sin + w (A_ij - A_inf) cos.
+
+    The radiation load of Cummins' equation is -(A_inf nu_dot + mu), in the frequency domain
+    -(A(w) nu_dot + B(w) nu): the sign and the split of A_inf are what this checks.
+    """
+    from scipy.integrate import solve_ivp
+
+    fm = fit_fluid_memory(synthetic_db, tolerance=1e-6)
+    w, j = 2.3, 5
+    sol = solve_ivp(lambda t, x: fm.Ar @ x + fm.Br[:, j] * np.sin(w * t), (0.0, 40.0),
+                    np.zeros(fm.n_states), t_eval=np.linspace(30.0, 40.0, 400), rtol=1e-10,
+                    atol=1e-12, method="DOP853")
+    mu = fm.Cr @ sol.y
+    K = _synthetic_kernel(np.array([w]))[0]
+    want = K.real[:, j, None] * np.sin(w * sol.t) + K.imag[:, j, None] * np.cos(w * sol.t)
+    np.testing.assert_allclose(mu, want, atol=1e-6 * np.abs(K).max())

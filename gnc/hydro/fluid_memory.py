@@ -47,10 +47,15 @@ highest-frequency value ``A(w_max)``. `estimate_added_mass_inf` returns the esti
 
 **Stability and passivity.** Poles are in the open left half plane by construction (verified
 after the fit). A diagonal kernel must be passive, ``Re K_ii(jw) = B_ii(w) >= 0`` for all
-``w``; it is checked on a dense logarithmic grid and, when violated, the pair is refitted with
-a penalty on the negative part. The assembled 6 x 6 model is checked for
-``lambda_min(Re K(jw) + Re K(jw)^T) / 2 >= 0`` on the same grid (`PassivityReport`),
-reported, not enforced (the data themselves may violate it).
+``w``: for each ``Q`` the numerator is the least-squares solution subject to ``B_fit >= 0`` on a
+logarithmic grid spanning the data's range widened by three decades (an NNLS least-distance
+problem), the bands where ``B_fit < 0`` are then found exactly (real roots of the numerator
+polynomial of ``Re K(jw)`` in ``w^2``) and their minima added to the grid (cutting planes)
+until the violation is below ``passivity_tolerance``. The assembled 6 x 6 model is checked for
+``lambda_min(Re K(jw) + Re K(jw)^T) / 2 >= 0`` on the dense grid (`PassivityReport`): reported,
+not enforced (the off-diagonal fits are independent of the diagonal ones; on CSAD the
+violation lies just above the data's highest frequency, where heave and pitch damping fall
+steeply).
 
 The assembled `FluidMemory` is one block-diagonal state space, body FRD, 6 DOF::
 

@@ -434,7 +434,7 @@ def fit_kernel(
         meets it is returned, otherwise the order with the smallest error (``fit.met`` False).
     passivity_tolerance : float
         A diagonal fit counts as passive when ``min_w B_fit(w) >= -passivity_tolerance *
-        max_k |B(w_k)|`` on the dense grid (a penalty refit pushes it there first).
+        max_k |B(w_k)|`` for all ``w`` (module docstring of `gnc.hydro.fluid_memory`).
 
     Returns
     -------
