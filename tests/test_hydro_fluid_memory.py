@@ -111,7 +111,7 @@ def csad():
     from gnc.hydro.csad import load_csad
 
     db = load_csad()
-    return db, fit_fluid_memory(db, a_inf="estimate")
+    return db, fit_fluid_memory(db, a_inf="estimate", couplings="free")  # ~4 s; bounded: slow
 
 
 def _kernel_from_ss(fm: FluidMemory, w: np.ndarray) -> np.ndarray:
@@ -132,8 +132,7 @@ def test_csad_pairs_are_the_ship_couplings(csad):
     assert select_pairs(db.A, db.B) == tuple(sorted(pairs))
 
 
-def test_csad_fit_within_5_percent(csad):
-    db, fm = csad
+def _check_within_5_percent(db, fm: FluidMemory) -> None:
     K = _kernel_from_ss(fm, db.omega)
     A_fit = fm.A_inf[None] + K.imag / db.omega[:, None, None]
     B_fit = K.real
@@ -147,6 +146,10 @@ def test_csad_fit_within_5_percent(csad):
     np.testing.assert_allclose(fm.added_mass(db.omega), A_fit, rtol=1e-9, atol=1e-9)
 
 
+def test_csad_fit_within_5_percent(csad):
+    _check_within_5_percent(*csad)
+
+
 def test_csad_stable_and_diagonal_passive(csad):
     db, fm = csad
     assert np.all(np.linalg.eigvals(fm.Ar).real < 0.0)
@@ -156,16 +159,36 @@ def test_csad_stable_and_diagonal_passive(csad):
         assert np.min(B[:, i, i]) >= -1e-3 * np.max(np.abs(db.B[:, i, i])), f"DOF {i}"
 
 
-def test_csad_matrix_passivity_reported(csad):
-    db, fm = csad
-    rep = fm.passivity
-    assert rep.min_eig_data > -1e-6  # the data are passive at their frequencies
+def _min_eig(db, fm: FluidMemory) -> tuple[np.ndarray, np.ndarray, float]:
     w = np.logspace(np.log10(db.omega[0]) - 3, np.log10(db.omega[-1]) + 3, 3001)
     B = _kernel_from_ss(fm, w).real
     lam = np.linalg.eigvalsh(0.5 * (B + np.swapaxes(B, 1, 2)))[:, 0]
     scale = np.max(np.linalg.eigvalsh(0.5 * (db.B + np.swapaxes(db.B, 1, 2)))[:, -1])
-    assert rep.min_eig_fit == pytest.approx(np.min(lam) / scale, abs=2e-3)
-    bad = w[lam / scale < -rep.tolerance]
+    return w, lam / scale, scale
+
+
+@pytest.mark.slow
+def test_csad_bounded_couplings_passive():
+    """couplings="bounded" (~60 s): the 6 x 6 model is passive at every frequency, and still
+    within 5 % (the fast default run checks the same fit errors with free couplings)."""
+    pytest.importorskip("MCSimPython")
+    from gnc.hydro.csad import load_csad
+
+    db = load_csad()
+    fm = fit_fluid_memory(db, a_inf="estimate")
+    _check_within_5_percent(db, fm)
+    assert fm.passivity.passive
+    _, lam, _ = _min_eig(db, fm)
+    assert lam.min() > -1e-3
+
+
+def test_csad_matrix_passivity_reported(csad):
+    db, fm = csad
+    rep = fm.passivity
+    assert rep.min_eig_data > -1e-6  # the data are passive at their frequencies
+    w, lam, _ = _min_eig(db, fm)
+    assert rep.min_eig_fit == pytest.approx(np.min(lam), abs=2e-3)
+    bad = w[lam < -rep.tolerance]
     if bad.size:  # every violation of the fine grid lies in a reported interval (grid slack)
         lo = min(v[0] for v in rep.violations) / 1.05
         hi = max(v[1] for v in rep.violations) * 1.05
@@ -173,7 +196,7 @@ def test_csad_matrix_passivity_reported(csad):
     else:
         assert rep.passive
     inside = (w >= db.omega[0]) & (w <= db.omega[-1])
-    assert np.min(lam[inside]) / scale > -0.01  # within the data's range the fit is passive
+    assert np.min(lam[inside]) > -0.01  # within the data's range the fit is passive
 
 
 def test_csad_a_inf_estimate_against_lab_fit(csad):

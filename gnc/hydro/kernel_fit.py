@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 import logging
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -54,9 +54,10 @@ class KernelFit:
         For a diagonal pair, ``min_w Re K(jw) / max_k |B(w_k)|`` over all ``w > 0`` (>= 0 when
         passive): the bands where ``Re K < 0`` are found exactly from the real roots of the
         numerator polynomial of ``Re K(jw)`` in ``w^2``, the minimum in each by bounded search;
-        NaN for off-diagonal pairs.
+        for an off-diagonal pair fitted with a ``damping_bound``,
+        ``min_w (bound(w) - |B_fit(w)|) / max_k |B(w_k)|`` on the dense grid; else NaN.
     omega_min : float
-        Frequency [rad/s] of that minimum (NaN for off-diagonal pairs).
+        Frequency [rad/s] of that minimum (NaN if none).
     """
 
     i: int
@@ -176,6 +177,7 @@ class _PairData:
     sB: float
     diagonal: bool
     w_pass: np.ndarray  # passivity grid [rad/s]
+    bound: Callable[[np.ndarray], np.ndarray] | None = None  # |B_fit| <= bound (off-diagonal)
 
 
 def _basis(d: _PairData, q: np.ndarray, n: int, w: np.ndarray) -> np.ndarray:
@@ -225,31 +227,34 @@ def _sk_init(d: _PairData, n: int, iterations: int = 30) -> np.ndarray:
     return _reflect(np.roots(q))
 
 
-def _lstsq(M: np.ndarray, y: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
-    """``argmin ||M x - y||``, subject to ``G x >= 0`` when ``G`` is given.
+def _lstsq(
+    M: np.ndarray, y: np.ndarray, Gh: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """``argmin ||M x - y||``, subject to ``G x >= h`` when ``Gh = (G, h)`` is given (h <= 0).
 
     The constrained problem is reduced to a least-distance problem and solved by NNLS
     (Lawson and Hanson 1974, ch. 23): with ``M = U S V^T``, ``z = S V^T x - U^T y``,
-    minimise ``||z||`` subject to ``G V S^-1 z >= -G V S^-1 U^T y``.
+    minimise ``||z||`` subject to ``G V S^-1 z >= h - G V S^-1 U^T y``.
     """
     scale = np.linalg.norm(M, axis=0)
     scale[scale == 0.0] = 1.0
     Ms = M / scale
     x = np.linalg.lstsq(Ms, y, rcond=None)[0]
-    if G is not None:
+    if Gh is not None:
+        G, h = Gh
         Gs = G / scale
-        if np.min(Gs @ x) < 0.0:
+        if np.min(Gs @ x - h) < 0.0:
             U, sv, Vt = np.linalg.svd(Ms, full_matrices=False)
             keep = sv > sv[0] * 1e-12
             U, sv, Vt = U[:, keep], sv[keep], Vt[keep]
             Gp = (Gs @ Vt.T) / sv
-            hp = -Gp @ (U.T @ y)
+            hp = h - Gp @ (U.T @ y)
             Eh = np.vstack([Gp.T, hp[None, :]])
             fh = np.zeros(Eh.shape[0])
             fh[-1] = 1.0
             u = nnls(Eh, fh, maxiter=50 * Eh.shape[1])[0]
             r = Eh @ u - fh
-            if abs(r[-1]) > 1e-14:  # feasible (x = 0 always is): the least-distance solution
+            if abs(r[-1]) > 1e-14:  # feasible (x = 0 is, h <= 0): the least-distance solution
                 z = -r[:-1] / r[-1]
                 x = Vt.T @ ((z + U.T @ y) / sv)
     return x / scale
@@ -261,14 +266,20 @@ def _residual(theta: np.ndarray, d: _PairData, n: int) -> np.ndarray:
     return M @ _lstsq(M, y, _passivity_rows(d, q, n)) - y
 
 
-def _passivity_rows(d: _PairData, q: np.ndarray, n: int) -> np.ndarray | None:
-    """Rows ``G`` with ``G x = B_fit(w) / sB`` on the passivity grid (diagonal pairs only)."""
-    if not d.diagonal:
+def _passivity_rows(
+    d: _PairData, q: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Constraints ``G x >= h`` on the passivity grid: ``B_fit >= 0`` (diagonal pairs) or
+    ``|B_fit| <= bound`` (off-diagonal pairs with a bound); ``None`` without constraints."""
+    if d.w_pass.size == 0 or not (d.diagonal or d.bound is not None):
         return None
-    G = _basis(d, q, n, d.w_pass).real
+    G = _basis(d, q, n, d.w_pass).real  # G x = B_fit / sB
     if d.A_inf is None:
         G = np.hstack([G, np.zeros((G.shape[0], 1))])
-    return G
+    if d.diagonal:
+        return G, np.zeros(G.shape[0])
+    b = np.maximum(d.bound(d.w_pass), 0.0) / d.sB
+    return np.vstack([-G, G]), -np.concatenate([b, b])
 
 
 def _solve_linear(theta: np.ndarray, d: _PairData, n: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -327,19 +338,26 @@ def _errors(d: _PairData, fit: KernelFit) -> tuple[float, float]:
 def _fit_order(d: _PairData, n: int, i: int, j: int, tol: float, ptol: float) -> KernelFit:
     theta = _theta_from_roots(_sk_init(d, n), n)
     theta = np.clip(theta, -_THETA_MAX + 1e-6, _THETA_MAX - 1e-6)
-    for _ in range(6):
+    for it in range(6):  # warm-started refits after the first are kept short
         sol = least_squares(_residual, theta, args=(d, n), bounds=(-_THETA_MAX, _THETA_MAX),
-                            max_nfev=100 * n)
+                            max_nfev=(100 if it == 0 else 25) * n)
         theta = sol.x
         fit = _make_fit(theta, d, n, i, j, tol)
-        if not d.diagonal or fit.min_damping >= -ptol:
+        if not fit.min_damping < -ptol:  # NaN: no condition
             break
-        # cutting planes: add the frequencies of the dips below zero to the passivity grid
+        # cutting planes: add the frequencies of the violations to the passivity grid
         wd = dense_grid(d.w)
-        bd = fit.damping(wd)
+        bd = _margin(d, fit, wd)
         dips = wd[1:-1][(bd[1:-1] < 0) & (bd[1:-1] <= bd[:-2]) & (bd[1:-1] <= bd[2:])]
         d = replace(d, w_pass=np.unique(np.concatenate([d.w_pass, dips, [fit.omega_min]])))
     return fit
+
+
+def _margin(d: _PairData, fit: KernelFit, w: np.ndarray) -> np.ndarray:
+    """The passivity margin [kg/s, ...]: ``B_fit`` (diagonal) or ``bound - |B_fit|``."""
+    if d.diagonal:
+        return fit.damping(w)
+    return np.maximum(d.bound(w), 0.0) - np.abs(fit.damping(w))
 
 
 def _negative_bands(q: np.ndarray, p: np.ndarray, n: int, ws: float) -> list[tuple[float, float]]:
@@ -399,6 +417,11 @@ def _make_fit(theta: np.ndarray, d: _PairData, n: int, i: int, j: int, tol: floa
     if d.diagonal:
         min_b, w_min = _min_damping(fit, _negative_bands(q, p, n, d.ws), dense_grid(d.w))
         min_b /= d.sB
+    elif d.bound is not None:
+        wd = dense_grid(d.w)
+        mg = _margin(d, fit, wd)
+        k = int(np.argmin(mg))
+        min_b, w_min = float(mg[k] / d.sB), float(wd[k])
     return KernelFit(i=i, j=j, order=n, a=a, b=b, c=c, poles=poles, A_inf=a_inf,
                      error_A=eA, error_B=eB, tolerance=tol, min_damping=min_b, omega_min=w_min)
 
@@ -414,6 +437,7 @@ def fit_kernel(
     orders: Iterable[int] = range(2, 11),
     tolerance: float = 0.02,
     passivity_tolerance: float = 1e-3,
+    damping_bound: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> KernelFit:
     """Fit one retardation kernel ``K_ij(s)`` to ``A_ij(w)``, ``B_ij(w)``.
 
@@ -435,6 +459,12 @@ def fit_kernel(
     passivity_tolerance : float
         A diagonal fit counts as passive when ``min_w B_fit(w) >= -passivity_tolerance *
         max_k |B(w_k)|`` for all ``w`` (module docstring of `gnc.hydro.fluid_memory`).
+    damping_bound : callable, optional
+        Off-diagonal pairs only: ``|B_fit(w)| <= damping_bound(w)`` [kg/s, ...] (e.g.
+        ``sqrt(B_ii(w) B_jj(w))`` of the fitted diagonals, the 2 x 2 condition of
+        ``B(w) >= 0``), enforced by cutting planes at the dense grid's violations; its margin is
+        ``min_damping``. A fit that meets ``tolerance`` only without the bound is returned with
+        a warning.
 
     Returns
     -------
@@ -467,16 +497,27 @@ def fit_kernel(
         sA = sB / float(w[np.argmax(np.abs(Bv))])
     d = _PairData(w=w, A=Av, B=Bv, A_inf=None if A_inf is None else float(A_inf),
                   ws=float(w[np.argmax(np.abs(Bv))]), sA=sA, sB=sB, diagonal=(i == j),
-                  w_pass=dense_grid(w)[::5])
+                  w_pass=dense_grid(w)[::5] if i == j else np.empty(0),
+                  bound=None if i == j else damping_bound)
     best: KernelFit | None = None
+    unbounded: KernelFit | None = None  # off-diagonal fits that miss the damping bound
     for n in order_list:
         fit = _fit_order(d, n, i, j, tol, ptol)
         log.debug("K%d%d order %d: e_A %.4f e_B %.4f", i + 1, j + 1, n, fit.error_A, fit.error_B)
-        if fit.stable and (not d.diagonal or fit.min_damping >= -ptol):
-            if fit.met:
-                return fit
-            if best is None or fit.error < best.error:
-                best = fit
+        if not fit.stable:
+            continue
+        if fit.min_damping < -ptol:
+            if not d.diagonal and fit.met and unbounded is None:
+                unbounded = fit
+            continue
+        if fit.met:
+            return fit
+        if best is None or fit.error < best.error:
+            best = fit
+    if best is None and unbounded is not None:
+        log.warning("K%d%d: no fit within the damping bound (margin %.3g at %.3g rad/s)",
+                    i + 1, j + 1, unbounded.min_damping, unbounded.omega_min)
+        return unbounded
     if best is None:
         raise ArgumentError(f"no stable, passive fit of K{i + 1}{j + 1} for orders {order_list}")
     log.warning("K%d%d: best fit error %.3g above tolerance %.3g (order %d)",
