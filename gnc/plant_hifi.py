@@ -10,7 +10,7 @@ Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
 
 - the hull terms are the parametric hull's (`gnc.models.parametric`, the same function as the
   basin plant, its matrices in ``p_plant``): for this tier the harness packs ``M_A = A_inf``
-  and the restoring diagonal of the database (`gnc.sim.hifi_plant.hifi_plant_vector`), and
+  and the restoring diagonal of the database (`gnc.sim.hifi_inputs.hifi_plant_vector`), and
   ``D`` / ``D_quad`` are the viscous (low-frequency) damping, since the potential damping is
   in the fluid memory;
 - ``C_c`` is the off-diagonal part of the database's hydrostatic stiffness (e.g. heave-pitch),
@@ -45,6 +45,7 @@ fluid memory the hull state follows the basin plant's step (the same operations)
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import casadi as ca
@@ -57,11 +58,18 @@ from gnc.models.integrators import rk4_stage
 from gnc.models.parametric import parametric_dynamics
 from gnc.plant import actuator_state_size, actuator_step, external_load
 
+_log = logging.getLogger(__name__)
+
 __all__ = [
+    "MAX_MEMORY_FIT_ERROR",
     "FluidMemoryMatrices",
+    "fluid_memory_blocks",
+    "hifi_bundle_inputs",
     "hifi_dynamics_function",
+    "hifi_functions",
     "hifi_step_function",
     "hifi_wave_load_function",
+    "memory_from_blocks",
     "memory_matrices",
     "wave_coefficient_function",
     "wave_load_expr",
@@ -376,3 +384,182 @@ def hifi_step_function(
         ["x", "a", "t", "wave_w", "wave_c", "f_cmd", "alpha_cmd", "alpha_given", "env", "p_plant"],
         ["x_next", "a_next", "f_act", "alpha_used"],
     )
+
+
+def hifi_functions(
+    params: Any,
+    plant_dt: float,
+    db: Any,
+    *,
+    n_waves: int = 500,
+    memory: Any | None = None,
+    interpolation: str = "polar",
+) -> tuple[ca.Function, ca.Function, ca.Function, dict]:
+    """The hifi tier of a vessel bundle for one hydrodynamic database.
+
+    Parameters
+    ----------
+    params : VesselParams
+        The vessel (rigid body, viscous damping, thrusters: the scenario's basin plant).
+    plant_dt : float
+        Plant step [s].
+    db : HydroDatabase
+        The hull's database (`gnc.hydro.database`): its headings (a full circle), drift DOFs,
+        ``A_inf`` and hydrostatic stiffness (off-diagonal part folded in as ``C_coupling``).
+    n_waves : int
+        Most wave components a sea may have (a smaller sea is padded).
+    memory : FluidMemory or None
+        Fluid memory of the database (`gnc.hydro.fluid_memory.fit_fluid_memory`).
+    interpolation : {"polar", "complex"}
+        Heading interpolation of the force RAO (`gnc.hydro.loads`).
+
+    Returns
+    -------
+    (step, coefficients, wave_load, record)
+        `hifi_step_function`, `wave_coefficient_function`, `hifi_wave_load_function` and the
+        manifest record (`gnc.sim.hifi_inputs.HifiRecord.to_json`).
+    """
+    from gnc.hydro.loads import wave_load_model
+    from gnc.sim.hifi_inputs import HifiRecord
+
+    if isinstance(n_waves, bool) or not isinstance(n_waves, int) or n_waves < 2:
+        raise ArgumentError(f"n_waves must be an integer >= 2, got {n_waves!r}")
+    # the database's closed heading grid and drift DOFs, as its wave tables will have them
+    probe = wave_load_model(db, _probe_components(db), interpolation=interpolation)
+    heading = np.asarray(probe.heading, dtype=float)
+    drift_dofs = tuple(int(i) for i in np.flatnonzero(np.any(db.drift != 0.0, axis=(0, 1))))
+    C = np.asarray(db.C, dtype=float)
+    Cc = C - np.diag(np.diag(C))
+    mem = memory_matrices(memory)
+    step = hifi_step_function(
+        params, plant_dt, n_waves=n_waves, drift_dofs=drift_dofs, memory=mem, C_coupling=Cc
+    )
+    kw = {"n_waves": n_waves, "heading": heading, "drift_dofs": drift_dofs}
+    coef = wave_coefficient_function(params.name, interpolation=interpolation, **kw)
+    load = hifi_wave_load_function(params.name, interpolation=interpolation, **kw)
+    record = HifiRecord(
+        step=step.name(),
+        n_r=mem.n,
+        n_waves=n_waves,
+        heading=tuple(float(v) for v in heading),
+        drift_dofs=drift_dofs,
+        interpolation=interpolation,
+        A_inf=tuple(float(v) for v in np.asarray(db.A_inf, dtype=float).ravel()),
+        C=tuple(float(v) for v in C.ravel()),
+        database=f"{db.vessel}: {db.source}",
+    )
+    return step, coef, load, record.to_json()
+
+
+def _probe_components(db: Any) -> Any:
+    from gnc.hydro.seastate import WaveComponents
+
+    w = np.array([db.omega[0]])
+    return WaveComponents(amplitude=[0.0], omega=w, phase=[0.0], direction=[0.0], k=w**2 / db.g)
+
+
+#: Largest fit error ``max(e_A, e_B)`` of a DOF pair whose fluid memory the plant keeps: a pair
+#: fitted worse (CSAD heave-pitch: 0.99) is left out (no memory in that pair) rather than
+#: integrated; with them CSAD's closed loop diverged within 0.5 s (non-passive memory).
+MAX_MEMORY_FIT_ERROR = 0.1
+
+
+def _memory_cache_file(db: Any) -> Any:
+    import hashlib
+    from pathlib import Path
+
+    from gnc.rt.runtime import default_cache_dir
+
+    h = hashlib.sha256()
+    for arr in (db.omega, db.A, db.B, db.A_inf):
+        h.update(np.ascontiguousarray(arr, dtype="<f8").tobytes())
+    return Path(default_cache_dir()) / "hydro" / f"fluid_memory_{h.hexdigest()[:24]}.npz"
+
+
+def fluid_memory_blocks(db: Any) -> list[dict]:
+    """The per-pair fits of `gnc.hydro.fluid_memory.fit_fluid_memory` on ``db``, cached.
+
+    Each block: ``i``, ``j`` (the load DOF and the velocity DOF), ``a`` (n, n), ``b`` (n,),
+    ``c`` (n,), ``error`` (``max(e_A, e_B)``). The fit takes minutes, so its numbers are kept
+    in ``<cache>/hydro/fluid_memory_<digest of omega, A, B, A_inf>.npz`` (a private folder
+    of the cache, `gnc.rt.cachetrust.check_private`; read without pickles).
+    """
+    from gnc.rt.cachetrust import check_private
+
+    path = _memory_cache_file(db)
+    if path.is_file():
+        check_private(path.parent, "fluid-memory cache folder")
+        check_private(path, "fluid-memory cache file")
+        with np.load(path, allow_pickle=False) as z:
+            n = int(z["n"])
+            return [
+                {
+                    "i": int(z[f"i{k}"]),
+                    "j": int(z[f"j{k}"]),
+                    "a": z[f"a{k}"],
+                    "b": z[f"b{k}"],
+                    "c": z[f"c{k}"],
+                    "error": float(z[f"e{k}"]),
+                }
+                for k in range(n)
+            ]
+    from gnc.hydro.fluid_memory import fit_fluid_memory
+
+    fm = fit_fluid_memory(db)
+    blocks = [
+        {
+            "i": int(f.i),
+            "j": int(f.j),
+            "a": np.asarray(f.a, dtype=float),
+            "b": np.asarray(f.b, dtype=float).reshape(-1),
+            "c": np.asarray(f.c, dtype=float).reshape(-1),
+            "error": float(max(f.error_A, f.error_B)),
+        }
+        for f in fm.fits
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+    check_private(path.parent, "fluid-memory cache folder")
+    data = {"n": np.array(len(blocks))}
+    for k, b in enumerate(blocks):
+        data.update({f"i{k}": np.array(b["i"]), f"j{k}": np.array(b["j"]), f"a{k}": b["a"]})
+        data.update({f"b{k}": b["b"], f"c{k}": b["c"], f"e{k}": np.array(b["error"])})
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **data)
+    tmp.replace(path)
+    return blocks
+
+
+def memory_from_blocks(blocks: list[dict], max_error: float = MAX_MEMORY_FIT_ERROR):
+    """`FluidMemoryMatrices` of the blocks fitted within ``max_error`` (block-diagonal ``A_r``:
+    ``x_r_dot = A_r x_r + B_r nu``, ``mu = C_r x_r``, as `gnc.hydro.fluid_memory`)."""
+    kept = [b for b in blocks if b["error"] <= max_error]
+    for b in blocks:
+        if b["error"] > max_error:
+            _log.warning(
+                "fluid memory K%d%d left out: fit error %.3g > %.3g",
+                b["i"] + 1, b["j"] + 1, b["error"], max_error,
+            )  # fmt: skip
+    n = sum(b["a"].shape[0] for b in kept)
+    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))
+    k = 0
+    for b in kept:
+        sl = slice(k, k + b["a"].shape[0])
+        Ar[sl, sl] = b["a"]
+        Br[sl, b["j"]] = b["b"]
+        Cr[b["i"], sl] = b["c"]
+        k += b["a"].shape[0]
+    return FluidMemoryMatrices(Ar, Br, Cr)
+
+
+def hifi_bundle_inputs(vessel: str, hydro: str = "") -> dict:
+    """``hydro`` and ``fluid_memory`` arguments of `gnc.bundles.vessel_bundle` for a hifi run.
+
+    The database as `gnc.sim.hifi_inputs.load_hydro` finds it (``hydro``: ``"csad"``, a netCDF
+    file or ``""`` for the vessel's default), and its fluid memory fitted by
+    `gnc.hydro.fluid_memory.fit_fluid_memory` (cached, `fluid_memory_blocks`), the pairs fitted
+    within `MAX_MEMORY_FIT_ERROR` (`memory_from_blocks`).
+    """
+    from gnc.sim.hifi_inputs import load_hydro
+
+    db = load_hydro(vessel, hydro)
+    return {"hydro": db, "fluid_memory": memory_from_blocks(fluid_memory_blocks(db))}

@@ -57,6 +57,7 @@ DESIGN_SIDE = {
     "gnc.tick": "the symbolic fused control tick",
     "gnc.plant": "the symbolic basin plant",
     "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
+    "gnc.hifi_period": "the hifi plant's simulation period (CasADi)",
     "gnc.hifi_period": "the symbolic hifi simulation period",
     "gnc.hydro.fluid_memory": "SciPy fit of the fluid-memory state-space model",
     "gnc.symbolic": "CasADi helpers (ssa, Rz)",

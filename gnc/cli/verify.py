@@ -38,9 +38,24 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
     p.add_argument("--seed", type=_seed, help="seed of the run's random streams")
     p.add_argument(
         "--plant",
-        choices=("ideal", "basin"),
+        choices=("ideal", "basin", "hifi"),
         help="plant preset (sim.presets): 'basin' adds actuator dynamics, hull mismatch, "
-        "lab-like mocap and a residual current; default: the scenario's own plant",
+        "lab-like mocap and a residual current; 'hifi' is 'basin' plus wave loads and fluid "
+        "memory on a hydrodynamic database (--hs, --tp, ...); default: the scenario's own plant",
+    )
+    sea = p.add_argument_group("sea state (hifi plant)")
+    sea.add_argument("--hs", type=positive_float, help="significant wave height [m]")
+    sea.add_argument("--tp", type=positive_float, help="peak period [s]")
+    sea.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement")
+    sea.add_argument(
+        "--wave-dir",
+        type=float,
+        default=0.0,
+        help="mean direction the waves travel towards [deg, NED: 0 north, 90 east]",
+    )
+    sea.add_argument("--spreading", type=positive_float, help="cos-2s exponent s (short-crested)")
+    sea.add_argument(
+        "--hydro", help="hydrodynamic database: 'csad' or a netCDF file (default: the vessel's)"
     )
     p.add_argument(
         "--runs",
@@ -146,6 +161,36 @@ def _scenario_file(args: argparse.Namespace) -> int:
     return _verify(args, base if args.seed is None else base.with_(seed=args.seed))
 
 
+def _sea(args: argparse.Namespace, base):
+    """The scenario on the hifi plant with the command line's sea state, if asked for."""
+    import dataclasses
+    import math
+
+    from gnc.errors import ArgumentError
+    from gnc.hydro.seastate import SeaState
+
+    hifi = getattr(args, "plant", None) == "hifi" or base.plant.kind == "hifi"
+    given = [f"--{n}" for n in ("hs", "tp", "spreading", "hydro") if getattr(args, n) is not None]
+    if not hifi:
+        if given:
+            raise ArgumentError(f"{', '.join(given)} need --plant hifi")
+        return base
+    plant = dataclasses.replace(base.plant, kind="hifi", hydro=args.hydro or base.plant.hydro)
+    sea = base.sea
+    if args.hs is not None or args.tp is not None:
+        if args.hs is None or args.tp is None:
+            raise ArgumentError("a sea state needs both --hs and --tp")
+        sea = SeaState(
+            Hs=args.hs,
+            Tp=args.tp,
+            gamma=args.gamma,
+            direction=math.radians(args.wave_dir),
+            spreading=args.spreading,
+            seed=base.seed,
+        )
+    return base.with_(plant=plant, sea=sea)
+
+
 def _check_run_budget(args: argparse.Namespace, scenario, runs: int) -> None:
     """Refuse a run whose log and per-step arrays would not fit in the memory budget.
 
@@ -180,7 +225,8 @@ def _verify(args: argparse.Namespace, base) -> int:
     if getattr(args, "plant", None):
         from gnc.sim.presets import apply_preset
 
-        base = apply_preset(base, args.plant)
+        base = apply_preset(base, "basin" if args.plant == "hifi" else args.plant)
+    base = _sea(args, base)
     _check_run_budget(args, base, args.runs)
     if args.runs == 1:
         results = [run_one(base, backend=args.backend, gains=args.gains, progress=True)]

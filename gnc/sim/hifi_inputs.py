@@ -20,6 +20,7 @@ thrusters, actuators) as the scenario's basin plant (`gnc.sim.plant.plant_vector
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +31,14 @@ from gnc.models.hull_params import HULL_LAYOUT
 from gnc.models.params import VesselParams
 from gnc.sim.plant import PlantConfig, plant_vector
 
-__all__ = ["HifiRecord", "hifi_plant_vector", "wave_vector"]
+__all__ = [
+    "DEFAULT_DATABASES",
+    "HifiRecord",
+    "hifi_plant_vector",
+    "load_hydro",
+    "sea_wave_vector",
+    "wave_vector",
+]
 
 _FIELDS = ("amplitude", "omega", "phase", "direction", "k")
 
@@ -75,7 +83,7 @@ class HifiRecord:
     @classmethod
     def from_json(cls, data: Any) -> HifiRecord:
         """From the manifest's ``extra["hifi"]`` (a plain mapping)."""
-        if not isinstance(data, dict):
+        if not isinstance(data, Mapping):
             raise ArgumentError("the bundle has no hifi plant: rebuild it with a database")
         try:
             return cls(
@@ -193,3 +201,58 @@ def hifi_plant_vector(
         raise ArgumentError("M_RB + A_inf of the hifi plant is singular") from None
     p[parts["M_inv"]] = M_inv.reshape(-1, order="F")
     return p
+
+
+#: The database of a fleet vessel's hifi plant unless its scenario names one (``plant.hydro``):
+#: the lab's CSAD data describes C/S Inocean Cat I (Arctic) Drillship, the fleet's
+#: ``drillship`` (MCSimPython ``vessel_data/CSAD``, "C/S Arctic Drillship", Lpp 2.578 m).
+DEFAULT_DATABASES = {"drillship": "csad"}
+
+
+def load_hydro(vessel: str, hydro: str = "") -> Any:
+    """The hydrodynamic database of a hifi plant.
+
+    Parameters
+    ----------
+    vessel : str
+        Fleet vessel.
+    hydro : str
+        ``"csad"`` (`gnc.hydro.csad.load_csad`, the installed MCSimPython data), a netCDF file
+        (`gnc.hydro.database.HydroDatabase.load`), or ``""``: `DEFAULT_DATABASES`.
+
+    Returns
+    -------
+    HydroDatabase
+    """
+    name = hydro or DEFAULT_DATABASES.get(vessel, "")
+    if not name:
+        raise ArgumentError(
+            f"no hydrodynamic database for {vessel!r}: give one with plant.hydro (a netCDF file "
+            f"of gnc hydro) or --hydro; built-in: {sorted(DEFAULT_DATABASES)} -> csad"
+        )
+    if name == "csad":
+        from gnc.hydro.csad import load_csad
+
+        return load_csad()
+    from gnc.hydro.database import HydroDatabase
+
+    return HydroDatabase.load(name)
+
+
+def sea_wave_vector(sea: Any | None, db: Any, record: HifiRecord) -> np.ndarray:
+    """The ``wave`` input for a scenario's sea (`gnc.hydro.seastate.SeaState`; ``None``: calm
+    water) on the library's database, checked against the library's record."""
+    if f"{db.vessel}: {db.source}" != record.database:
+        raise ArgumentError(
+            f"the library's hifi plant was built on {record.database!r}, not on "
+            f"{db.vessel!r} ({db.source}): rebuild it"
+        )
+    if np.max(np.abs(np.asarray(db.A_inf, dtype=float).ravel() - record.A_inf)) > 0.0:
+        raise ArgumentError("the database's A_inf differs from the library's: rebuild it")
+    if sea is None:
+        return wave_vector(None, record)
+    from gnc.hydro.loads import wave_load_model
+    from gnc.hydro.seastate import realise_sea
+
+    comps = realise_sea(sea, g=db.g)
+    return wave_vector(wave_load_model(db, comps, interpolation=record.interpolation), record)

@@ -322,8 +322,15 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
     stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
-    basin = scenario.plant.kind == "basin"
-    period = rt[stack.tick_layout.period["basin" if basin else str(scenario.plant_dof)]]
+    kind = scenario.plant.kind
+    basin = kind in ("basin", "hifi")  # both tiers carry actuator states and p_plant
+    key = kind if basin else str(scenario.plant_dof)
+    if key not in stack.tick_layout.period:
+        raise ArgumentError(
+            f"the bundle has no {key!r} plant period: rebuild it"
+            + (" with a hydrodynamic database (vessel_bundle(hydro=...))" if key == "hifi" else "")
+        )
+    period = rt[stack.tick_layout.period[key]]
     # The period's own input buffers are the loop's state: written in place, no copy per call.
     ins = period.inputs
     x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
@@ -333,11 +340,27 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         x[list(STATE3_INDEX)] = x0
     else:
         x[:] = x0
-    a = acts = None
+    a = acts = t_in = None
     if basin:
         a = ins["a"]
         a[:] = 0.0  # at rest, servos at 0
-        p_plant = plant_vector(fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt)
+        if kind == "hifi":
+            from gnc.sim.hifi_inputs import (
+                HifiRecord,
+                hifi_plant_vector,
+                load_hydro,
+                sea_wave_vector,
+            )
+
+            record = HifiRecord.from_json(manifest.extra.get("hifi"))
+            p_plant = hifi_plant_vector(
+                fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt, record
+            )
+            db = load_hydro(scenario.vessel, scenario.plant.hydro)
+            ins["wave"][:] = sea_wave_vector(scenario.sea, db, record)
+            t_in = ins["t"]
+        else:
+            p_plant = plant_vector(fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt)
         if p_plant.shape != ins["p_plant"].shape:
             raise ArgumentError(
                 f"the bundle's basin plant takes {ins['p_plant'].size} parameters, the "
@@ -408,6 +431,8 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         else:
             pose_valid[0] = 0.0
         env_in[:] = env[n * w8 : (n + 1) * w8]
+        if t_in is not None:
+            t_in[0] = n * k * scenario.plant_dt
         if n in changes:
             mask[:] = health[n]
         r = period.evaluate()

@@ -8,6 +8,9 @@ Two tiers (DESIGN: "The plant is a tier behind one interface"):
   limits, deadband, PWM quantisation: `gnc.models.actuators`) and a hull that may differ from
   the controllers' (`HullMismatch`), through the bundle's ``<tick>_period_basin`` and its
   ``p_plant`` input (`gnc.plant`): no recompilation per scenario.
+- ``hifi``: the basin plant plus waves and fluid memory (`gnc.plant_hifi`, the bundle's
+  ``<tick>_period_hifi``, built with a hydrodynamic database): the hull's added mass is the
+  database's ``A_inf``, the sea the scenario's ``sea`` (`gnc.sim.hifi_inputs`).
 
 `plant_vector` packs ``p_plant`` from the nominal `VesselParams` and a `PlantConfig`
 (NumPy only). The controllers, the EKF and the feed-forward keep the nominal model.
@@ -36,8 +39,8 @@ __all__ = [
     "plant_vector",
 ]
 
-PlantKind = Literal["ideal", "basin"]
-PLANT_KINDS: tuple[str, ...] = ("ideal", "basin")
+PlantKind = Literal["ideal", "basin", "hifi"]
+PLANT_KINDS: tuple[str, ...] = ("ideal", "basin", "hifi")
 
 
 def _finite(owner: str, name: str, value: object, n: int | None = None) -> object:
@@ -160,16 +163,21 @@ class PlantConfig:
 
     Parameters
     ----------
-    kind : {'ideal', 'basin'}
+    kind : {'ideal', 'basin', 'hifi'}
     hull : HullMismatch
-        Basin plant only (the ideal plant is the nominal model).
+        Basin and hifi plants only (the ideal plant is the nominal model).
     actuators : ActuatorOverride
-        Basin plant only; defaults keep the fleet file's actuator data.
+        Basin and hifi plants only; defaults keep the fleet file's actuator data.
+    hydro : str
+        Hifi plant only: the hydrodynamic database, ``"csad"`` (the lab's CSAD data from the
+        installed MCSimPython) or a netCDF file (`gnc.hydro.database`); ``""``: the vessel's
+        default (`gnc.sim.hifi_inputs.DEFAULT_DATABASES`).
     """
 
     kind: PlantKind = "ideal"
     hull: HullMismatch = field(default_factory=HullMismatch)
     actuators: ActuatorOverride = field(default_factory=ActuatorOverride)
+    hydro: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in PLANT_KINDS:
@@ -178,6 +186,11 @@ class PlantConfig:
             self.actuators, ActuatorOverride
         ):
             raise ArgumentError("plant.hull and plant.actuators must be their dataclasses")
+        if not isinstance(self.hydro, str) or (self.hydro and self.kind != "hifi"):
+            raise ArgumentError(
+                f"plant.hydro names the database of a 'hifi' plant, got {self.hydro!r} for "
+                f"kind {self.kind!r}"
+            )
         if self.kind == "ideal" and (
             self.hull != HullMismatch() or self.actuators != ActuatorOverride()
         ):

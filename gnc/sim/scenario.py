@@ -23,6 +23,7 @@ from typing import Literal
 import numpy as np
 
 from gnc.errors import ArgumentError
+from gnc.hydro.seastate import SeaState
 from gnc.models import fleet
 from gnc.rt import configfile
 from gnc.rt.configfile import Spec
@@ -294,7 +295,12 @@ class Scenario:
         Hard stop [s]; default: the sum of the legs' timeouts.
     plant : PlantConfig
         The simulated plant (`sim.plant`): ``ideal`` (the controllers' model, instantaneous
-        actuators) or ``basin`` (actuator dynamics, hull mismatch; 6 DOF only).
+        actuators), ``basin`` (actuator dynamics, hull mismatch; 6 DOF only) or ``hifi``
+        (the basin plant with wave loads and fluid memory, `gnc.plant_hifi`).
+    sea : SeaState or None
+        The irregular sea of a ``hifi`` plant (`gnc.hydro.seastate`, a ``[sea]`` table: ``Hs``,
+        ``Tp``, ``gamma``, ``spectrum``, ``direction`` [rad, NED propagation], ``spreading``,
+        ``n_components``, ``seed``, ...); ``None``: calm water.
     """
 
     name: str
@@ -314,14 +320,21 @@ class Scenario:
     thruster_failures: tuple[tuple[float, str], ...] = ()
     max_duration_s: float | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
+    sea: SeaState | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.plant, dict):
             object.__setattr__(self, "plant", PlantConfig.from_dict(self.plant))
         if not isinstance(self.plant, PlantConfig):
             raise ArgumentError(f"plant must be a PlantConfig, got {self.plant!r}")
-        if self.plant.kind == "basin" and self.plant_dof != 6:
-            raise ArgumentError("the basin plant is 6 DOF: set plant_dof = 6")
+        if self.plant.kind in ("basin", "hifi") and self.plant_dof != 6:
+            raise ArgumentError(f"the {self.plant.kind} plant is 6 DOF: set plant_dof = 6")
+        if isinstance(self.sea, dict):
+            object.__setattr__(self, "sea", SeaState(**self.sea))
+        if self.sea is not None and not isinstance(self.sea, SeaState):
+            raise ArgumentError(f"sea must be a SeaState, got {self.sea!r}")
+        if self.sea is not None and self.plant.kind != "hifi":
+            raise ArgumentError("a sea state needs the wave loads of plant.kind = 'hifi'")
         if self.vessel not in fleet.names():
             raise ArgumentError(
                 f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"

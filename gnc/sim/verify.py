@@ -25,8 +25,12 @@ Backend = Literal["compiled", "casadi"]
 _log = logging.getLogger(__name__)
 
 
-def _vessel_bundle(vessel: str, plant_dt: float, control_dt: float, gains: Path | None):
-    """The vessel bundle of a fleet vessel, with the gains of a gains file if given."""
+def _vessel_bundle(
+    vessel: str, plant_dt: float, control_dt: float, gains: Path | None, hydro: str | None = None
+):
+    """The vessel bundle of a fleet vessel, with the gains of a gains file if given, and the
+    hifi plant tier on a hydrodynamic database if ``hydro`` is not ``None`` (``""``: the
+    vessel's default, `gnc.sim.hifi_inputs.load_hydro`)."""
     from gnc.bundles import vessel_bundle
     from gnc.design.gains import load_gains
     from gnc.models import fleet
@@ -35,19 +39,35 @@ def _vessel_bundle(vessel: str, plant_dt: float, control_dt: float, gains: Path 
     g = None
     if gains is not None:
         g = load_gains(gains, params=params, controller_rate_hz=1.0 / control_dt)
-    return vessel_bundle(params, plant_dt=plant_dt, control_dt=control_dt, gains=g)
+    extra = {}
+    if hydro is not None:
+        from gnc.plant_hifi import hifi_bundle_inputs
+
+        extra = hifi_bundle_inputs(vessel, hydro)
+    return vessel_bundle(params, plant_dt=plant_dt, control_dt=control_dt, gains=g, **extra)
 
 
 def build_vessel_library(
-    vessel: str, *, plant_dt: float, control_dt: float, gains: Path | None = None
+    vessel: str,
+    *,
+    plant_dt: float,
+    control_dt: float,
+    gains: Path | None = None,
+    hydro: str | None = None,
 ) -> Path:
     """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path.
 
-    ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains.
+    ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains;
+    ``hydro``: with the hifi plant tier on that database (`_vessel_bundle`).
     """
     from gnc.codegen import build
 
-    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains)).path)
+    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains, hydro)).path)
+
+
+def _hydro(scenario: Scenario) -> str | None:
+    """The database of a hifi scenario's bundle (``None``: no hifi tier needed)."""
+    return scenario.plant.hydro if scenario.plant.kind == "hifi" else None
 
 
 def load_backend(
@@ -62,12 +82,14 @@ def load_backend(
         from gnc.codegen import casadi_runtime
 
         return casadi_runtime(
-            _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
+            _vessel_bundle(
+                scenario.vessel, scenario.plant_dt, scenario.control_dt, gains, _hydro(scenario)
+            )
         )
     if library is None:
         library = build_vessel_library(
             scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt,
-            gains=gains,
+            gains=gains, hydro=_hydro(scenario),
         )  # fmt: skip
     return runtime.load(library)
 
@@ -108,7 +130,7 @@ def run_many(
     ``gains``: a gains file for it, see `build_vessel_library`)."""
     s0 = scenarios[0]
     library = build_vessel_library(
-        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains
+        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains, hydro=_hydro(s0)
     )
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
