@@ -84,7 +84,6 @@ if TYPE_CHECKING:
     from gnc.hydro.database import HydroDatabase
 
 __all__ = [
-    "DOF",
     "FluidMemory",
     "KernelFit",
     "PassivityReport",
@@ -96,9 +95,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
 
 # ---------------------------------------------------------------------------------------------
 # pair selection, assembly, checks
@@ -479,12 +475,6 @@ def fit_fluid_memory(
     ------
     ArgumentError
         Bad options or data (see `fit_kernel`).
-
-    Examples
-    --------
-    >>> fm = fit_fluid_memory(db)                     # doctest: +SKIP
-    >>> fm.errors[(2, 2)]                             # doctest: +SKIP
-    (0.0046, 0.0022)
     """
     check_choice("a_inf", a_inf, ("database", "estimate"))
     return _fit_arrays(np.asarray(db.omega), np.asarray(db.A), np.asarray(db.B),

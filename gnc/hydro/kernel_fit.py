@@ -475,6 +475,20 @@ def fit_kernel(
     ------
     ArgumentError
         Bad frequencies, non-finite data, an order below 2 or a data set too short for it.
+
+    Examples
+    --------
+    A second-order kernel ``K(s) = 120 s / (s^2 + 0.84 s + 1.44)`` is recovered exactly:
+
+    >>> import numpy as np
+    >>> w = np.linspace(0.1, 15.0, 60)
+    >>> s = 1j * w
+    >>> K = 120.0 * s / (s**2 + 0.84 * s + 1.44)
+    >>> fit = fit_kernel(w, 37.5 + K.imag / w, K.real, i=2, j=2, tolerance=1e-6)
+    >>> fit.order, fit.stable, round(fit.A_inf, 6)
+    (2, True, 37.5)
+    >>> np.round(np.sort_complex(fit.poles), 6)
+    array([-0.42-1.1241j, -0.42+1.1241j])
     """
     w = check_finite("omega", check_shape("omega", omega, (None,)))
     nw = w.size
