@@ -206,8 +206,11 @@ def test_csad_a_inf_estimate_against_lab_fit(csad):
     est, lab = np.diag(fm.A_inf), np.diag(db.A_inf)
     np.testing.assert_allclose(est[3], lab[3], rtol=0.01)  # roll: both converge
     np.testing.assert_allclose(est, lab, rtol=0.25)
-    # A_inf lies below the data at the high-frequency end where A(w) has levelled off
-    assert np.all(est[[2, 4]] < db.A[-1].diagonal()[[2, 4]] * 1.5)
+    # the fitted A(w) tends to the estimate: A(w) = A_inf - K(0+) / w^2 + O(w^-4)
+    K0 = fm.impulse_response([0.0])[0]
+    w_hi = 1e3
+    np.testing.assert_allclose(fm.added_mass([w_hi])[0], fm.A_inf - K0 / w_hi**2,
+                               atol=1e-6 * np.abs(fm.A_inf).max())
 
 
 def test_csad_impulse_response_against_quadrature(csad):
