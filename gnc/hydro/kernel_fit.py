@@ -118,11 +118,8 @@ def _ss_freq(a: np.ndarray, b: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.n
 
 
 def _ss_impulse(a: np.ndarray, b: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
-    # modal form (a is diagonalisable for distinct poles): c V exp(L t) V^-1 b
-    lam, V = np.linalg.eig(a)
-    cv = (c @ V)[0]
-    vb = np.linalg.solve(V, b)[:, 0]
-    return np.real(np.exp(np.outer(t, lam)) @ (cv * vb))
+    """``c exp(a t) b`` by the matrix exponential (robust to repeated poles)."""
+    return np.array([(c @ sla.expm(a * tk) @ b)[0, 0] for tk in t])
 
 
 # ---------------------------------------------------------------------------------------------
