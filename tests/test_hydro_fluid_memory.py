@@ -152,7 +152,9 @@ def test_csad_fit_within_5_percent(csad):
 
 def test_csad_stable_and_diagonal_passive(csad):
     db, fm = csad
-    assert np.all(np.linalg.eigvals(fm.Ar).real < 0.0)
+    poles = np.linalg.eigvals(fm.Ar)
+    assert np.all(poles.real < 0.0)
+    assert np.abs(poles).max() <= 10.0 * db.omega[-1] * (1 + 1e-9)  # default max_pole
     w = np.logspace(np.log10(db.omega[0]) - 3, np.log10(db.omega[-1]) + 3, 3001)
     B = _kernel_from_ss(fm, w).real
     for i in range(6):
@@ -178,6 +180,7 @@ def test_csad_bounded_couplings_passive():
     fm = fit_fluid_memory(db, a_inf="estimate")
     _check_within_5_percent(db, fm)
     assert fm.passivity.passive
+    assert np.abs(fm.poles).max() <= 10.0 * db.omega[-1] * (1 + 1e-9)
     _, lam, _ = _min_eig(db, fm)
     assert lam.min() > -1e-3
 

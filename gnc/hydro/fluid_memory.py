@@ -363,6 +363,7 @@ def _fit_arrays(
     tolerance: float,
     passivity_tolerance: float,
     couplings: str = "bounded",
+    max_pole: float | None = None,
 ) -> FluidMemory:
     check_choice("couplings", couplings, ("bounded", "free"))
     w = check_finite("omega", check_shape("omega", omega, (None,)))
@@ -395,7 +396,7 @@ def _fit_arrays(
         done[(i, j)] = fit_kernel(
             w, Av[:, i, j], Bv[:, i, j], A_inf=None if A_inf is None else float(A_inf[i, j]),
             i=i, j=j, orders=orders, tolerance=tolerance,
-            passivity_tolerance=passivity_tolerance, damping_bound=bound,
+            passivity_tolerance=passivity_tolerance, damping_bound=bound, max_pole=max_pole,
         )
     fits = [done[p] for p in pairs]
     n = sum(f.order for f in fits)
@@ -440,6 +441,7 @@ def fit_fluid_memory(
     tolerance: float = 0.02,
     passivity_tolerance: float = 1e-3,
     couplings: Literal["bounded", "free"] = "bounded",
+    max_pole: float | None = None,
 ) -> FluidMemory:
     """Fit the fluid memory of a hydrodynamic database as one state space.
 
@@ -465,6 +467,9 @@ def fit_fluid_memory(
         fitted diagonals (the 2 x 2 condition of ``B(w) >= 0``, by cutting planes), so the
         assembled model is passive outside the data's range too; ``"free"``: couplings fitted
         independently (faster, CSAD ~4 s instead of ~60 s; passivity only reported).
+    max_pole : float, optional
+        Largest pole magnitude [rad/s] of any pair (default ``10 max(db.omega)``); an explicit
+        RK4 step ``dt`` of the compiled plant is stable for ``max_pole dt < 2.78``.
 
     Returns
     -------
@@ -480,7 +485,8 @@ def fit_fluid_memory(
     return _fit_arrays(np.asarray(db.omega), np.asarray(db.A), np.asarray(db.B),
                        None if a_inf == "estimate" else np.asarray(db.A_inf),
                        pairs=pairs, threshold=threshold, orders=orders, tolerance=tolerance,
-                       passivity_tolerance=passivity_tolerance, couplings=couplings)
+                       passivity_tolerance=passivity_tolerance, couplings=couplings,
+                       max_pole=max_pole)
 
 
 def estimate_added_mass_inf(

@@ -175,6 +175,7 @@ class _PairData:
     diagonal: bool
     w_pass: np.ndarray  # passivity grid [rad/s]
     bound: Callable[[np.ndarray], np.ndarray] | None = None  # |B_fit| <= bound (off-diagonal)
+    max_pole: float = np.inf  # [rad/s]
 
 
 def _basis(d: _PairData, q: np.ndarray, n: int, w: np.ndarray) -> np.ndarray:
@@ -333,10 +334,15 @@ def _errors(d: _PairData, fit: KernelFit) -> tuple[float, float]:
 
 
 def _fit_order(d: _PairData, n: int, i: int, j: int, tol: float, ptol: float) -> KernelFit:
+    # every pole within |p| <= max_pole: s^2 + a s + b with a <= P, b <= P^2 and s + c with
+    # c <= P (P = max_pole / w_s) keeps both roots of each factor within P
+    logP = np.log(d.max_pole / d.ws)
+    hi = np.array([logP, 2.0 * logP] * (n // 2) + [logP] * (n % 2))
+    lo = np.full(n, -_THETA_MAX)
     theta = _theta_from_roots(_sk_init(d, n), n)
-    theta = np.clip(theta, -_THETA_MAX + 1e-6, _THETA_MAX - 1e-6)
+    theta = np.clip(theta, lo + 1e-6, hi - 1e-6)
     for it in range(6):  # warm-started refits after the first are kept short
-        sol = least_squares(_residual, theta, args=(d, n), bounds=(-_THETA_MAX, _THETA_MAX),
+        sol = least_squares(_residual, theta, args=(d, n), bounds=(lo, hi),
                             max_nfev=(100 if it == 0 else 25) * n)
         theta = sol.x
         fit = _make_fit(theta, d, n, i, j, tol)
@@ -435,6 +441,7 @@ def fit_kernel(
     tolerance: float = 0.02,
     passivity_tolerance: float = 1e-3,
     damping_bound: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_pole: float | None = None,
 ) -> KernelFit:
     """Fit one retardation kernel ``K_ij(s)`` to ``A_ij(w)``, ``B_ij(w)``.
 
@@ -462,6 +469,9 @@ def fit_kernel(
         ``B(w) >= 0``), enforced by cutting planes at the dense grid's violations; its margin is
         ``min_damping``. A fit that meets ``tolerance`` only without the bound is returned with
         a warning.
+    max_pole : float, optional
+        Largest pole magnitude [rad/s] allowed (default ``10 max(omega)``): the fastest memory
+        state of the compiled plant, whose explicit RK4 step ``dt`` needs ``|p| dt < 2.78``.
 
     Returns
     -------
@@ -495,6 +505,7 @@ def fit_kernel(
         raise ArgumentError("omega must hold at least 3 positive, strictly ascending values")
     tol = check_positive("tolerance", tolerance)
     ptol = check_positive("passivity_tolerance", passivity_tolerance, strict=False)
+    pmax = 10.0 * float(w[-1]) if max_pole is None else check_positive("max_pole", max_pole)
     order_list = sorted({int(n) for n in orders})
     if not order_list or order_list[0] < 2:
         raise ArgumentError(f"orders must be integers >= 2, got {order_list}")
@@ -509,7 +520,7 @@ def fit_kernel(
     d = _PairData(w=w, A=Av, B=Bv, A_inf=None if A_inf is None else float(A_inf),
                   ws=float(w[np.argmax(np.abs(Bv))]), sA=sA, sB=sB, diagonal=(i == j),
                   w_pass=dense_grid(w)[::5] if i == j else np.empty(0),
-                  bound=None if i == j else damping_bound)
+                  bound=None if i == j else damping_bound, max_pole=pmax)
     best: KernelFit | None = None
     unbounded: KernelFit | None = None  # off-diagonal fits that miss the damping bound
     for n in order_list:
