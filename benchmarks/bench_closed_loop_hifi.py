@@ -7,7 +7,7 @@ mean and Newman slowly varying drift of the lab's CSAD database) in a short-cres
 per control period. The run includes its set-up (sea realisation and wave tables, noise and
 disturbance draws), the log and the metrics; the library is built (or found in the cache) before.
 Memory: the peak resident set of a fresh process that loads the library with the NumPy runtime
-and runs the scenario (no CasADi).
+and runs the scenario once (no CasADi).
 
 Side by side, in this run: MCSimPython 0.1.6's CSAD plant alone (``CSAD_DP_6DOF`` with RK4 and
 ``WaveLoad`` on the same 500 components, its O(N^2) slow drift), as in its own examples.
@@ -38,6 +38,16 @@ SEA = SeaState(Hs=0.03, Tp=1.0, spreading=4.0, n_components=500, seed=0)
 
 _CHILD = r"""
 import json, os, resource, sys, time
+def peak_mb():
+    # VmHWM: this process image's peak RSS (ru_maxrss keeps the forking parent's across exec)
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 if hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -54,7 +64,7 @@ for _ in range(int(sys.argv[3])):
     sim = float(res.log["t"][-1])
     best = max(best, sim / wall)
 print(json.dumps({"rtf": best, "sim_s": sim, "passed": bool(res.passed),
-                  "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                  "maxrss_mb": peak_mb(),
                   "casadi": "casadi" in sys.modules}))
 """
 
@@ -104,6 +114,7 @@ def main() -> None:
     )
     build_s = time.perf_counter() - t0
     loop = closed_loop(scenario, library, repeat=2)
+    loop["maxrss_mb"] = closed_loop(scenario, library, repeat=1)["maxrss_mb"]  # one run
     mcs = mcsimpython_plant(2.0)
     print("closed loop on the hifi plant: drillship 4-corner DP, CSAD database, 500 components,")
     print("short-crested JONSWAP Hs 0.03 m Tp 1 s, plant 100 Hz, control 50 Hz, one core")
@@ -112,7 +123,7 @@ def main() -> None:
         f"  compiled runtime   : {loop['rtf']:9.1f}x real time ({loop['sim_s']:.1f} s simulated, "
         f"best of 2, passed {loop['passed']})"
     )
-    print(f"  peak memory        : {loop['maxrss_mb']:9.1f} MB (fresh process, CasADi "
+    print(f"  peak memory        : {loop['maxrss_mb']:9.1f} MB (fresh process, one run, CasADi "
           f"{'loaded' if loop['casadi'] else 'not loaded'})")  # fmt: skip
     if mcs is None:
         print("  MCSimPython        : not installed (pip install MCSimPython==0.1.6)")
