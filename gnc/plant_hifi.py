@@ -466,6 +466,7 @@ MAX_MEMORY_FIT_ERROR = 0.1
 
 def _memory_cache_file(db: Any) -> Any:
     import hashlib
+    import importlib.util
     from pathlib import Path
 
     from gnc.rt.runtime import default_cache_dir
@@ -473,6 +474,10 @@ def _memory_cache_file(db: Any) -> Any:
     h = hashlib.sha256()
     for arr in (db.omega, db.A, db.B, db.A_inf):
         h.update(np.ascontiguousarray(arr, dtype="<f8").tobytes())
+    for mod in ("gnc.hydro.fluid_memory", "gnc.hydro.kernel_fit"):  # the fit's own code
+        spec = importlib.util.find_spec(mod)
+        if spec is not None and spec.origin:
+            h.update(Path(spec.origin).read_bytes())
     return Path(default_cache_dir()) / "hydro" / f"fluid_memory_{h.hexdigest()[:24]}.npz"
 
 
@@ -481,7 +486,8 @@ def fluid_memory_blocks(db: Any) -> list[dict]:
 
     Each block: ``i``, ``j`` (the load DOF and the velocity DOF), ``a`` (n, n), ``b`` (n,),
     ``c`` (n,), ``error`` (``max(e_A, e_B)``). The fit takes minutes, so its numbers are kept
-    in ``<cache>/hydro/fluid_memory_<digest of omega, A, B, A_inf>.npz`` (a private folder
+    in ``<cache>/hydro/fluid_memory_<digest>.npz`` (digest of omega, A, B, A_inf and of the
+    fit's source files, so a changed fit is redone; a private folder
     of the cache, `gnc.rt.cachetrust.check_private`; read without pickles).
     """
     from gnc.rt.cachetrust import check_private
