@@ -57,9 +57,9 @@ DESIGN_SIDE = {
     "gnc.tick": "the symbolic fused control tick",
     "gnc.plant": "the symbolic basin plant",
     "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
-    "gnc.hifi_period": "the hifi plant's simulation period (CasADi)",
-    "gnc.hifi_period": "the symbolic hifi simulation period",
+    "gnc.hifi_period": "the symbolic hifi simulation period (CasADi)",
     "gnc.hydro.fluid_memory": "SciPy fit of the fluid-memory state-space model",
+    "gnc.hydro.kernel_fit": "SciPy least-squares fit of one retardation kernel",
     "gnc.symbolic": "CasADi helpers (ssa, Rz)",
     # design commands: listed by the CLI with a placeholder that names the extra
     "gnc.cli.codegen": "gnc codegen builds libraries (CasADi)",
