@@ -393,16 +393,11 @@ def _fit_arrays(
             def bound(wq: np.ndarray, fi: KernelFit = fi, fj: KernelFit = fj) -> np.ndarray:
                 return np.sqrt(np.maximum(fi.damping(wq), 0.0) * np.maximum(fj.damping(wq), 0.0))
 
-        kw = dict(A_inf=None if A_inf is None else float(A_inf[i, j]), i=i, j=j, orders=orders,
-                  tolerance=tolerance, passivity_tolerance=passivity_tolerance, max_pole=max_pole)
-        fit = fit_kernel(w, Av[:, i, j], Bv[:, i, j], damping_bound=bound, **kw)
-        if bound is not None and not fit.met:  # accuracy first; passivity is reported
-            free = fit_kernel(w, Av[:, i, j], Bv[:, i, j], **kw)
-            if free.error < fit.error:
-                log.warning("K%d%d fitted without the damping bound (error %.3g, bounded %.3g)",
-                            i + 1, j + 1, free.error, fit.error)
-                fit = free
-        done[(i, j)] = fit
+        done[(i, j)] = fit_kernel(
+            w, Av[:, i, j], Bv[:, i, j], A_inf=None if A_inf is None else float(A_inf[i, j]),
+            i=i, j=j, orders=orders, tolerance=tolerance,
+            passivity_tolerance=passivity_tolerance, damping_bound=bound, max_pole=max_pole,
+        )
     fits = [done[p] for p in pairs]
     n = sum(f.order for f in fits)
     Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))

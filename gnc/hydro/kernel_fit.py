@@ -467,8 +467,8 @@ def fit_kernel(
         Off-diagonal pairs only: ``|B_fit(w)| <= damping_bound(w)`` [kg/s, ...] (e.g.
         ``sqrt(B_ii(w) B_jj(w))`` of the fitted diagonals, the 2 x 2 condition of
         ``B(w) >= 0``), enforced by cutting planes at the dense grid's violations; its margin is
-        ``min_damping``. If no order meets ``tolerance`` within the bound, the lowest order
-        that meets it without the bound is returned, with a warning.
+        ``min_damping``. A fit that meets ``tolerance`` only without the bound is returned with
+        a warning.
     max_pole : float, optional
         Largest pole magnitude [rad/s] allowed (default ``10 max(omega)``): the fastest memory
         state of the compiled plant, whose explicit RK4 step ``dt`` needs ``|p| dt < 2.78``.
@@ -536,10 +536,9 @@ def fit_kernel(
             return fit
         if best is None or fit.error < best.error:
             best = fit
-    if unbounded is not None and (best is None or not best.met):
-        # accuracy on the data first: the bound only costs passivity, which is reported
-        log.warning("K%d%d: no fit within the damping bound meets the tolerance (margin %.3g "
-                    "at %.3g rad/s)", i + 1, j + 1, unbounded.min_damping, unbounded.omega_min)
+    if best is None and unbounded is not None:
+        log.warning("K%d%d: no fit within the damping bound (margin %.3g at %.3g rad/s)",
+                    i + 1, j + 1, unbounded.min_damping, unbounded.omega_min)
         return unbounded
     if best is None:
         raise ArgumentError(f"no stable, passive fit of K{i + 1}{j + 1} for orders {order_list}")
