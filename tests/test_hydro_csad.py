@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import json
 
+import MCSimPython  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
 
 from gnc.errors import ArgumentError, ConfigError
 from gnc.hydro.csad import csad_files, load_csad, read_vessel_json
-
-pytest.importorskip("MCSimPython")
 
 DEG = np.pi / 180.0
 

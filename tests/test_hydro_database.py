@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
+import h5netcdf  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
+import xarray  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 
 from gnc.errors import ArgumentError, ConfigError, DimensionError
 from gnc.hydro.database import DOF_NAMES, HydroDatabase
-
-pytest.importorskip("xarray")
-pytest.importorskip("h5netcdf")
 
 
 def synthetic(nw: int = 12, nh: int = 5, seed: int = 0, **over: object) -> HydroDatabase:
@@ -48,7 +47,7 @@ def test_round_trip_exact(tmp_path):
 
 
 def test_layout_is_capytaine_like(tmp_path):
-    xr = pytest.importorskip("xarray")
+    import xarray as xr
     db = synthetic()
     path = db.save(tmp_path / "box.nc")
     with xr.open_dataset(path, engine="h5netcdf") as ds:

@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import time
 
+import capytaine  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
-
-pytest.importorskip("capytaine")
-pytest.importorskip("xarray")
+import xarray  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 
 from gnc.hydro.bem_capytaine import BoxSettings, box_database
 

@@ -3,14 +3,13 @@ sea states: MCSimPython parity on the same components, the spectral integral).""
 
 from __future__ import annotations
 
+import MCSimPython  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
+import xarray  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 
 from gnc.cli import main
 from gnc.cli.hydro import HS_GRID_M, TP_GRID_S, drift_table
-
-pytest.importorskip("MCSimPython")
-pytest.importorskip("xarray")
 
 
 def test_show_and_plots(tmp_path, capsys):

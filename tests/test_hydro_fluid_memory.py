@@ -107,7 +107,6 @@ def test_fit_rejects_bad_input(known_data):
 
 @pytest.fixture(scope="module")
 def csad():
-    pytest.importorskip("MCSimPython")
     from gnc.hydro.csad import load_csad
 
     db = load_csad()
@@ -173,7 +172,6 @@ def _min_eig(db, fm: FluidMemory) -> tuple[np.ndarray, np.ndarray, float]:
 def test_csad_bounded_couplings_passive():
     """couplings="bounded" (~60 s): the 6 x 6 model is passive at every frequency, and still
     within 5 % (the fast default run checks the same fit errors with free couplings)."""
-    pytest.importorskip("MCSimPython")
     from gnc.hydro.csad import load_csad
 
     db = load_csad()
@@ -247,7 +245,7 @@ def test_csad_impulse_response_against_quadrature(csad):
 
 
 def test_symbolic_form_matches_matrices(csad):
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     _, fm = csad
     x = ca.SX.sym("x_r", fm.n_states)
     nu = ca.SX.sym("nu", 6)

@@ -36,15 +36,14 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import MCSimPython  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
+from MCSimPython.waves.wave_loads import WaveLoad
 
 from gnc.hydro.csad import csad_files, load_csad
 from gnc.hydro.loads import wave_load_model
 from gnc.hydro.seastate import WaveComponents
-
-pytest.importorskip("MCSimPython")
-from MCSimPython.waves.wave_loads import WaveLoad
 
 DEG = np.pi / 180.0
 G = 9.81

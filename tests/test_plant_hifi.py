@@ -125,7 +125,6 @@ def test_fluid_memory_in_surge_equals_the_closed_form():
 @pytest.fixture(scope="module")
 def csad_sea():
     """CSAD's database (MCSimPython's installed data) and a short-crested sea on it."""
-    pytest.importorskip("MCSimPython")
     from gnc.hydro.csad import load_csad
     from gnc.hydro.loads import wave_load_model
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import MCSimPython  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
 
@@ -21,8 +22,6 @@ from gnc.hydro.seastate import SeaState
 from gnc.sim.plant import PlantConfig
 from gnc.sim.presets import apply_preset
 from gnc.sim.scenario import Scenario, four_corner
-
-pytest.importorskip("MCSimPython")  # the CSAD database
 
 
 def _hifi(base: Scenario, sea: SeaState | None) -> Scenario:

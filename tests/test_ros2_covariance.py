@@ -7,12 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gnc.hardware import dds as dds
 from gnc.hardware.gnc_stack import GncStackAdapter
 from gnc.hardware.interfaces import Command
 from gnc.rt import runtime
 from gnc.rt.stack import ControlStack
-
-dds = pytest.importorskip("gnc.hardware.dds")
 
 
 @pytest.fixture(scope="module")
