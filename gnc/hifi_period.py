@@ -22,8 +22,7 @@ import casadi as ca
 
 from gnc.errors import ArgumentError, check_positive
 from gnc.models.params import STATE3_INDEX
-from gnc.plant import actuator_forces
-from gnc.tick import _tick_in_period
+from gnc.tick import _actuated_steps, _tick_in_period
 
 __all__ = ["hifi_period_function"]
 
@@ -78,35 +77,15 @@ def hifi_period_function(
     wave = ca.MX.sym("wave", 0 if coefficients is None else int(coefficients.numel_in("wave")))
     w = wave[0:n_w]
     c = ca.MX(0, 1) if coefficients is None else coefficients(x[5], wave)
-    n_az = int(step.numel_in("alpha_cmd"))
-    has_alpha = "alpha" in tick.name_out()
-    alpha_cmd = r["alpha"] if has_alpha else ca.MX.zeros(n_az)
-    given = ca.MX(1.0 if has_alpha else 0.0)
-    f_act0, alpha_act0 = actuator_forces(params, a)
-    xk, ak = x, a
-    poses, used = [], None
-    for k in range(steps):
-        out = step(
-            x=xk,
-            a=ak,
-            t=t + k * plant_dt,
-            wave_w=w,
-            wave_c=c,
-            f_cmd=r["f"],
-            alpha_cmd=alpha_cmd,
-            alpha_given=given,
-            env=env[8 * k : 8 * k + 8],
-            p_plant=p_plant,
-        )
-        xk, ak = out["x_next"], out["a_next"]
-        used = out["alpha_used"] if used is None else used
-        poses.append(xk[[0, 1, 5]])
-    act = ca.vertcat(f_act0, alpha_act0, used)
+    xk, ak, poses, act = _actuated_steps(
+        tick, step, params, r, x, a, env, p_plant, steps,
+        extra=lambda k: {"t": t + k * plant_dt, "wave_w": w, "wave_c": c},
+    )  # fmt: skip
     names = ["x", "a", "t", *ports, "env", "p_plant", "wave"]
     return ca.Function(
         f"{tick.name()}_period_hifi",
         [x, a, t, *ports.values(), env, p_plant, wave],
-        [xk, ak, s_next, row, ca.vertcat(*poses), act],
+        [xk, ak, s_next, row, poses, act],
         names,
         ["x_next", "a_next", "s_next", "row", "poses", "act"],
     )

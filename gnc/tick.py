@@ -47,7 +47,7 @@ outputs; ``poses`` the true pose ``[x, y, psi]`` after each plant step.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import casadi as ca
@@ -544,6 +544,34 @@ def basin_period_function(
     p_plant = ca.MX.sym("p_plant", int(step.numel_in("p_plant")))
     ports, r, s_next, row = _tick_in_period(tick, x[list(STATE3_INDEX)])
     env = ca.MX.sym("env", 8 * steps)
+    xk, ak, poses, act = _actuated_steps(tick, step, params, r, x, a, env, p_plant, steps)
+    return ca.Function(
+        f"{tick.name()}_period_basin",
+        [x, a, *ports.values(), env, p_plant],
+        [xk, ak, s_next, row, poses, act],
+        ["x", "a", *ports, "env", "p_plant"],
+        ["x_next", "a_next", "s_next", "row", "poses", "act"],
+    )
+
+
+def _actuated_steps(
+    tick: ca.Function,
+    step: ca.Function,
+    params: Any,
+    r: Mapping[str, ca.MX],
+    x: ca.MX,
+    a: ca.MX,
+    env: ca.MX,
+    p_plant: ca.MX,
+    steps: int,
+    extra: Callable[[int], Mapping[str, ca.MX]] = lambda k: {},
+) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+    """``steps`` plant steps with actuator states on the tick's commands ``r``.
+
+    Shared by the basin and the hifi periods. ``extra(k)`` gives step ``k``'s further inputs
+    (the hifi step's time and waves). Returns ``(x_next, a_next, poses, act)`` as
+    `basin_period_function` documents them.
+    """
     n_az = int(step.numel_in("alpha_cmd"))
     has_alpha = "alpha" in tick.name_out()
     alpha_cmd = r["alpha"] if has_alpha else ca.MX.zeros(n_az)
@@ -560,15 +588,9 @@ def basin_period_function(
             alpha_given=given,
             env=env[8 * k : 8 * k + 8],
             p_plant=p_plant,
+            **extra(k),
         )
         xk, ak = out["x_next"], out["a_next"]
         used = out["alpha_used"] if used is None else used
         poses.append(xk[[0, 1, 5]])
-    act = ca.vertcat(f_act0, alpha_act0, used)
-    return ca.Function(
-        f"{tick.name()}_period_basin",
-        [x, a, *ports.values(), env, p_plant],
-        [xk, ak, s_next, row, ca.vertcat(*poses), act],
-        ["x", "a", *ports, "env", "p_plant"],
-        ["x_next", "a_next", "s_next", "row", "poses", "act"],
-    )
+    return xk, ak, ca.vertcat(*poses), ca.vertcat(f_act0, alpha_act0, used)
