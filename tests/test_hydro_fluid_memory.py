@@ -110,7 +110,7 @@ def csad():
     from gnc.hydro.csad import load_csad
 
     db = load_csad()
-    return db, fit_fluid_memory(db, a_inf="estimate", couplings="free")  # ~4 s; bounded: slow
+    return db, fit_fluid_memory(db, a_inf="estimate", couplings="free")  # ~2 s; bounded ~10 s
 
 
 def _kernel_from_ss(fm: FluidMemory, w: np.ndarray) -> np.ndarray:
@@ -168,9 +168,8 @@ def _min_eig(db, fm: FluidMemory) -> tuple[np.ndarray, np.ndarray, float]:
     return w, lam / scale, scale
 
 
-@pytest.mark.slow
 def test_csad_bounded_couplings_passive():
-    """couplings="bounded" (~60 s): the 6 x 6 model is passive at every frequency, and still
+    """couplings="bounded" (~10 s): the 6 x 6 model is passive at every frequency, and still
     within 5 % (the fast default run checks the same fit errors with free couplings)."""
     from gnc.hydro.csad import load_csad
 

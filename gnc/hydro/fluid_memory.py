@@ -466,7 +466,7 @@ def fit_fluid_memory(
         ``"bounded"``: each off-diagonal fit keeps ``|B_ij(w)| <= sqrt(B_ii(w) B_jj(w))`` of the
         fitted diagonals (the 2 x 2 condition of ``B(w) >= 0``, by cutting planes), so the
         assembled model is passive outside the data's range too; ``"free"``: couplings fitted
-        independently (faster, CSAD ~4 s instead of ~60 s; passivity only reported).
+        independently (faster, CSAD ~2 s instead of ~10 s; passivity only reported).
     max_pole : float, optional
         Largest pole magnitude [rad/s] of any pair (default ``10 max(db.omega)``); an explicit
         RK4 step ``dt`` of the compiled plant is stable for ``max_pole dt < 2.78``.

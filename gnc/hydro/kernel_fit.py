@@ -10,7 +10,7 @@ from __future__ import annotations
 import itertools
 import logging
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -109,12 +109,11 @@ class KernelFit:
 
 
 def _ss_freq(a: np.ndarray, b: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``c (j w I - a)^-1 b`` at every ``w`` (one batched solve)."""
     n = a.shape[0]
-    eye = np.eye(n)
-    out = np.empty(w.size, dtype=complex)
-    for k, wk in enumerate(w):
-        out[k] = (c @ np.linalg.solve(1j * wk * eye - a, b))[0, 0]
-    return out
+    lhs = 1j * w[:, None, None] * np.eye(n)[None] - a[None]
+    x = np.linalg.solve(lhs, np.broadcast_to(b.astype(complex), (w.size, n, 1)))
+    return (c[0] @ x[:, :, 0].T).reshape(w.size)
 
 
 def _ss_impulse(a: np.ndarray, b: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -131,9 +130,9 @@ def _q_from_theta(theta: np.ndarray, n: int) -> np.ndarray:
     e = np.exp(theta)
     q = np.array([1.0])
     for m in range(n // 2):
-        q = np.polymul(q, [1.0, e[2 * m], e[2 * m + 1]])
+        q = np.convolve(q, [1.0, e[2 * m], e[2 * m + 1]])
     if n % 2:
-        q = np.polymul(q, [1.0, e[-1]])
+        q = np.convolve(q, [1.0, e[-1]])
     return q
 
 
@@ -176,6 +175,14 @@ class _PairData:
     w_pass: np.ndarray  # passivity grid [rad/s]
     bound: Callable[[np.ndarray], np.ndarray] | None = None  # |B_fit| <= bound (off-diagonal)
     max_pole: float = np.inf  # [rad/s]
+    # the bound (>= 0) at w_pass and on the dense grid, evaluated once per grid
+    b_pass: np.ndarray | None = field(init=False, default=None)
+    b_dense: np.ndarray | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        if self.bound is not None:
+            object.__setattr__(self, "b_pass", np.maximum(self.bound(self.w_pass), 0.0))
+            object.__setattr__(self, "b_dense", np.maximum(self.bound(dense_grid(self.w)), 0.0))
 
 
 def _basis(d: _PairData, q: np.ndarray, n: int, w: np.ndarray) -> np.ndarray:
@@ -276,7 +283,7 @@ def _passivity_rows(
         G = np.hstack([G, np.zeros((G.shape[0], 1))])
     if d.diagonal:
         return G, np.zeros(G.shape[0])
-    b = np.maximum(d.bound(d.w_pass), 0.0) / d.sB
+    b = d.b_pass / d.sB
     return np.vstack([-G, G]), -np.concatenate([b, b])
 
 
@@ -350,17 +357,19 @@ def _fit_order(d: _PairData, n: int, i: int, j: int, tol: float, ptol: float) ->
             break
         # cutting planes: add the frequencies of the violations to the passivity grid
         wd = dense_grid(d.w)
-        bd = _margin(d, fit, wd)
+        bd = _margin(d, fit)
         dips = wd[1:-1][(bd[1:-1] < 0) & (bd[1:-1] <= bd[:-2]) & (bd[1:-1] <= bd[2:])]
         d = replace(d, w_pass=np.unique(np.concatenate([d.w_pass, dips, [fit.omega_min]])))
     return fit
 
 
-def _margin(d: _PairData, fit: KernelFit, w: np.ndarray) -> np.ndarray:
-    """The passivity margin [kg/s, ...]: ``B_fit`` (diagonal) or ``bound - |B_fit|``."""
+def _margin(d: _PairData, fit: KernelFit) -> np.ndarray:
+    """The passivity margin [kg/s, ...] on the dense grid: ``B_fit`` (diagonal) or
+    ``bound - |B_fit|``."""
+    wd = dense_grid(d.w)
     if d.diagonal:
-        return fit.damping(w)
-    return np.maximum(d.bound(w), 0.0) - np.abs(fit.damping(w))
+        return fit.damping(wd)
+    return d.b_dense - np.abs(fit.damping(wd))
 
 
 def _negative_bands(q: np.ndarray, p: np.ndarray, n: int, ws: float) -> list[tuple[float, float]]:
@@ -422,7 +431,7 @@ def _make_fit(theta: np.ndarray, d: _PairData, n: int, i: int, j: int, tol: floa
         min_b /= d.sB
     elif d.bound is not None:
         wd = dense_grid(d.w)
-        mg = _margin(d, fit, wd)
+        mg = _margin(d, fit)
         k = int(np.argmin(mg))
         min_b, w_min = float(mg[k] / d.sB), float(wd[k])
     return KernelFit(i=i, j=j, order=n, a=a, b=b, c=c, poles=poles, A_inf=a_inf,
