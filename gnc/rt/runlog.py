@@ -3,7 +3,8 @@
 A run log is a directory::
 
     <path>/
-        header.json          channels (shape per sample, unit, dtype) and free-form meta
+        header.json          channels (shape per sample, unit, dtype, frame, description,
+                             component names) and free-form meta
         chunk_000000.npz     samples 0 .. n0-1 of every channel (one array per channel)
         chunk_000001.npz     the next flush
         ...
@@ -13,6 +14,14 @@ Every file is written atomically (temporary file, ``fsync``, ``os.replace``, ``f
 directory), so a process killed at any instant leaves a log whose complete chunks load; it
 loses at most the samples appended since the last flush. `RunLog.load` reads a closed log and a
 crashed, partially flushed one alike (``log.complete`` tells which).
+
+Each channel carries structured metadata: ``unit`` (one unit, or one per component, in the
+grammar of `gnc.rt.log_channels.parse_unit`), ``frame`` (``NED``, ``body``, ``path``,
+``none``; one or one per component), ``description`` and the component names. A channel whose
+name is in the registry `gnc.rt.log_channels.REGISTRY` gets them when the log is written (a
+unit the writer gives is kept if it parses; free text is replaced by the registry's unit). A
+log written before the metadata existed still loads: its channels have ``frame`` and
+``description`` None, and `RunLog.metadata_note` names them.
 
 Only NumPy and the standard library are used, so the same code runs on the vessel.
 
@@ -27,6 +36,8 @@ Examples
 >>> log = RunLog.load(os.path.join(d, "run"))
 >>> len(log), log["x"].shape, log.units["t"], log.meta["scenario"]
 (3, (3, 6), 's', 'demo')
+>>> log.channels["x"].frame, log.channels["x"].component_names()[:3]
+('NED, NED, NED, body, body, body', ('north', 'east', 'psi'))
 """
 
 from __future__ import annotations
@@ -37,7 +48,7 @@ import os
 import re
 import tempfile
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -45,8 +56,9 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError, DimensionError, check_positive, check_shape
+from gnc.rt.log_channels import FRAMES, lookup, split_list, unit_is_valid
 
-__all__ = ["FORMAT_VERSION", "ChannelSpec", "LogWriter", "RunLog"]
+__all__ = ["FORMAT_VERSION", "ChannelSpec", "LogWriter", "RunLog", "describe"]
 
 #: Version of the on-disk layout written into ``header.json``.
 FORMAT_VERSION = 1
@@ -59,12 +71,20 @@ _CHUNK_RE = re.compile(r"^chunk_(\d{6})\.npz$")
 
 @dataclass(frozen=True)
 class ChannelSpec:
-    """One logged channel: per-sample shape, unit string and dtype."""
+    """One logged channel: per-sample shape, unit string, dtype and structured metadata.
+
+    ``frame``, ``description`` and ``components`` are None where the log does not describe the
+    channel (an old log, or a channel outside the registry); ``components`` names the
+    entries of a 1-D sample (None: indices).
+    """
 
     name: str
     shape: tuple[int, ...]
     unit: str
     dtype: str = "float64"
+    frame: str | None = None
+    description: str | None = None
+    components: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -89,26 +109,121 @@ class ChannelSpec:
                 f"channel {self.name}: dtype must be bool, integer or float, got {self.dtype!r}"
             )
         object.__setattr__(self, "dtype", dt.name)
+        n = self.size
+        if self.frame is not None:
+            frames = split_list(self.frame, n)
+            if frames is None or any(f not in FRAMES for f in frames):
+                raise ArgumentError(
+                    f"channel {self.name}: frame must be one of {', '.join(FRAMES)} "
+                    f"(or one per component), got {self.frame!r}"
+                )
+        if self.components is not None:
+            comps = tuple(str(c) for c in self.components)
+            if len(shape) != 1 or len(comps) != n or len(set(comps)) != n:
+                raise ArgumentError(
+                    f"channel {self.name}: components must name each of the {n} entries of a "
+                    f"1-D sample once, got {comps!r}"
+                )
+            if not all(c.isidentifier() for c in comps):
+                raise ArgumentError(f"channel {self.name}: component names must be identifiers")
+            object.__setattr__(self, "components", comps)
+
+    @property
+    def size(self) -> int:
+        """Number of scalar entries of one sample (1 for a scalar)."""
+        return int(np.prod(self.shape, dtype=np.int64)) if self.shape else 1
+
+    @property
+    def described(self) -> bool:
+        """True if the channel has a frame, a description and a parseable unit per entry."""
+        units = split_list(self.unit, self.size)
+        return (
+            self.frame is not None
+            and self.description is not None
+            and units is not None
+            and all(unit_is_valid(u) for u in units)
+        )
+
+    def component_names(self) -> tuple[str, ...]:
+        """Name of each scalar entry of a sample, C order: the ``components``, else the index
+        (``"0"``, ``"1"``, ...; ``"0_1"`` for a 2-D sample); ``()`` for a scalar."""
+        if not self.shape:
+            return ()
+        if self.components is not None:
+            return self.components
+        return tuple("_".join(str(i) for i in idx) for idx in np.ndindex(*self.shape))
+
+    def component_units(self) -> tuple[str, ...]:
+        """Unit of each scalar entry (the unit string repeated when it does not split into one
+        per entry)."""
+        return split_list(self.unit, self.size) or (self.unit,) * self.size
+
+    def component_frames(self) -> tuple[str, ...]:
+        """Frame of each scalar entry (``""`` where the channel has no frame)."""
+        if self.frame is None:
+            return ("",) * self.size
+        return split_list(self.frame, self.size) or (self.frame,) * self.size
 
     def to_json(self) -> dict[str, Any]:
-        return {"shape": list(self.shape), "unit": self.unit, "dtype": self.dtype}
+        doc: dict[str, Any] = {"shape": list(self.shape), "unit": self.unit, "dtype": self.dtype}
+        if self.frame is not None:
+            doc["frame"] = self.frame
+        if self.description is not None:
+            doc["description"] = self.description
+        if self.components is not None:
+            doc["components"] = list(self.components)
+        return doc
+
+    @classmethod
+    def from_json(cls, name: str, doc: Mapping[str, Any]) -> ChannelSpec:
+        """The spec of ``header.json``'s entry ``doc`` (the metadata keys are optional)."""
+        comps = doc.get("components")
+        return cls(
+            name,
+            tuple(doc["shape"]),
+            doc["unit"],
+            doc["dtype"],
+            frame=doc.get("frame"),
+            description=doc.get("description"),
+            components=None if comps is None else tuple(comps),
+        )
 
 
-def _specs(channels: Mapping[str, Any]) -> dict[str, ChannelSpec]:
-    """Normalise ``{name: (shape, unit[, dtype])}`` (or `ChannelSpec`) into specs."""
+def describe(spec: ChannelSpec, meta: Mapping[str, Any] | None = None) -> ChannelSpec:
+    """``spec`` with the registry's frame, description and components attached (and the
+    registry's unit where the spec's own does not parse); unchanged if it already has a
+    frame or its name and shape are not in `gnc.rt.log_channels.REGISTRY`."""
+    if spec.frame is not None:
+        return spec
+    d = lookup(spec.name, spec.shape, meta)
+    if d is None:
+        return spec
+    own = split_list(spec.unit, spec.size)
+    keep = own is not None and all(unit_is_valid(u) for u in own)
+    return replace(
+        spec,
+        unit=spec.unit if keep else d.unit,
+        frame=d.frame,
+        description=d.description,
+        components=d.components or None,
+    )
+
+
+def _specs(channels: Mapping[str, Any], meta: Mapping[str, Any]) -> dict[str, ChannelSpec]:
+    """Normalise ``{name: (shape, unit[, dtype])}`` (or `ChannelSpec`) into described specs."""
     if not isinstance(channels, Mapping) or not channels:
         raise ArgumentError(f"channels must be a non-empty mapping, got {channels!r}")
     out: dict[str, ChannelSpec] = {}
     for name, spec in channels.items():
         if isinstance(spec, ChannelSpec):
-            out[name] = ChannelSpec(name, spec.shape, spec.unit, spec.dtype)
+            out[name] = describe(replace(spec, name=name), meta)
             continue
         if not isinstance(spec, tuple | list) or len(spec) not in (2, 3):
             raise ArgumentError(
                 f"channel {name}: spec must be (shape, unit) or (shape, unit, dtype), got {spec!r}"
             )
         shape = (spec[0],) if isinstance(spec[0], int) else spec[0]
-        out[name] = ChannelSpec(name, shape, *spec[1:])
+        out[name] = describe(ChannelSpec(name, shape, *spec[1:]), meta)
     return out
 
 
@@ -183,9 +298,10 @@ class LogWriter:
     path : str or os.PathLike
         Log directory (created; must be empty or absent unless ``overwrite``).
     channels : mapping
-        ``{name: (shape, unit)}`` or ``{name: (shape, unit, dtype)}``; ``shape`` is the shape
-        of one sample (``()`` for a scalar), ``unit`` a free unit string (e.g. ``"N"``),
-        ``dtype`` bool / int / float (default ``float64``).
+        ``{name: (shape, unit)}``, ``{name: (shape, unit, dtype)}`` or `ChannelSpec`; ``shape``
+        is the shape of one sample (``()`` for a scalar), ``unit`` a unit string (e.g.
+        ``"N"``, ``"m, m, rad"``), ``dtype`` bool / int / float (default ``float64``). Channels
+        named in `gnc.rt.log_channels.REGISTRY` get its frame, description and components.
     meta : mapping
         JSON-serialisable run metadata (scenario, vessel, bundle manifest hash, ...).
     flush_every : int, optional
@@ -213,8 +329,8 @@ class LogWriter:
         overwrite: bool = False,
     ) -> None:
         self.path = Path(path)
-        self.specs = _specs(channels)
         self.meta = dict(meta)
+        self.specs = _specs(channels, self.meta)
         if isinstance(flush_every, bool) or not isinstance(flush_every, int | np.integer):
             raise ArgumentError(f"flush_every must be a positive int, got {flush_every!r}")
         check_positive("flush_every", flush_every)
@@ -349,11 +465,27 @@ class RunLog:
         """Unit string per channel."""
         return MappingProxyType({n: s.unit for n, s in self.channels.items()})
 
+    @property
+    def missing_metadata(self) -> tuple[str, ...]:
+        """Channels without a frame, a description or a parseable unit (`ChannelSpec.described`)."""
+        return tuple(n for n, s in self.channels.items() if not s.described)
+
+    def metadata_note(self) -> str | None:
+        """One line naming the channels that lack structured metadata (None if none do)."""
+        missing = self.missing_metadata
+        if not missing:
+            return None
+        return (
+            f"{len(missing)} of {len(self.channels)} channels lack unit/frame metadata "
+            f"(a log written before channel metadata, or channels outside "
+            f"gnc.rt.log_channels.REGISTRY): {', '.join(missing)}"
+        )
+
     @classmethod
     def from_arrays(
         cls,
         arrays: Mapping[str, Any],
-        units: Mapping[str, str],
+        units: Mapping[str, str | ChannelSpec],
         *,
         meta: Mapping[str, Any] | None = None,
     ) -> RunLog:
@@ -363,10 +495,12 @@ class RunLog:
         ----------
         arrays : mapping of str to array_like
             One array per channel, all with the same first dimension N (samples).
-        units : mapping of str to str
-            Unit per channel (same keys as ``arrays``).
+        units : mapping of str to str or ChannelSpec
+            Unit per channel (same keys as ``arrays``), or its spec (frame, description and
+            components kept; shape and dtype from the array).
         meta : mapping, optional
-            JSON-serialisable run metadata.
+            JSON-serialisable run metadata (its ``force_labels``, ``thrusters``, ... name the
+            components of registry channels).
         """
         if set(arrays) != set(units):
             raise ArgumentError(
@@ -374,6 +508,7 @@ class RunLog:
             )
         data: dict[str, np.ndarray] = {}
         specs: dict[str, ChannelSpec] = {}
+        meta = dict(meta or {})
         for n, a in arrays.items():
             arr = np.array(a)
             if arr.dtype.kind not in "biuf":
@@ -381,8 +516,14 @@ class RunLog:
             if arr.ndim < 1:
                 raise DimensionError(f"{n} must be (N, ...), got a scalar")
             data[n] = arr
-            specs[n] = ChannelSpec(n, arr.shape[1:], units[n], arr.dtype.name)
-        return cls(channels=specs, data=data, meta=dict(meta or {}), complete=True)
+            u = units[n]
+            spec = (
+                replace(u, name=n, shape=arr.shape[1:], dtype=arr.dtype.name)
+                if isinstance(u, ChannelSpec)
+                else ChannelSpec(n, arr.shape[1:], u, arr.dtype.name)
+            )
+            specs[n] = describe(spec, meta)
+        return cls(channels=specs, data=data, meta=meta, complete=True)
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
         """Write this log, loadable with `load`.
@@ -433,10 +574,7 @@ class RunLog:
                 f"{p}: run-log format version {doc.get('version')!r}, this reader knows "
                 f"{FORMAT_VERSION}"
             )
-        specs = {
-            n: ChannelSpec(n, tuple(c["shape"]), c["unit"], c["dtype"])
-            for n, c in doc["channels"].items()
-        }
+        specs = {n: ChannelSpec.from_json(n, c) for n, c in doc["channels"].items()}
         indices = sorted(
             int(m.group(1)) for q in p.iterdir() if (m := _CHUNK_RE.match(q.name)) is not None
         )
@@ -476,10 +614,7 @@ class RunLog:
             doc = json.loads(z[_NPZ_HEADER].tobytes().decode())
             if doc.get("format") != "gnc.rt.runlog" or doc.get("version") != FORMAT_VERSION:
                 raise ArgumentError(f"{p}: not a gnc run log of format version {FORMAT_VERSION}")
-            specs = {
-                n: ChannelSpec(n, tuple(c["shape"]), c["unit"], c["dtype"])
-                for n, c in doc["channels"].items()
-            }
+            specs = {n: ChannelSpec.from_json(n, c) for n, c in doc["channels"].items()}
             missing = set(specs) - set(z.files)
             if missing:
                 raise ArgumentError(f"{p}: channels {sorted(missing)} are missing")
