@@ -256,6 +256,13 @@ REGISTRY: Mapping[str, ChannelEntry] = MappingProxyType(
         "imu_gyro": _e("IMU angular rate", layouts={3: _GYRO}),
         "imu_euler": _e("IMU attitude (Euler angles)", layouts={3: _EULER}),
         "state_fault": _e("1: the tick found a corrupted state port and reset it", each=_COUNT),
+        # the MPC tick (gnc.tick_mpc)
+        "mpc_status": _e(
+            "MPC solve: 0 converged, 1 iteration cap, 2 non-finite or infeasible", each=_COUNT
+        ),
+        "mpc_fallback": _e("1: the MPC mode ran the DP PID's command instead", each=_COUNT),
+        "mpc_cost": _e("MPC objective of the tick's solve (weighted, dimensionless)", each=_COUNT),
+        "mpc_iters": _e("MPC solver iterations of the tick", each=_COUNT),
         # references
         "eta_d": _e("reference-filter pose", layouts={3: _ETA3}),
         "nu_d": _e("velocity reference (reference filter or segment)", layouts={3: _NU3}),

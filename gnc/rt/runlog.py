@@ -58,7 +58,15 @@ import numpy as np
 from gnc.errors import ArgumentError, DimensionError, check_positive, check_shape
 from gnc.rt.log_channels import FRAMES, lookup, split_list, unit_is_valid
 
-__all__ = ["FORMAT_VERSION", "ChannelSpec", "LogWriter", "RunLog", "describe"]
+__all__ = [
+    "FORMAT_VERSION",
+    "ChannelSpec",
+    "LogWriter",
+    "RunLog",
+    "channel_specs",
+    "describe",
+    "header_bytes",
+]
 
 #: Version of the on-disk layout written into ``header.json``.
 FORMAT_VERSION = 1
@@ -209,8 +217,15 @@ def describe(spec: ChannelSpec, meta: Mapping[str, Any] | None = None) -> Channe
     )
 
 
-def _specs(channels: Mapping[str, Any], meta: Mapping[str, Any]) -> dict[str, ChannelSpec]:
-    """Normalise ``{name: (shape, unit[, dtype])}`` (or `ChannelSpec`) into described specs."""
+def channel_specs(channels: Mapping[str, Any], meta: Mapping[str, Any]) -> dict[str, ChannelSpec]:
+    """Normalise ``{name: (shape, unit[, dtype])}`` (or `ChannelSpec`) into specs described by
+    the registry (`describe`; ``meta`` names the components, e.g. ``thrusters``).
+
+    Raises
+    ------
+    ArgumentError
+        Not a non-empty mapping, or a malformed spec.
+    """
     if not isinstance(channels, Mapping) or not channels:
         raise ArgumentError(f"channels must be a non-empty mapping, got {channels!r}")
     out: dict[str, ChannelSpec] = {}
@@ -260,7 +275,14 @@ def _npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
     return buf.getvalue()
 
 
-def _header(specs: Mapping[str, ChannelSpec], meta: Mapping[str, Any]) -> bytes:
+def header_bytes(specs: Mapping[str, ChannelSpec], meta: Mapping[str, Any]) -> bytes:
+    """The JSON of ``header.json``: format, version, channel specs and run metadata.
+
+    Raises
+    ------
+    ArgumentError
+        ``meta`` is not JSON-serialisable.
+    """
     doc = {
         "format": "gnc.rt.runlog",
         "version": FORMAT_VERSION,
@@ -330,13 +352,13 @@ class LogWriter:
     ) -> None:
         self.path = Path(path)
         self.meta = dict(meta)
-        self.specs = _specs(channels, self.meta)
+        self.specs = channel_specs(channels, self.meta)
         if isinstance(flush_every, bool) or not isinstance(flush_every, int | np.integer):
             raise ArgumentError(f"flush_every must be a positive int, got {flush_every!r}")
         check_positive("flush_every", flush_every)
         self.flush_every = int(flush_every)
         self.durable = bool(durable)
-        header = _header(self.specs, self.meta)
+        header = header_bytes(self.specs, self.meta)
         _prepare_dir(self.path, overwrite=overwrite)
         _atomic_write(self.path / _HEADER, header, durable=self.durable)
         self._buf = {
@@ -532,7 +554,7 @@ class RunLog:
         the key ``__header__``); any other path gives the log directory (one chunk).
         """
         p = Path(path)
-        header = _header(self.channels, self.meta)
+        header = header_bytes(self.channels, self.meta)
         if p.suffix == ".npz":
             if p.exists() and not overwrite:
                 raise ArgumentError(f"{p} exists; pass overwrite=True to replace it")

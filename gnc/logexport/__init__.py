@@ -1,0 +1,87 @@
+"""Run logs in the formats the field's tools open: MCAP, Parquet, CSV.
+
+`export_log` writes a run log (`gnc.rt.runlog`: a log directory or a single ``.npz``) as
+
+- ``mcap``: one JSON topic per channel with a JSON Schema naming each component's unit and
+  frame, log time in ns (`gnc.rt.log_mcap`; Foxglove, PlotJuggler);
+- ``parquet``: one column per scalar entry with units in the schema metadata
+  (`gnc.logexport.parquet`; pandas, xarray, polars; needs pyarrow);
+- ``csv``: a line of column names and a line of units (`gnc.logexport.csvfile`).
+
+`load_log` reads any of the log directory, ``.npz``, ``.mcap`` and ``.parquet`` back into a
+`gnc.rt.runlog.RunLog` (CSV keeps no shapes or run metadata and is export-only). The command
+line is ``gnc log export LOG --to mcap|parquet|csv [--out FILE]``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+from gnc.errors import check_choice
+from gnc.rt.runlog import RunLog
+
+__all__ = ["FORMATS", "default_output", "export_log", "load_log"]
+
+Format = Literal["mcap", "parquet", "csv"]
+#: Export formats and their file suffixes.
+FORMATS: dict[str, str] = {"mcap": ".mcap", "parquet": ".parquet", "csv": ".csv"}
+
+
+def default_output(path: str | os.PathLike[str], to: Format) -> Path:
+    """``path`` with the format's suffix (``run.npz`` -> ``run.parquet``; a log directory
+    ``run`` -> ``run.parquet`` beside it)."""
+    check_choice("to", to, tuple(FORMATS))
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix == ".npz" else p
+    return base.with_name(base.name + FORMATS[to])
+
+
+def load_log(path: str | os.PathLike[str]) -> RunLog:
+    """A run log from a log directory, a single ``.npz``, an ``.mcap`` or a ``.parquet`` file.
+
+    Raises
+    ------
+    ArgumentError
+        The file is not a run log (or an export of one).
+    """
+    p = Path(path)
+    if p.suffix == ".mcap":
+        from gnc.rt.log_mcap import read_mcap
+
+        return read_mcap(p)
+    if p.suffix == ".parquet":
+        from gnc.logexport.parquet import read_parquet
+
+        return read_parquet(p)
+    return RunLog.load(p)
+
+
+def export_log(log: RunLog, to: Format, out: str | os.PathLike[str]) -> Path:
+    """Write ``log`` to ``out`` in format ``to`` (``"mcap"``, ``"parquet"`` or ``"csv"``).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ArgumentError
+        Unknown format, or (MCAP) no scalar time channel ``t``.
+    DependencyError
+        The format's package (mcap, pyarrow) is not installed.
+    """
+    check_choice("to", to, tuple(FORMATS))
+    if to == "mcap":
+        from gnc.rt.log_mcap import write_mcap
+
+        return write_mcap(log, out)
+    if to == "parquet":
+        from gnc.logexport.parquet import write_parquet
+
+        return write_parquet(log, out)
+    from gnc.logexport.csvfile import write_csv
+
+    return write_csv(log, out)
