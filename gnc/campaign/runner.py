@@ -1,8 +1,10 @@
 """Running a campaign: one run's row, a local process pool or a Dask cluster, resumable.
 
-Every run is `execute`: the run's scenario through the first `EXECUTORS` entry that supports
-it (today the Python harness `gnc.sim.loop.run` on the compiled bundle, the function behind
-``gnc verify``), its metrics flattened (`flatten_metrics`), the robustness of each requirement
+Every run is `execute`: the run's scenario through the campaign's executor (`EXECUTORS`:
+``harness``, the Python harness `gnc.sim.loop.run` on the compiled bundle, the function behind
+``gnc verify``; ``whole``, the whole run in one compiled call, `gnc.sim.batch.run_whole_batch`,
+for the scenarios it supports; ``auto``, the first of whole and harness that supports the
+scenario), its metrics flattened (`flatten_metrics`), the robustness of each requirement
 (`gnc.campaign.stl`), one row. Each worker process (or Dask worker thread) loads the compiled
 bundle once and keeps it (a worker without the library file, e.g. on another machine, builds
 it through the content-hash cache first).
@@ -67,6 +69,8 @@ class Job:
     requirements : tuple of Requirement
     stl_rate_hz : float
         Monitoring rate [Hz] (0: the log's).
+    executor : {'harness', 'whole', 'auto'}
+        How each run is executed (`EXECUTORS`).
     """
 
     vessel: str
@@ -76,6 +80,7 @@ class Job:
     library: str
     requirements: tuple[Requirement, ...] = ()
     stl_rate_hz: float = 10.0
+    executor: str = "harness"
 
 
 def _hydro(scenario: Scenario) -> str | None:
@@ -111,18 +116,41 @@ def _python_harness(scenario: Scenario, rt: Any) -> Any:
     return run(scenario, rt)
 
 
-#: How a run is executed: ``(name, supports(scenario) -> bool, run(scenario, rt) ->
-#: RunResult)``; the first entry that supports the scenario runs it.
-EXECUTORS: list[tuple[str, Callable[[Scenario], bool], Callable[[Scenario, Any], Any]]] = [
-    ("python-harness", lambda _s: True, _python_harness),
-]
+def _whole_supports(scenario: Scenario) -> bool:
+    from gnc.sim.batch import _check_supported
+
+    try:
+        _check_supported(scenario)
+    except ArgumentError:
+        return False
+    return True
 
 
-def _executor(scenario: Scenario) -> tuple[str, Callable[[Scenario, Any], Any]]:
-    for name, supports, fn in EXECUTORS:
+def _whole_run(scenario: Scenario, _rt: Any) -> Any:
+    from gnc.sim.batch import run_whole_batch
+
+    return run_whole_batch([scenario], batch=1)[0]
+
+
+#: How a run is executed: name -> ``(supports(scenario) -> bool, run(scenario, rt) ->
+#: RunResult)``, both returning what `gnc.sim.verify.run_one` returns.
+EXECUTORS: dict[str, tuple[Callable[[Scenario], bool], Callable[[Scenario, Any], Any]]] = {
+    "whole": (_whole_supports, _whole_run),
+    "harness": (lambda _s: True, _python_harness),
+}
+#: ``auto``: the first of these that supports the scenario.
+AUTO_ORDER = ("whole", "harness")
+
+
+def _executor(scenario: Scenario, choice: str) -> tuple[str, Callable[[Scenario, Any], Any]]:
+    names = AUTO_ORDER if choice == "auto" else (choice,)
+    for name in names:
+        if name not in EXECUTORS:
+            raise ArgumentError(f"executor must be auto or one of {', '.join(EXECUTORS)}")
+        supports, fn = EXECUTORS[name]
         if supports(scenario):
             return name, fn
-    raise ArgumentError(f"no executor supports scenario {scenario.name!r}")
+    raise ArgumentError(f"executor {choice!r} does not support scenario {scenario.name!r}")
 
 
 def flatten_metrics(metrics: Any) -> dict[str, float]:
@@ -163,7 +191,7 @@ def execute(plan: RunPlan, job: Job, *, keep_log: bool = False) -> tuple[dict, A
     }
     t0 = time.perf_counter()
     rt = _runtime(job)
-    name, fn = _executor(plan.scenario)
+    name, fn = _executor(plan.scenario, job.executor)
     row["executor"] = name
     row["bundle_hash"] = getattr(rt, "hash", None)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
@@ -224,7 +252,7 @@ def _pool(todo: list[RunPlan], job: Job, keep_log: bool, jobs: int) -> Iterator[
 def _dask(todo: list[RunPlan], job: Job, keep_log: bool, scheduler: str) -> Iterator[tuple]:
     from distributed import Client, as_completed
 
-    with Client(scheduler, set_as_default=False) as client:
+    with Client(scheduler) as client:
         job_f = client.scatter(job, broadcast=True)
         futures = client.map(_task, todo, job=job_f, keep_log=keep_log, pure=False)
         for fut in as_completed(futures):
@@ -291,6 +319,7 @@ def run_campaign(
     scheduler: str | None = None,
     logs: LogPolicy = "worst",
     progress: bool = False,
+    library: str | os.PathLike[str] | None = None,
 ) -> CampaignSummary:
     """Run (or resume) a campaign into the folder ``out``.
 
@@ -307,6 +336,9 @@ def run_campaign(
         Keep the logs of the ``spec.keep_worst`` worst runs, of every run, or of none.
     progress : bool
         A progress bar with the estimated time left.
+    library : path, optional
+        The compiled vessel bundle (`gnc.sim.verify.build_vessel_library` of the scenario's
+        vessel and rates); default: built or found in the cache here.
 
     Returns
     -------
@@ -322,12 +354,13 @@ def run_campaign(
     s0 = spec.scenario
     from gnc.sim.verify import build_vessel_library
 
-    library = build_vessel_library(
-        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, hydro=_hydro(s0)
-    )
+    if library is None:
+        library = build_vessel_library(
+            s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, hydro=_hydro(s0)
+        )
     job = Job(
         s0.vessel, s0.plant_dt, s0.control_dt, _hydro(s0), str(library),
-        spec.requirements, spec.stl_rate_hz,
+        spec.requirements, spec.stl_rate_hz, spec.executor,
     )  # fmt: skip
     _log.info(
         "campaign %s: %d runs, %d done, %d to run", spec.name, len(plans), len(done), len(todo)

@@ -9,6 +9,7 @@ A campaign file (TOML, read by the strict loader `gnc.rt.configfile`)::
     samples = 64             # points of lhs / sobol / random (a grid: its product)
     replicates = 1           # noise seeds per point
     seed = 0                 # of the design and of every run's seed
+    executor = "harness"     # harness | whole | auto (gnc.campaign.runner.EXECUTORS)
 
     [fixed]                  # parameters set to one value in every run
     max_duration_s = 60.0
@@ -210,6 +211,7 @@ _SCHEMA = Table(
         "seed": Int(min=0),
         "stl_rate_hz": Float(min=0.0),
         "keep_worst": Int(min=0),
+        "executor": Str(choices=("harness", "whole", "auto")),
         "fixed": Table(extra=True),
         "parameters": Table(extra=True),
         "requirements": ArrayOf(
@@ -245,6 +247,8 @@ class CampaignSpec:
         Logs of the k runs with the lowest robustness kept by default.
     fixed : dict
         The ``[fixed]`` values (already in ``scenario``; kept for the record).
+    executor : {'harness', 'whole', 'auto'}
+        How each run is executed (`gnc.campaign.runner.EXECUTORS`).
     """
 
     name: str
@@ -258,6 +262,7 @@ class CampaignSpec:
     stl_rate_hz: float = 10.0
     keep_worst: int = 5
     fixed: dict = field(default_factory=dict)
+    executor: str = "harness"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", tuple(self.parameters))
@@ -273,6 +278,10 @@ class CampaignSpec:
         names = [r.name for r in self.requirements]
         if len(set(names)) != len(names):
             raise ArgumentError(f"requirement names must be unique, got {names}")
+        if self.executor not in ("harness", "whole", "auto"):
+            raise ArgumentError(
+                f"executor must be one of harness, whole, auto, got {self.executor!r}"
+            )
         if self.method not in METHODS:
             raise ArgumentError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
 
@@ -309,6 +318,7 @@ class CampaignSpec:
                 stl_rate_hz=data.get("stl_rate_hz", 10.0),
                 keep_worst=data.get("keep_worst", 5),
                 fixed=fixed,
+                executor=data.get("executor", "harness"),
             )
         except GncError as exc:
             raise ArgumentError(f"campaign file {path}: {exc}") from None
@@ -329,6 +339,7 @@ class CampaignSpec:
             "stl_rate_hz": self.stl_rate_hz,
             "keep_worst": self.keep_worst,
             "fixed": self.fixed,
+            "executor": self.executor,
         }
 
     @property
