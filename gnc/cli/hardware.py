@@ -221,6 +221,7 @@ def _run(args: argparse.Namespace) -> int:
             imu=imu,
             clock=SteppedClock() if args.clock == "stepped" else MonotonicClock(),
             log_path=_log_dir(cfg["loop"]["log_dir"], args.log, "loop", args.vessel),
+            mcap_path=args.mcap,
             meta={"vessel": args.vessel, "config": cfg.source, **stack_meta},
             initial_command=initial,
             hooks=hooks,
@@ -240,6 +241,9 @@ def _run(args: argparse.Namespace) -> int:
             f"compute p99 {s['compute_s']['p99'] * 1e3:.3f} ms, stalls {s['n_stalls']}, "
             f"input errors {s['n_input_errors']}, rejected poses {s['n_poses_rejected']}"
         )
+        if loop.mcap is not None:
+            print(f"MCAP {loop.mcap_path}: {loop.mcap.n_written} samples, "
+                  f"{loop.mcap.n_dropped} dropped")  # fmt: skip
         rejected = getattr(getattr(stack, "stack", None), "n_rejected", None)
         if rejected:
             print(f"references rejected by the stack: {rejected}")
@@ -401,6 +405,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--eta-ref", default=None, help="initial set-point x,y,psi [m, m, rad]")
     r.add_argument("--nu-ref", default=None, help="initial body velocity u,v,r [m/s, rad/s]")
     r.add_argument("--dds-loopback", action="store_true", help="Cyclone DDS on lo only")
+    r.add_argument("--mcap", default=None, metavar="FILE",
+                   help="also write the log as MCAP (Foxglove), from its own thread")  # fmt: skip
     r.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
     r.set_defaults(func=_run)

@@ -236,6 +236,10 @@ class HardwareLoop:
         Default `MonotonicClock`; `hardware.clock.SteppedClock` for faster than real time.
     log_path : path, optional
         Run-log directory (`gnc.rt.runlog` format); no log if None.
+    mcap_path : path, optional
+        Also write the log's samples to this MCAP file (`gnc.rt.log_mcap.McapStream`: from
+        its own thread behind a bounded queue the tick never waits on; log time = the loop's
+        start in Unix ns + ``t``); no MCAP file if None.
     meta : mapping, optional
         Extra run-log metadata (vessel, bundle hash, config file, ...).
     initial_command : Command, optional
@@ -256,6 +260,7 @@ class HardwareLoop:
         imu: ImuSource | None = None,
         clock: Clock | None = None,
         log_path: str | Path | None = None,
+        mcap_path: str | Path | None = None,
         meta: Mapping[str, Any] | None = None,
         initial_command: Command | None = None,
         hooks: Sequence[TickHook] = (),
@@ -274,6 +279,10 @@ class HardwareLoop:
         self.imu = imu
         self.clock = clock or MonotonicClock()
         self.log_path = None if log_path is None else Path(log_path)
+        self.mcap_path = None if mcap_path is None else Path(mcap_path)
+        self.mcap: Any = None  # gnc.rt.log_mcap.McapStream once the first tick answered
+        self._epoch_ns = time.time_ns()
+        self._shapes: tuple[int, int] | None = None
         self.meta = dict(meta or {})
         self.command = initial_command or Command()
         self.hooks = tuple(hooks)
@@ -307,6 +316,7 @@ class HardwareLoop:
         dt = self.config.dt
         if self.t0 is None:
             self.t0 = self.clock.now()
+            self._epoch_ns = time.time_ns()  # Unix time of tick 0 (MCAP log time origin)
         due = self.t0 + self.k * dt
         self.clock.sleep_until(due)
         now = self.clock.now()
@@ -504,10 +514,10 @@ class HardwareLoop:
         return chans
 
     def _log(self, r: TickRecord, now: float, imu: ImuSample | None) -> None:
-        if self.log_path is None:
+        if self.log_path is None and self.mcap_path is None:
             return
         out = r.output
-        if self.writer is None:
+        if self._shapes is None:
             if out is None:
                 return  # shapes unknown until the stack answered once
             meta = {
@@ -517,9 +527,15 @@ class HardwareLoop:
                 "modes": list(self.config.modes),
                 **self.meta,
             }
-            self.writer = LogWriter(
-                self.log_path, self._channels(out), meta=meta, flush_every=self.config.flush_every
-            )
+            chans = self._channels(out)
+            if self.log_path is not None:
+                self.writer = LogWriter(
+                    self.log_path, chans, meta=meta, flush_every=self.config.flush_every
+                )
+            if self.mcap_path is not None:
+                from gnc.rt.log_mcap import McapStream  # mcap only where it is asked for
+
+                self.mcap = McapStream(self.mcap_path, chans, meta=meta, epoch_ns=self._epoch_ns)
             self._shapes = (out.f.size, out.x_hat.size)
             self._extras = {
                 n: np.full(np.shape(v), np.nan)
@@ -533,7 +549,7 @@ class HardwareLoop:
         extras = dict(self._extras)
         if out is not None and out.extras:
             extras.update(out.extras)
-        self.writer.append(
+        sample = dict(
             **extras,
             t=r.t,
             t_clock=now,
@@ -561,6 +577,10 @@ class HardwareLoop:
             saturated=r.frame.saturated,
             pulses_us=r.frame.pulses_us,
         )
+        if self.writer is not None:
+            self.writer.append(**sample)
+        if self.mcap is not None:
+            self.mcap.append(**sample)
 
     # -- run --------------------------------------------------------------------------------
     def run(
@@ -610,3 +630,5 @@ class HardwareLoop:
                 for port in getattr(src, "ports", None) or (getattr(src, "stats", None),):
                     if port is not None and hasattr(port, "summary"):
                         self.stats.ports[port.port] = port.summary()
+            if self.mcap is not None:  # drains its queue, finishes the file
+                self.mcap.close()
