@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -275,7 +276,13 @@ def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
+def run(
+    scenario: Scenario,
+    rt: Any,
+    *,
+    progress: bool = False,
+    on_tick: Callable[..., None] | None = None,
+) -> RunResult:
     """Run one scenario on a runtime of the vessel bundle.
 
     Parameters
@@ -286,6 +293,12 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
         its ``manifest.control_dt`` and ``plant_dt`` must match the scenario's rates.
     progress : bool
         Show a progress bar (simulated ticks).
+    on_tick : callable, optional
+        Called after every tick as ``on_tick(t=, row=, act=, goal=, leg=)``: time [s], the
+        period's ``row`` (`gnc.rt.manifest.TickLayout.row` order), the basin plant's ``act``
+        (None on the ideal plant), the DP goal (NaN off DP legs) and the leg index, as views of
+        the run's own arrays (written once, never copied); it must not block (the live view,
+        `gnc.view.feed.SimTap`, only queues them).
 
     Returns
     -------
@@ -444,6 +457,12 @@ def run(scenario: Scenario, rt: Any, *, progress: bool = False) -> RunResult:
             a[:] = r["a_next"]
             acts[n] = r["act"]
         x_hat = rows[n, 6:12]
+        if on_tick is not None:  # e.g. the live view (gnc.view.feed.SimTap)
+            on_tick(
+                t=n * k * scenario.plant_dt, row=rows[n], act=None if acts is None else acts[n],
+                goal=goals[n] if mission is None else mission_log[n, 2:5],
+                leg=legs[n] if mission is None else mission_log[n, 1],
+            )
         if bar is not None:
             bar.update(1)
         if (seq is not None and seq.done) or (mission is not None and mission.done):

@@ -1,0 +1,171 @@
+"""``gnc view [LOG]``: the live view's web page for a run log (replay), in the browser.
+
+``gnc view out/run.npz`` serves the page on http://127.0.0.1:8765/ until Ctrl-C (play, pause,
+speed, time slider); without LOG it replays the newest run log under ``runs/`` (the hardware
+loop's default log folder). ``--screenshot FILE`` renders the page in headless Chromium
+instead (at ``--at`` seconds, default the end of the run) and exits. Live runs are viewed
+with ``gnc verify ... --view`` and ``gnc hardware run ... --view`` (`add_view_arguments`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from gnc.errors import ArgumentError
+
+__all__ = ["add_view_arguments", "open_view", "register"]
+
+log = logging.getLogger(__name__)
+
+#: Default port of the page.
+DEFAULT_PORT = 8765
+
+
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be in 0..65535, got {text!r}")
+    return v
+
+
+def add_view_arguments(p: argparse.ArgumentParser, *, live: bool = True) -> None:
+    """``--view`` (live runs only), ``--host``, ``--port`` on a parser."""
+    g = p.add_argument_group("live view (gnc view)")
+    if live:
+        g.add_argument(
+            "--view", action="store_true", help="serve the live view of the run in the browser"
+        )
+    g.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface of the view's web server (default: loopback only)",
+    )
+    g.add_argument(
+        "--port",
+        type=_port,
+        default=DEFAULT_PORT,
+        help=f"port of the view's web server (default {DEFAULT_PORT}; 0: any)",
+    )
+
+
+def open_view(args: argparse.Namespace) -> Any:
+    """Start the view server of ``args.host`` / ``args.port``; prints its address."""
+    from gnc.view.server import ViewServer
+
+    server = ViewServer(host=args.host, port=args.port)
+    url = server.start()
+    print(f"gnc view: {url}", flush=True)
+    return server
+
+
+def newest_log(folder: Path) -> Path:
+    """The most recently written run log (directory or ``.npz``) in ``folder``."""
+    if not folder.is_dir():
+        raise ArgumentError(f"no LOG given and no folder {folder}/ with run logs")
+    logs = [p for p in folder.iterdir() if (p / "header.json").is_file() or p.suffix == ".npz"]
+    if not logs:
+        raise ArgumentError(f"no LOG given and {folder}/ holds no run log")
+    return max(logs, key=lambda p: p.stat().st_mtime)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from gnc.view.replay import replay_of
+
+    path = Path(args.log) if args.log else newest_log(Path("runs"))
+    scene, rows = replay_of(path)
+    if args.screenshot:
+        from gnc.view.screenshot import screenshot
+
+        server = _server(args, port=0 if args.port == DEFAULT_PORT else args.port)
+        try:
+            server.show(scene, rows)
+            t = "end" if args.at is None else f"{args.at:g}"
+            out = screenshot(f"{server.url}?t={t}&play=0", Path(args.screenshot), size=args.size)
+        finally:
+            server.stop()
+        print(f"wrote {out} ({path}, {len(rows)} frames)")
+        return 0
+    server = _server(args, port=args.port)
+    server.show(scene, rows)
+    print(f"gnc view: {server.url} ({path}, {len(rows)} frames); Ctrl-C to stop", flush=True)
+    try:
+        deadline = None if args.exit_after is None else time.monotonic() + args.exit_after
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2)
+    finally:
+        server.stop()
+    return 0
+
+
+def _server(args: argparse.Namespace, *, port: int) -> Any:
+    from gnc.view.server import ViewServer
+
+    server = ViewServer(host=args.host, port=port)
+    server.start()
+    return server
+
+
+def _size(text: str) -> tuple[int, int]:
+    w, sep, h = text.partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = (0, 0)
+    if not sep or min(size) < 200 or max(size) > 7680:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT (200..7680), got {text!r}")
+    return size
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not v >= 0.0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text!r}")
+    return v
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``view`` sub-command."""
+    p = sub.add_parser("view", help="the live view of a run log in the browser (replay)")
+    p.add_argument(
+        "log",
+        nargs="?",
+        default=None,
+        help="run log (.npz or log folder); default: the newest under runs/",
+    )
+    add_view_arguments(p, live=False)
+    p.add_argument(
+        "--screenshot",
+        metavar="FILE",
+        help="render the page to this PNG in headless Chromium and exit",
+    )
+    p.add_argument(
+        "--at",
+        type=_seconds,
+        default=None,
+        help="run time of the screenshot [s] (default: the end of the run)",
+    )
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(1920, 1080),
+        metavar="WxH",
+        help="screenshot size in pixels (default 1920x1080)",
+    )
+    p.add_argument(
+        "--exit-after",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="stop serving after this many seconds (default: until Ctrl-C)",
+    )
+    p.set_defaults(func=_view)
