@@ -90,6 +90,11 @@ _ROW_OUTPUTS = (
     "e_y",
     "psi_d",
     "state_fault",
+    # the MPC tick's (gnc.tick_mpc.MPC_OUTPUTS)
+    "mpc_status",
+    "mpc_fallback",
+    "mpc_cost",
+    "mpc_iters",
 )
 
 #: Outputs of the dynamic allocator passed on by the tick, and their names there.

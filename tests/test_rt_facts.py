@@ -81,7 +81,7 @@ def test_bundle_modes_and_observer_kinds_are_the_enums(rt) -> None:
     from gnc.tick import OBSERVER_STATE_SIZE
 
     assert dict(rt.manifest.modes) == Mode.codes()
-    assert Mode.codes() == {"dp": 0, "velocity": 1, "manual": 2, "path": 3}
+    assert Mode.codes() == {"dp": 0, "velocity": 1, "manual": 2, "path": 3, "mpc": 4}
     assert set(OBSERVER_STATE_SIZE) == set(ObserverKind)
     for kind in ObserverKind:
         stack = ControlStack(rt, observer=kind.value)

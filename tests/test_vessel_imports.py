@@ -55,6 +55,7 @@ DESIGN_SIDE = {
     "gnc.codegen": "CasADi code generation and the gcc build",
     "gnc.bundles": "the vessel bundle (CasADi functions)",
     "gnc.tick": "the symbolic fused control tick",
+    "gnc.tick_mpc": "the symbolic MPC tick (CasADi)",
     "gnc.plant": "the symbolic basin plant",
     "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
     "gnc.hifi_period": "the symbolic hifi simulation period (CasADi)",

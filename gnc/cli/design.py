@@ -1,5 +1,9 @@
 """``gnc design velocity|dp --vessel NAME [--out FILE]``: design gains, write a gains file.
 
+``gnc design mpc --vessel NAME [--config FILE]`` prints the MPC's horizon, weights and
+terminal weight, builds (or finds in the cache) the vessel's MPC bundle and prints the
+measured solve time of its compiled ``<vessel>_3dof_mpc_<variant>`` (`gnc.cli.design_mpc`).
+
 Without ``--out`` the complete gains file is printed. With ``--out`` an existing file keeps its
 other sections (so ``velocity`` and ``dp`` can be written into one file one after the other);
 its folder is created. Either way the designed loop's closed-loop poles are printed
@@ -54,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--damping", type=positive_float, default=1.0, help="relative damping ratio")
         p.add_argument("--robustness", action="store_true", help="print the +-30 %% table")
         p.set_defaults(func=_run)
+    from gnc.cli.design_mpc import register_mpc
+
+    register_mpc(loops)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -401,7 +401,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="goal sequence of a sim.scenario factory, e.g. four_corner")  # fmt: skip
     r.add_argument("--clock", choices=("real", "stepped"), default="real",
                    help="stepped: faster than real time (HIL lock-step)")  # fmt: skip
-    r.add_argument("--mode", default="idle", help="initial controller mode (dp, velocity, idle)")
+    r.add_argument("--mode", default="idle", help="initial mode (dp, velocity, idle, mpc)")
     r.add_argument("--eta-ref", default=None, help="initial set-point x,y,psi [m, m, rad]")
     r.add_argument("--nu-ref", default=None, help="initial body velocity u,v,r [m/s, rad/s]")
     r.add_argument("--dds-loopback", action="store_true", help="Cyclone DDS on lo only")
@@ -413,7 +413,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     c = sub.add_parser("command", help="send one operator command to the loop")
     c.add_argument("--to", default="127.0.0.1:25002", help="the loop's command port host:port")
-    c.add_argument("--mode", default=None, help="controller mode (dp, velocity, idle)")
+    c.add_argument("--mode", default=None, help="controller mode (dp, velocity, idle, mpc)")
     c.add_argument("--eta-ref", default=None, help="set-point x,y,psi [m, m, rad]")
     c.add_argument("--nu-ref", default=None, help="body velocity u,v,r [m/s, rad/s]")
     c.add_argument("--arm", action="store_true", help="request leaving SAFE")

@@ -65,6 +65,23 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
     )
     p.add_argument("--jobs", type=positive_int, default=2, help="worker processes for --runs")
     p.add_argument("--backend", choices=("compiled", "casadi"), default="compiled")
+    mpc = p.add_argument_group("model-predictive control (gnc.mpc, gnc.tick_mpc)")
+    mpc.add_argument(
+        "--controller",
+        choices=("pid", "mpc"),
+        default="pid",
+        help="DP controller: the DP PID, or the MPC (an MPC bundle, built on demand; the PID "
+        "is its fallback)",
+    )
+    mpc.add_argument(
+        "--mpc-config", type=Path, metavar="FILE", help="TOML file with an [mpc] table (gnc.mpc)"
+    )
+    mpc.add_argument(
+        "--mpc-variant",
+        choices=("tau", "thruster"),
+        help="decision variables: generalised force then the allocator, or per thruster "
+        "(default: the config's)",
+    )
     add_gains_argument(
         p, what="gains file (gnc design --out FILE) for the vessel bundle instead of its defaults"
     )
@@ -207,6 +224,36 @@ def _check_run_budget(args: argparse.Namespace, scenario, runs: int) -> None:
     check_budget(args, f"{scenario.name}: {n_ticks:.4g} control ticks x {runs} run(s)", n_bytes)
 
 
+def _mpc_config(args: argparse.Namespace, scenario):
+    """The `gnc.mpc.MpcConfig` of ``--controller mpc`` (None for the PID): the file's ``[mpc]``
+    table or the defaults, ``--mpc-variant`` applied, the scenario's basin as the walls when
+    the table gives none."""
+    import dataclasses
+
+    from gnc.errors import ArgumentError
+
+    given = [n for n in ("mpc_config", "mpc_variant") if getattr(args, n) is not None]
+    if args.controller != "mpc":
+        if given:
+            raise ArgumentError(f"--{given[0].replace('_', '-')} needs --controller mpc")
+        return None
+    from gnc.mpc.config import MpcConfig, load_mpc_config
+
+    cfg = MpcConfig() if args.mpc_config is None else load_mpc_config(args.mpc_config)
+    if abs(cfg.dt - scenario.control_dt) > 1e-12:
+        raise ArgumentError(
+            f"the MPC's dt {cfg.dt:g} s is not the scenario's control period "
+            f"{scenario.control_dt:g} s (set dt in the [mpc] table)"
+        )
+    changes: dict = {}
+    if args.mpc_variant is not None:
+        changes["variant"] = args.mpc_variant
+    if cfg.walls is None:
+        b = scenario.basin
+        changes["walls"] = (b.x_min, b.x_max, b.y_min, b.y_max)
+    return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
 def _verify(args: argparse.Namespace, base) -> int:
     from gnc.errors import ArgumentError
     from gnc.sim.plots import plot_run
@@ -228,13 +275,16 @@ def _verify(args: argparse.Namespace, base) -> int:
         base = apply_preset(base, "basin" if args.plant == "hifi" else args.plant)
     base = _sea(args, base)
     _check_run_budget(args, base, args.runs)
+    mpc = _mpc_config(args, base)
     if args.runs == 1:
-        results = [run_one(base, backend=args.backend, gains=args.gains, progress=True)]
+        results = [
+            run_one(base, backend=args.backend, gains=args.gains, progress=True, mpc=mpc)
+        ]
     else:
         if args.backend != "compiled":
             raise ArgumentError("--runs > 1 uses the compiled backend only")
         scenarios = [base.with_(seed=base.seed + k) for k in range(args.runs)]
-        results = run_many(scenarios, jobs=args.jobs, gains=args.gains, progress=True)
+        results = run_many(scenarios, jobs=args.jobs, gains=args.gains, progress=True, mpc=mpc)
     first = results[0]
     gains_note = f", gains {args.gains}" if args.gains else ""
     print(
@@ -242,6 +292,13 @@ def _verify(args: argparse.Namespace, base) -> int:
         f"plant {base.plant.kind}, seed {base.seed}, backend {args.backend}, "
         f"bundle {first.log.meta['bundle_hash']}{gains_note}"
     )
+    if mpc is not None:
+        fallbacks = [int(r.log.meta.get("mpc_fallbacks", 0)) for r in results]
+        print(
+            f"controller mpc: variant {mpc.variant}, solver {mpc.solver}, N {mpc.N}, "
+            f"PID fallbacks {fallbacks[0]} tick(s)"
+            + (f" (all runs: {sum(fallbacks)})" if len(results) > 1 else "")
+        )
     if base.is_mission:
         from gnc.sim.mission_metrics import mission_table
 

@@ -9,6 +9,10 @@ previous value: an offset ``tau_prev - tau_selected`` is captured and then decay
     tau = tau_selected + offset,   offset_{k+1} = exp(-dt / T_blend) offset_k
 
 State ``m = [mode_prev, offset (3), tau_prev (3)]`` (7).
+
+A block that sets the load itself for a tick (the MPC of `gnc.tick_mpc`, mode ``4``) leaves
+the multiplexer the memory `held_memory` ``[mode, 0, tau]``: its next mode change (to the
+DP PID on a fallback, or a switch) then blends from the load that block applied.
 """
 
 from __future__ import annotations
@@ -20,7 +24,29 @@ from gnc.errors import check_positive
 from gnc.rt.modes import Mode
 from gnc.rt.stateful import Stateful
 
-__all__ = ["Mux", "mux_function"]
+__all__ = ["Mux", "held_memory", "mux_function"]
+
+#: Length of the multiplexer state ``m``.
+MEMORY_SIZE = 7
+
+
+def held_memory(mode: object, tau: object) -> object:
+    """The multiplexer state after a tick whose load ``tau`` another block set in ``mode``.
+
+    Parameters
+    ----------
+    mode : casadi expression (1)
+        Mode code of that tick (`gnc.rt.modes.Mode`).
+    tau : casadi expression (3)
+        The load applied that tick, body [N, N, N m].
+
+    Returns
+    -------
+    casadi expression (7)
+        ``[mode, 0, 0, 0, tau]``: no pending offset, ``tau`` the previous output that the
+        next mode change blends from.
+    """
+    return ca.vertcat(mode, ca.DM.zeros(3), tau)
 
 def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Function:
     """``<prefix>_mux(m, mode, tau_dp, tau_vel, tau_manual) -> m_next, tau``.
@@ -42,7 +68,7 @@ def mux_function(prefix: str, dt: float, *, blend_time: float = 2.0) -> ca.Funct
     """
     dt = check_positive("dt", dt)
     decay = float(np.exp(-dt / check_positive("blend_time", blend_time)))
-    m = ca.SX.sym("m", 7)
+    m = ca.SX.sym("m", MEMORY_SIZE)
     mode = ca.SX.sym("mode", 1)
     tau_dp, tau_vel, tau_man = (ca.SX.sym(n, 3) for n in ("tau_dp", "tau_vel", "tau_manual"))
     sel = ca.floor(mode + 0.5)

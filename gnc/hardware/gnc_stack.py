@@ -26,8 +26,10 @@ from gnc.rt.modes import Mode
 
 __all__ = ["GncStackAdapter"]
 
-#: Command modes that run the controllers (the others only the observer).
-_CONTROL_MODES = (Mode.DP.label, Mode.VELOCITY.label)
+#: Command modes that run the controllers (the others only the observer). ``"mpc"`` (DP on
+#: the MPC, tracking ``eta_ref`` as ``"dp"``) runs only on a stack of an MPC bundle
+#: (`gnc.rt.stack.ControlStack.has_mpc`); on another it idles like ``"idle"``.
+_CONTROL_MODES = (Mode.DP.label, Mode.VELOCITY.label, Mode.MPC.label)
 _ZERO3 = np.zeros(3)
 
 
@@ -78,6 +80,8 @@ class GncStackAdapter:
             st.reset(np.asarray(pose, dtype=float))
             self._initialised = True
         control = command.mode in _CONTROL_MODES and self._initialised
+        if command.mode == Mode.MPC.label and not getattr(st, "has_mpc", False):
+            control = False  # no MPC in this bundle: hold, as idle
         if control and not self._controlling:
             x = st.out.x_hat.copy()
             st.set_mode(command.mode)  # before the reset: the multiplexer starts in it

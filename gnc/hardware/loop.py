@@ -103,7 +103,7 @@ class LoopConfig:
     arm_on_start: bool = False
     flush_every: int = 500
     lockstep: bool = False
-    modes: tuple[str, ...] = ("safe", "idle", "dp", "velocity", "manual")
+    modes: tuple[str, ...] = ("safe", "idle", "dp", "velocity", "manual", "mpc")
     max_rejected_poses: int = 10
     stall_timeout_s: float = 0.0
     stall_latch_s: float = 0.0

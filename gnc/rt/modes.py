@@ -11,11 +11,11 @@ Examples
 >>> Mode.parse("velocity"), int(Mode.PATH), Mode.MANUAL.label
 (<Mode.VELOCITY: 1>, 3, 'manual')
 >>> Mode.codes()
-{'dp': 0, 'velocity': 1, 'manual': 2, 'path': 3}
+{'dp': 0, 'velocity': 1, 'manual': 2, 'path': 3, 'mpc': 4}
 >>> Mode.parse("warp")
 Traceback (most recent call last):
 ...
-gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', 'manual', 'path', got 'warp'
+gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', 'manual', 'path', 'mpc', got 'warp'
 >>> ObserverKind.parse("passive") == "passive", str(ObserverKind.EKF)
 (True, 'ekf')
 """
@@ -63,14 +63,17 @@ class Mode(_Named, IntEnum):
     ``DP`` (0): dynamic positioning, the DP PID's load; ``VELOCITY`` (1): PI-RFF tracking of
     the commanded body velocity; ``MANUAL`` (2): the load ``tau_manual``; ``PATH`` (3): ILOS
     path following, whose velocity reference feeds PI-RFF (the multiplexer passes PI-RFF's
-    load as in ``VELOCITY``). The tick rounds its input to the nearest integer. `parse`
-    reads a name (``"dp"``, ...), `labels` lists them.
+    load as in ``VELOCITY``); ``MPC`` (4): dynamic positioning on the model-predictive
+    controller in place of the DP PID (only the MPC tick ``<vessel>_3dof_tick_<observer>_mpc``
+    of an MPC bundle has it, `gnc.tick_mpc`; the DP PID is its fallback). The tick rounds its
+    input to the nearest integer. `parse` reads a name (``"dp"``, ...), `labels` lists them.
     """
 
     DP = 0
     VELOCITY = 1
     MANUAL = 2
     PATH = 3
+    MPC = 4
 
     @property
     def label(self) -> str:  # type: ignore[override]

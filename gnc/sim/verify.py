@@ -26,11 +26,17 @@ _log = logging.getLogger(__name__)
 
 
 def _vessel_bundle(
-    vessel: str, plant_dt: float, control_dt: float, gains: Path | None, hydro: str | None = None
+    vessel: str,
+    plant_dt: float,
+    control_dt: float,
+    gains: Path | None,
+    hydro: str | None = None,
+    mpc: object | None = None,
 ):
     """The vessel bundle of a fleet vessel, with the gains of a gains file if given, and the
     hifi plant tier on a hydrodynamic database if ``hydro`` is not ``None`` (``""``: the
-    vessel's default, `gnc.sim.hifi_inputs.load_hydro`)."""
+    vessel's default, `gnc.sim.hifi_inputs.load_hydro`); an MPC bundle on the configuration
+    ``mpc`` (`gnc.mpc.MpcConfig`) if given."""
     from gnc.bundles import vessel_bundle
     from gnc.design.gains import load_gains
     from gnc.models import fleet
@@ -44,6 +50,8 @@ def _vessel_bundle(
         from gnc.plant_hifi import hifi_bundle_inputs
 
         extra = hifi_bundle_inputs(vessel, hydro)
+    if mpc is not None:
+        extra["mpc"] = mpc
     return vessel_bundle(params, plant_dt=plant_dt, control_dt=control_dt, gains=g, **extra)
 
 
@@ -54,15 +62,17 @@ def build_vessel_library(
     control_dt: float,
     gains: Path | None = None,
     hydro: str | None = None,
+    mpc: object | None = None,
 ) -> Path:
     """Build (or find in the cache) the compiled bundle of a fleet vessel; return its path.
 
     ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains;
-    ``hydro``: with the hifi plant tier on that database (`_vessel_bundle`).
+    ``hydro``: with the hifi plant tier on that database; ``mpc``: an MPC bundle on that
+    `gnc.mpc.MpcConfig` (`_vessel_bundle`).
     """
     from gnc.codegen import build
 
-    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains, hydro)).path)
+    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains, hydro, mpc)).path)
 
 
 def _hydro(scenario: Scenario) -> str | None:
@@ -76,20 +86,21 @@ def load_backend(
     library: Path | None = None,
     *,
     gains: Path | None = None,
+    mpc: object | None = None,
 ):
-    """A runtime of the scenario's vessel bundle: compiled library or CasADi Functions."""
+    """A runtime of the scenario's vessel bundle (an MPC bundle on ``mpc`` if given):
+    compiled library or CasADi Functions."""
     if backend == "casadi":
         from gnc.codegen import casadi_runtime
 
-        return casadi_runtime(
-            _vessel_bundle(
-                scenario.vessel, scenario.plant_dt, scenario.control_dt, gains, _hydro(scenario)
-            )
+        bundle = _vessel_bundle(
+            scenario.vessel, scenario.plant_dt, scenario.control_dt, gains, _hydro(scenario), mpc
         )
+        return casadi_runtime(bundle)
     if library is None:
         library = build_vessel_library(
             scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt,
-            gains=gains, hydro=_hydro(scenario),
+            gains=gains, hydro=_hydro(scenario), mpc=mpc,
         )  # fmt: skip
     return runtime.load(library)
 
@@ -101,9 +112,12 @@ def run_one(
     library: Path | None = None,
     gains: Path | None = None,
     progress: bool = False,
+    mpc: object | None = None,
 ) -> RunResult:
-    """Run one scenario (``gains``: a gains file for the bundle, see `build_vessel_library`)."""
-    return run(scenario, load_backend(scenario, backend, library, gains=gains), progress=progress)
+    """Run one scenario (``gains``: a gains file for the bundle; ``mpc``: on the MPC bundle
+    of that `gnc.mpc.MpcConfig`, DP in mode ``mpc``; see `build_vessel_library`)."""
+    rt = load_backend(scenario, backend, library, gains=gains, mpc=mpc)
+    return run(scenario, rt, progress=progress)
 
 
 def _worker(args: tuple[Scenario, str]) -> tuple[dict, dict, dict]:
@@ -125,13 +139,15 @@ def run_many(
     jobs: int = 2,
     gains: Path | None = None,
     progress: bool = False,
+    mpc: object | None = None,
 ) -> list[RunResult]:
     """Run scenarios of one vessel in a process pool on the compiled bundle (built once;
-    ``gains``: a gains file for it, see `build_vessel_library`)."""
+    ``gains``: a gains file for it, ``mpc``: the MPC bundle, see `build_vessel_library`)."""
     s0 = scenarios[0]
     library = build_vessel_library(
-        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains, hydro=_hydro(s0)
-    )
+        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains, hydro=_hydro(s0),
+        mpc=mpc,
+    )  # fmt: skip
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
         return [_result(_worker(w)) for w in work]
