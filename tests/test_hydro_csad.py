@@ -52,6 +52,19 @@ def test_force_rao_and_drift_equal_mcsimpython_waveload(raw):
     assert np.abs(raw.drift[..., 5]).max() > 100.0  # the yaw slot is populated
 
 
+def test_loading_condition_from_main_particulars(db):
+    """M_RB against the file's own main particulars: diag(m, m, m, m k44^2, m k55^2, m k66^2);
+    D_visc is the viscous damping MCSimPython's seakeeping model integrates."""
+    from MCSimPython.simulator.csad import CSAD_DP_Seakeeping
+
+    main = json.loads(csad_files()[0].read_text())["main"]
+    m = main["m"]
+    want = np.diag([m, m, m, m * main["k44"] ** 2, m * main["k55"] ** 2, m * main["k66"] ** 2])
+    np.testing.assert_allclose(db.M_RB, want, rtol=1e-6)
+    assert db.M_RB[0, 0] == pytest.approx(127.5, abs=0.1)  # the 127.5 kg loading condition
+    np.testing.assert_array_equal(db.D_visc, CSAD_DP_Seakeeping(0.01).D)
+
+
 def test_grids_and_scalars(db):
     assert db.nw == 47 and db.nh == 36
     np.testing.assert_allclose(db.heading, np.arange(36) * 10 * DEG, atol=1e-6)

@@ -46,6 +46,19 @@ def test_round_trip_exact(tmp_path):
     assert synthetic(seed=1) != db
 
 
+def test_loading_condition_round_trip(tmp_path):
+    """M_RB (Capytaine's inertia_matrix) and D_visc are optional and survive the file."""
+    rng = np.random.default_rng(5)
+    M, D = rng.normal(size=(6, 6)), rng.normal(size=(6, 6))
+    db = synthetic(M_RB=M, D_visc=D)
+    back = HydroDatabase.load(db.save(tmp_path / "loaded.nc"))
+    assert back == db
+    np.testing.assert_array_equal(back.M_RB, M)
+    np.testing.assert_array_equal(back.D_visc, D)
+    assert HydroDatabase.load(synthetic().save(tmp_path / "bare.nc")).M_RB is None
+    assert synthetic(M_RB=M) != db  # D_visc missing on one side
+
+
 def test_layout_is_capytaine_like(tmp_path):
     import xarray as xr
     db = synthetic()

@@ -40,8 +40,11 @@ What the file holds and how it maps onto the database (each point checked in
 - ``A_inf``: the JSON has none (A still falls at its highest frequency, 9.36 rad/s).
   ``a_inf="abc"`` (default) takes ``MA`` of ``vesselABC_json.json``, the lab's estimate from its
   fluid-memory identification; ``"highest"`` takes A at the highest frequency.
-- ``C`` is the same at every frequency in the file; ``C[:, :, 0]``. The viscous damping ``Bv``
-  and the roll damping table are not part of a potential-flow database (not read).
+- ``C`` is the same at every frequency in the file; ``C[:, :, 0]``.
+- Loading condition: ``MRB`` (m 127.5 kg, ``I = m k^2`` with the file's radii of gyration
+  ``k44, k55, k66``) goes to ``M_RB``, the viscous damping ``Bv`` (surge, sway, roll, yaw) to
+  ``D_visc``: the hull the hydrodynamics belong to, as the lab's ``CSAD_DP_Seakeeping``
+  integrates it (``M_RB + MA``, ``D = Bv``, fluid memory). The roll damping table is not read.
 - ``g`` is stored as a float32 value (9.8100004); it is rounded to 9.81. ``rho`` 1025, ``L`` = Lpp.
 """
 
@@ -192,6 +195,13 @@ def read_vessel_json(
         L = float(main.get("Lpp", 1.0))
     except (TypeError, ValueError):
         raise ConfigError(f"{path}: main.rho, main.g and main.Lpp must be numbers") from None
+    extra = {}
+    for key, name in (("MRB", "M_RB"), ("Bv", "D_visc")):
+        if key in data:
+            m = _get(data, key, path)
+            if m.shape != (6, 6):
+                raise ConfigError(f"{path}: {key} must be (6, 6), got {m.shape}")
+            extra[name] = m
     source = f"{path.name} (lab vessel JSON, VERES strip theory, zero speed); " + "; ".join(notes)
     return HydroDatabase(
         vessel=vessel,
@@ -208,6 +218,7 @@ def read_vessel_json(
         rho=rho,
         g=g,
         L=L,
+        **extra,
     )
 
 

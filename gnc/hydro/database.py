@@ -112,6 +112,12 @@ class HydroDatabase:
         Gravitational acceleration [m/s^2].
     L : float
         Reference length (length between perpendiculars) [m].
+    M_RB : (6, 6) array, optional
+        Rigid-body mass matrix of the loading condition the hydrodynamics belong to [kg,
+        kg m, kg m^2] (Capytaine's ``inertia_matrix``); ``None``: not part of the data.
+    D_visc : (6, 6) array, optional
+        Linear viscous (low-frequency) damping of that hull [kg/s, kg m/s, kg m^2/s], the part
+        potential flow misses (the lab's ``Bv``); ``None``: not part of the data.
 
     Raises
     ------
@@ -135,6 +141,8 @@ class HydroDatabase:
     rho: float = 1025.0
     g: float = 9.81
     L: float = 1.0
+    M_RB: np.ndarray | None = None
+    D_visc: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.vessel, str) or not self.vessel:
@@ -159,6 +167,9 @@ class HydroDatabase:
             "motion_rao": _check_complex("motion_rao", self.motion_rao, (nw, nh, 6)),
             "drift": _check_real("drift", self.drift, (nw, nh, 6)),
         }
+        for name in ("M_RB", "D_visc"):
+            if getattr(self, name) is not None:
+                values[name] = _check_real(name, getattr(self, name), (6, 6))
         for name in ("rho", "g", "L"):
             v = getattr(self, name)
             if not isinstance(v, (int, float, np.floating)) or not np.isfinite(v) or v <= 0:
@@ -192,6 +203,12 @@ class HydroDatabase:
         for name in arrays:
             a, b = getattr(self, name), getattr(other, name)
             if a.shape != b.shape or not np.allclose(a, b, rtol=rtol, atol=atol):
+                return False
+        for name in ("M_RB", "D_visc"):
+            a, b = getattr(self, name), getattr(other, name)
+            if (a is None) != (b is None) or (
+                a is not None and not np.allclose(a, b, rtol=rtol, atol=atol)
+            ):
                 return False
         return all(
             np.isclose(getattr(self, n), getattr(other, n), rtol=rtol, atol=atol)
@@ -247,6 +264,10 @@ class HydroDatabase:
                     split(self.motion_rao)),
             "drift_force": (("omega", "wave_direction", "influenced_dof"), self.drift),
         }
+        if self.M_RB is not None:
+            data["inertia_matrix"] = (rad, self.M_RB.T)
+        if self.D_visc is not None:
+            data["viscous_damping"] = (rad, self.D_visc.T)
         attrs = {
             "vessel": self.vessel,
             "source": self.source,
@@ -304,6 +325,9 @@ class HydroDatabase:
                 rho=float(ds.attrs["rho"]),
                 g=float(ds.attrs["g"]),
                 L=float(ds.attrs["L"]),
+                M_RB=mat("inertia_matrix", rad).T if "inertia_matrix" in ds.variables else None,
+                D_visc=mat("viscous_damping", rad).T if "viscous_damping" in ds.variables
+                else None,
             )
         except KeyError as exc:
             raise ConfigError(f"{name}: missing attribute {exc.args[0]!r}") from None

@@ -399,15 +399,6 @@ def _fit_arrays(
             passivity_tolerance=passivity_tolerance, damping_bound=bound, max_pole=max_pole,
         )
     fits = [done[p] for p in pairs]
-    n = sum(f.order for f in fits)
-    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))
-    k = 0
-    for f in fits:
-        sl = slice(k, k + f.order)
-        Ar[sl, sl] = f.a
-        Br[sl, f.j] = f.b[:, 0]
-        Cr[f.i, sl] = f.c[0]
-        k += f.order
     if A_inf is None:
         a_inf = Av[-1].copy()  # unfitted pairs: the highest-frequency value
         for f in fits:
@@ -427,8 +418,25 @@ def _fit_arrays(
     if not report.passive:
         log.warning("fluid memory not passive on %s (min relative eigenvalue %.3g; data %.3g)",
                     report.violations, report.min_eig_fit, report.min_eig_data)
+    return _assemble(fits, a_inf, source, report, w)
+
+
+def _assemble(
+    fits: Sequence[KernelFit], a_inf: np.ndarray, source: str, report: PassivityReport,
+    omega: np.ndarray,
+) -> FluidMemory:
+    """The block-diagonal `FluidMemory` of per-pair fits (module docstring)."""
+    n = sum(f.order for f in fits)
+    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))
+    k = 0
+    for f in fits:
+        sl = slice(k, k + f.order)
+        Ar[sl, sl] = f.a
+        Br[sl, f.j] = np.reshape(f.b, -1)
+        Cr[f.i, sl] = np.reshape(f.c, -1)
+        k += f.order
     return FluidMemory(Ar=Ar, Br=Br, Cr=Cr, A_inf=a_inf, fits=tuple(fits),
-                       a_inf_source=source, passivity=report, omega=w)
+                       a_inf_source=source, passivity=report, omega=omega)
 
 
 def fit_fluid_memory(
