@@ -525,6 +525,7 @@ class HardwareLoop:
                 "rate_hz": self.config.rate_hz,
                 "thrusters": list(self.cal.names),
                 "modes": list(self.config.modes),
+                "t0_unix_ns": self._epoch_ns,  # wall time of tick 0 (MCAP log-time origin)
                 **self.meta,
             }
             chans = self._channels(out)

@@ -236,7 +236,7 @@ class McapLogWriter:
         self.close()
 
 
-def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int = 0) -> Path:
+def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int | None = None) -> Path:
     """Write a whole run log as MCAP; returns the path.
 
     Parameters
@@ -246,8 +246,11 @@ def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int = 0) 
     path : str or os.PathLike
         The ``.mcap`` file (replaced).
     epoch_ns : int, optional
-        Added to each sample's ``round(t 1e9)`` for its log time [ns].
+        Added to each sample's ``round(t 1e9)`` for its log time [ns]; default the log's
+        ``meta["t0_unix_ns"]`` (the hardware loop records the Unix time of its tick 0), else 0.
     """
+    if epoch_ns is None:
+        epoch_ns = int(log.meta.get("t0_unix_ns", 0))
     with McapLogWriter(path, dict(log.channels), meta=dict(log.meta), epoch_ns=epoch_ns) as w:
         names = list(log.channels)
         cols = [log[n] for n in names]
