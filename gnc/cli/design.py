@@ -2,7 +2,7 @@
 
 ``gnc design mpc --vessel NAME [--config FILE]`` prints the MPC's horizon, weights and
 terminal weight, builds (or finds in the cache) the vessel's MPC bundle and prints the
-measured solve time of its compiled ``<vessel>_3dof_mpc_<variant>`` (`gnc.cli.design_mpc`).
+measured solve time of its compiled ``<vessel>_3dof_mpc_<variant>`` (`gnc.cli._design_mpc`).
 
 Without ``--out`` the complete gains file is printed. With ``--out`` an existing file keeps its
 other sections (so ``velocity`` and ``dp`` can be written into one file one after the other);
@@ -58,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--damping", type=positive_float, default=1.0, help="relative damping ratio")
         p.add_argument("--robustness", action="store_true", help="print the +-30 %% table")
         p.set_defaults(func=_run)
-    from gnc.cli.design_mpc import register_mpc
+    from gnc.cli._design_mpc import register_mpc
 
     register_mpc(loops)
 
