@@ -92,7 +92,9 @@ def passive_attenuation(p) -> None:
         [seas[0].elevation(t), seas[1].elevation(t), seas[2].elevation(t) * np.radians(2) / 0.01], 1
     )
     y = eta + eta_w
-    xs = np.array(po.mapaccum(N)(np.zeros(15), y.T, tau.T, np.ones((1, N)))[0]).T
+    xs = np.array(
+        po.mapaccum(N)(np.zeros(15), y.T, tau.T, np.ones((1, N)), np.full((1, N), fit.omega_0))[0]
+    ).T
     k0 = int(50 / DT)
     print(
         f"Passive observer, JONSWAP Hs 0.04 m Tp 1 s (fit omega_0 {fit.omega_0:.3f} rad/s, "
@@ -144,7 +146,13 @@ def timing(p) -> None:
                 f"  {fn.name():40s} {t_py * 1e6:7.2f} us | {t_c * 1e6:7.2f} us"
                 f"   (CasADi VM {t_ca * 1e6:7.1f} us)"
             )
-    xo = dict(x=np.zeros(15), y=np.zeros(3), tau=np.zeros(3), valid=np.array([1.0]))
+    xo = dict(
+        x=np.zeros(15),
+        y=np.zeros(3),
+        tau=np.zeros(3),
+        valid=np.array([1.0]),
+        omega_wave=np.array([2 * np.pi]),
+    )
     cf = rt[po.name()]
     print(
         f"  {po.name():40s} {per_call(lambda: cf(**xo), 2000) * 1e6:7.2f} us | "

@@ -121,6 +121,11 @@ class _Observer:
         self.pose = ca.MX.sym("pose", 3)
         self.pose_valid = ca.MX.sym("pose_valid", 1)
         self.tau_prev = ca.MX.sym("tau_prev", 3)
+        #: Inputs of this observer only: the passive observer's sea peak frequency
+        #: ``omega_wave`` [rad/s] (0: calm water, no wave model; `gnc.observers.passive`).
+        self.inputs: dict[str, ca.MX] = {}
+        if self.kind == "passive":
+            self.inputs["omega_wave"] = ca.MX.sym("omega_wave", 1)
 
     def update(self) -> tuple[ca.MX, ca.MX, ca.MX]:
         """``(x_hat, accepted, nis)`` after this tick's pose update."""
@@ -143,7 +148,7 @@ class _Observer:
         elif self.kind == "passive":
             po = self.f[f"{self.prefix}_passive_observer"]
             self._obs_next, eta_hat, nu_hat, _b, _w = po(
-                self.obs, self.pose, self.tau_prev, self.pose_valid
+                self.obs, self.pose, self.tau_prev, self.pose_valid, self.inputs["omega_wave"]
             )
             x_hat = ca.vertcat(eta_hat, nu_hat)
             accepted = self.pose_valid
@@ -282,6 +287,7 @@ def control_tick_function(
         "wp_to": wp_to,
         "U_d": U_d,
         "mask": mask,
+        **ob.inputs,
     }
     outs = {
         "obs_next": ob.next_state(tau_ach),
@@ -342,6 +348,7 @@ def observe_function(
         "pose": ob.pose,
         "pose_valid": ob.pose_valid,
         "tau_applied": ob.tau_prev,
+        **ob.inputs,
     }
     outs = {"obs_next": ob.next_state(ob.tau_prev), "x_hat": x_hat, "accepted": accepted}
     outs["nis"] = nis

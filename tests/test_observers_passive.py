@@ -70,7 +70,7 @@ def wave_run():
         1,
     )
     y = eta_lf + eta_w
-    out = po(np.zeros(15), y.T, tau.T, np.ones((1, N)))
+    out = po(np.zeros(15), y.T, tau.T, np.ones((1, N)), np.full((1, N), fit.omega_0))
     return eta_lf, eta_w, y, np.array(out[0]).T, fit
 
 
@@ -113,7 +113,7 @@ def test_bias_converges_to_constant_applied_force():
         c, s = np.cos(x[2]), np.sin(x[2])
         Rt = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
         tau = -Kp @ (Rt @ (x[:3] - [0, 0, 0.3])) - Kd @ x[3:]
-        xo = np.array(po(xo, x[:3], tau, 1.0)[0]).ravel()
+        xo = np.array(po(xo, x[:3], tau, 1.0, 2 * np.pi)[0]).ravel()
         x = np.array(step(x, tau + Rt @ b, np.zeros(2))).ravel()
     np.testing.assert_allclose(xo[12:15], b, rtol=0.05)
 
@@ -142,7 +142,7 @@ def test_discretisation_is_rk4_of_the_stated_ode():
         f = passive_observer(P, dt=DT / m)
         x = x0
         for _ in range(m):
-            x = np.array(f(x, y, tau, 1.0)[0]).ravel()
+            x = np.array(f(x, y, tau, 1.0, 2 * np.pi)[0]).ravel()
         return x
 
     ref = run(64)

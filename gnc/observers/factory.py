@@ -105,9 +105,15 @@ def make_ekf(
 
 
 def make_passive_observer(
-    params: VesselParams, *, dt: float = 0.02, runtime: Any = None, x0: object | None = None
+    params: VesselParams,
+    *,
+    dt: float = 0.02,
+    runtime: Any = None,
+    x0: object | None = None,
+    omega_wave: float = 0.0,
 ) -> PassiveObserver:
-    """A `PassiveObserver` of a vessel (gains from its data files)."""
+    """A `PassiveObserver` of a vessel (gains from its data files; ``omega_wave``: the sea's
+    peak frequency [rad/s], 0 calm water, `PassiveObserver`)."""
     if runtime is None:
         runtime = casadi_runtime([passive_observer(params, dt=dt)], name=f"{params.name}_passive")
-    return PassiveObserver(runtime, prefix=f"{params.name}_3dof", x0=x0)
+    return PassiveObserver(runtime, prefix=f"{params.name}_3dof", x0=x0, omega_wave=omega_wave)

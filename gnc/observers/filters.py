@@ -11,6 +11,7 @@ passed to the filter.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -259,11 +260,24 @@ class PassiveObserver:
         ``model.prefix`` (3 DOF).
     x0 : array_like or None
         Initial observer state (15,) ``[xi (6); eta (3); nu (3); b (3)]``; default zeros.
+    omega_wave : float
+        Peak frequency ``2 pi / T_p`` [rad/s] of the sea the wave model is tuned to; 0 (the
+        default): calm water, no wave model (`gnc.observers.passive`).
     """
 
-    def __init__(self, runtime: Any, *, prefix: str, x0: object | None = None) -> None:
+    def __init__(
+        self,
+        runtime: Any,
+        *,
+        prefix: str,
+        x0: object | None = None,
+        omega_wave: float = 0.0,
+    ) -> None:
         x0 = np.zeros(15) if x0 is None else check_shape("x0", x0, (15,))
         self._s = Stateful(runtime[f"{prefix}_passive_observer"], "x", x0)
+        self.omega_wave = float(omega_wave)
+        if not (math.isfinite(self.omega_wave) and self.omega_wave >= 0.0):
+            raise ArgumentError(f"omega_wave must be >= 0 rad/s, got {omega_wave!r}")
         self.n_invalid = 0
         self._out: dict[str, np.ndarray] = {}
 
@@ -290,6 +304,6 @@ class PassiveObserver:
                 self.n_invalid += 1
                 warn_rejected("pose", self.n_invalid, stacklevel=2)
                 y, valid = np.zeros(3), 0.0
-        out = self._s.call(y=y, tau=tau, valid=valid)
+        out = self._s.call(y=y, tau=tau, valid=valid, omega_wave=self.omega_wave)
         self._out = {k: out[k] for k in ("eta_hat", "nu_hat", "b_hat", "eta_w_hat")}
         return dict(self._out)

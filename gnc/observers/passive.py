@@ -36,13 +36,31 @@ with the second-order wave model per DOF ``i``
 ``K_3i = K_4i bias_ratio omega_0i``, with ``M`` the model's 3 DOF inertia (`PassiveGains.M`,
 ``D``: the linear matrices, used for the gains; the dynamics are the model's).
 
+The sea state is a run-time input, as a lab sets the wave filter for the day's sea without
+rebuilding: ``omega_wave`` [rad/s] is the peak frequency ``2 pi / T_p`` of the sea the
+wave model is tuned to (`gnc.hydro.seastate.SeaState.omega_p`; the harness sets it from the
+scenario's sea). The gains above are homogeneous in ``omega_0`` (``K_1``'s upper
+block of degree 0, its lower block and ``K_2`` of degree 1, ``K_4`` of 2, ``K_3`` of 3), so
+the tuning made for the data file's ``omega_0`` is rescaled in closed form to
+``omega_0 = omega_wave`` (every DOF; the same ratios, so the same tuning rules hold).
+``omega_wave <= 0`` is calm water: no wave model (``K_1 = 0``, ``xi`` held at zero,
+``eta_w_hat = 0``) and the injection gains of the data file's ``omega_0``. A wave filter
+in calm water only costs phase: its notch stores ``-A_w^-1 K_1`` of a steady innovation
+(``2 (zeta_n - lambda) omega_c / omega_0 = 6.4`` times it with the default tuning) in
+``xi_2``, so while the vessel moves the estimate is off by ~7 times the innovation; on the
+basin preset this was ~5 mm at the corner approach speed of C/S Voyager, and the 4-corner
+test, whose sequencer decides on the estimate and whose metric judges the true pose,
+passed 4/8 runs (21/32 over the fleet), against 32/32 without the wave model.
+``omega_wave`` is clipped to ``1 / (1.1 dt)`` (the RK4 step's limit).
+
 Discretisation: classical RK4 over one step ``dt`` with ``y``, ``tau`` and ``R(psi_y)`` held
 constant (zero-order hold). ``valid = 0`` sets ``y~ = 0`` and uses the estimated heading in
 ``R`` (dead reckoning on the model).
 
 Generated Function::
 
-    <prefix>_passive_observer(x, y, tau, valid) -> x_next, eta_hat, nu_hat, b_hat, eta_w_hat
+    <prefix>_passive_observer(x, y, tau, valid, omega_wave)
+        -> x_next, eta_hat, nu_hat, b_hat, eta_w_hat
 
 ``x`` (15,) = ``[xi (6); eta (3); nu (3); b (3)]``, ``b`` in NED (N, N, N m); outputs from
 ``x_next``.
@@ -159,33 +177,42 @@ def passive_observer(
     dt : float
         Step [s] (RK4, zero-order hold on ``y``, ``tau``).
     gains : PassiveGains, optional
-        Default `passive_gains(params)`.
+        Default `passive_gains(params)`: the tuning at its ``omega_0``, rescaled at run time
+        to the input ``omega_wave`` (module docstring).
 
     Examples
     --------
     >>> from gnc.models import fleet
-    >>> passive_observer(fleet.load("voyager")).name_out()
-    ['x_next', 'eta_hat', 'nu_hat', 'b_hat', 'eta_w_hat']
+    >>> f = passive_observer(fleet.load("voyager"))
+    >>> f.name_in(), f.name_out()[:2]
+    (['x', 'y', 'tau', 'valid', 'omega_wave'], ['x_next', 'eta_hat'])
     """
     dt = check_positive("dt", dt)
     g = passive_gains(params) if gains is None else gains
     if not isinstance(g, PassiveGains):
         raise ArgumentError("gains must be a PassiveGains")
-    if np.max(g.omega_0) * 1.1 * dt > 1.0:
+    w_max = 1.0 / (1.1 * dt)
+    if np.max(g.omega_0) > w_max:
         raise ArgumentError(f"dt = {dt} s is too long for omega_0 = {np.max(g.omega_0)} rad/s")
     x = ca.SX.sym("x", 15)
     y = ca.SX.sym("y", 3)
     tau = ca.SX.sym("tau", 3)
     valid = ca.SX.sym("valid")
+    omega_wave = ca.SX.sym("omega_wave")
     on = valid > 0.5
+    waves = omega_wave > 0.0
     R = Rz(ca.if_else(on, y[2], x[8]))  # measured heading; estimate when dead reckoning
-    Aw = np.block(
-        [
-            [np.zeros((3, 3)), np.eye(3)],
-            [-np.diag(g.omega_0**2), -np.diag(2 * g.lambda_ * g.omega_0)],
-        ]
-    )
-    Aw, K1, K2, K3, K4 = (ca.DM(a) for a in (Aw, g.K1, g.K2, g.K3, g.K4))
+    # the tuning rescaled to the sea's peak frequency (degrees of homogeneity: module doc)
+    w0_nom = ca.DM(g.omega_0)
+    w0 = ca.if_else(waves, ca.fmin(omega_wave, w_max) * ca.DM.ones(3), w0_nom)
+    sc = w0 / w0_nom
+    lam = ca.DM(g.lambda_)
+    K1 = ca.vertcat(ca.diag(ca.DM(np.diag(g.K1[0:3]))), ca.diag(ca.DM(np.diag(g.K1[3:6])) * sc))
+    K1 = ca.if_else(waves, K1, ca.SX.zeros(6, 3))
+    K2 = ca.diag(ca.DM(np.diag(g.K2)) * sc)
+    K3 = ca.diag(ca.DM(np.diag(g.K3)) * sc**3)
+    K4 = ca.diag(ca.DM(np.diag(g.K4)) * sc**2)
+    Aw = ca.blockcat([[ca.SX.zeros(3, 3), ca.SX.eye(3)], [-ca.diag(w0**2), -ca.diag(2 * lam * w0)]])
     Tinv = ca.DM(1.0 / g.T)
     model = VesselModel(params, dof=3)
     no_current = ca.DM.zeros(model.ncurrent)
@@ -203,11 +230,13 @@ def passive_observer(
         nu_dot = model.dynamics(ca.vertcat(eta, nu), load, no_current)[3:6]
         return ca.vertcat(xi_dot, eta_dot, nu_dot, b_dot)
 
-    xn = rk4_stage(f, x, (), dt)
+    # calm water: the wave state is held at zero (a sea that ends leaves no ringing behind)
+    x_in = ca.vertcat(ca.if_else(waves, x[0:6], ca.SX.zeros(6)), x[6:15])
+    xn = rk4_stage(f, x_in, (), dt)
     return ca.Function(
         f"{params.name}_3dof_passive_observer",
-        [x, y, tau, valid],
+        [x, y, tau, valid, omega_wave],
         [xn, xn[6:9], xn[9:12], xn[12:15], xn[3:6]],
-        ["x", "y", "tau", "valid"],
+        ["x", "y", "tau", "valid", "omega_wave"],
         ["x_next", "eta_hat", "nu_hat", "b_hat", "eta_w_hat"],
     )

@@ -38,7 +38,9 @@ __all__ = ["BASIN_X_M", "BASIN_Y_M", "REFERENCE_NAMES", "ReferenceEnvelope", "at
 BASIN_X_M = (-16.0, 16.0)
 BASIN_Y_M = (-3.2, 3.2)
 #: The references the envelope knows.
-REFERENCE_NAMES = ("eta_r", "nu_d", "nu_d_dot", "tau_manual", "wp_from", "wp_to", "U_d")
+REFERENCE_NAMES = (
+    "eta_r", "nu_d", "nu_d_dot", "tau_manual", "wp_from", "wp_to", "U_d", "omega_wave"
+)  # fmt: skip
 
 
 def attainable_load_box(
@@ -177,6 +179,11 @@ class ReferenceEnvelope:
         """
         if name in ("wp_from", "wp_to", "U_d"):
             return self._path_violation(name, value)
+        if name == "omega_wave":  # the passive observer's sea peak frequency [rad/s], 0: calm
+            w = float(np.ravel(value)[0])
+            if not math.isfinite(w):
+                return "non_finite"
+            return None if w >= 0.0 else "envelope"
         a, b, c = float(value[0]), float(value[1]), float(value[2])
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             return "non_finite"

@@ -189,6 +189,8 @@ class ControlStack:
         }
         by_port = {**self._views, **self._ref, "mode": self._mode_in, **loop_inputs}
         self._args = tuple(by_port[p] for p in self._tick.input_names)
+        # the observer's own references after its five common ports (passive: omega_wave)
+        self._observe_refs = tuple(self._ref[p] for p in self._observe.input_names[5:])
         self.out = TickOutput(
             x_hat=np.zeros(6),
             eta_d=np.zeros(3),
@@ -308,7 +310,9 @@ class ControlStack:
             ``nu_d_dot`` and ``tau_manual``). ``eta_r`` target pose (NED) for DP; ``nu_d``
             body velocity and ``nu_d_dot`` for velocity tracking; ``tau_manual`` the manual
             body load [N, N, N m]; ``wp_from``, ``wp_to`` (2,) the NED segment [m] and ``U_d``
-            (1,) the surge speed [m/s] of path following (mode ``path``, `gnc.tick`). A value
+            (1,) the surge speed [m/s] of path following (mode ``path``, `gnc.tick`);
+            passive observer: ``omega_wave`` (1,) the sea's peak frequency ``2 pi / T_p``
+            [rad/s] its wave model is tuned to (0 after `reset`: calm water). A value
             that is not finite or lies outside `envelope` is rejected (counted in
             `n_rejected`, logged) and the previous one kept.
 
@@ -406,7 +410,7 @@ class ControlStack:
         if self.observer_kind == "truth" and valid is self._valid:
             self._x_true[:3] = pose  # the 'truth' estimate follows the measured pose
         # the compiled observer alone: the tick's own sequence (gnc.tick.observe_function)
-        r = self._observe.call(self._obs, self._x_true, pose, valid, tau)
+        r = self._observe.call(self._obs, self._x_true, pose, valid, tau, *self._observe_refs)
         self._obs[:] = r["obs_next"]
         self.out.x_hat[:] = r["x_hat"]
         accepted = bool(r["accepted"] > 0.5)

@@ -394,6 +394,8 @@ def run(
         off += int(size)
     ref[:] = 0.0
     part["mode"][0] = Mode.parse(scenario.mode)
+    if "omega_wave" in part:  # the passive observer's wave model: the scenario's sea, or calm
+        part["omega_wave"][0] = 0.0 if scenario.sea is None else scenario.sea.omega_p
     part["eta_r"][:] = x0[:3]
     part["nu_d"][:] = x0[3:]
     eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
