@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from gnc.cli.view import add_view_arguments
 from gnc.errors import ArgumentError, ConfigError
 from gnc.rt.configfile import parse_toml
 from gnc.rt.modes import ObserverKind
@@ -195,6 +196,12 @@ def _run(args: argparse.Namespace) -> int:
 
         bridge = bridge_from_config(cfg["dds"], cal.names, loopback=args.dds_loopback)
         hooks.append(bridge)
+    viewer = None
+    if args.view:  # the live view (gnc view): a hook that only queues each tick
+        from gnc.cli.view import HardwareView
+
+        viewer = HardwareView(args, {"vessel": args.vessel, **stack_meta})
+        hooks.append(viewer.tap)
     eta_ref = _reference("--eta-ref", args.eta_ref, "eta_r", cfg.envelope)
     nu_ref = _reference("--nu-ref", args.nu_ref, "nu_d", cfg.envelope)
     if args.mode not in lc.modes:
@@ -234,6 +241,8 @@ def _run(args: argparse.Namespace) -> int:
         stats = loop.run(
             duration_s=args.duration, stop=lambda: flag[0] or getattr(stack, "done", done)
         )
+        if viewer is not None:
+            viewer.finish(loop.log_path)
         s = stats.summary()
         print(
             f"ticks {s['n_ticks']}, overruns {s['n_overruns']}, skipped {s['n_skipped']}, "
@@ -409,6 +418,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="also write the log as MCAP (Foxglove), from its own thread")  # fmt: skip
     r.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
+    add_view_arguments(r)
     r.set_defaults(func=_run)
 
     c = sub.add_parser("command", help="send one operator command to the loop")

@@ -18,6 +18,7 @@ from gnc.cli._args import (
     positive_float,
     positive_int,
 )
+from gnc.cli.view import add_view_arguments
 from gnc.rt.modes import ObserverKind
 
 __all__ = ["register"]
@@ -90,6 +91,7 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
         "--plots", type=_folder, help="write trajectory/errors/thrusters PNGs into this folder"
     )
     add_budget_argument(p)
+    add_view_arguments(p, pace=True)
 
 
 def _seed(text: str) -> int:
@@ -276,7 +278,13 @@ def _verify(args: argparse.Namespace, base) -> int:
     base = _sea(args, base)
     _check_run_budget(args, base, args.runs)
     mpc = _mpc_config(args, base)
-    if args.runs == 1:
+    if args.view and args.runs > 1:
+        raise ArgumentError("--view shows one run: drop --runs")
+    if args.view:  # the live view (gnc view): the run streamed to the browser
+        from gnc.cli.view import run_viewed
+
+        results = [run_viewed(args, base, mpc=mpc)]
+    elif args.runs == 1:
         results = [
             run_one(base, backend=args.backend, gains=args.gains, progress=True, mpc=mpc)
         ]

@@ -17,7 +17,14 @@ from typing import Any
 
 from gnc.errors import ArgumentError
 
-__all__ = ["add_view_arguments", "open_view", "register"]
+__all__ = [
+    "HardwareView",
+    "add_view_arguments",
+    "newest_log",
+    "open_view",
+    "register",
+    "run_viewed",
+]
 
 log = logging.getLogger(__name__)
 
@@ -35,12 +42,30 @@ def _port(text: str) -> int:
     return v
 
 
-def add_view_arguments(p: argparse.ArgumentParser, *, live: bool = True) -> None:
-    """``--view`` (live runs only), ``--host``, ``--port`` on a parser."""
+def add_view_arguments(
+    p: argparse.ArgumentParser, *, live: bool = True, pace: bool = False
+) -> None:
+    """``--host``, ``--port``; for live runs ``--view`` and ``--view-hold``; for simulated
+    runs (``pace``) ``--view-speed``."""
     g = p.add_argument_group("live view (gnc view)")
     if live:
         g.add_argument(
             "--view", action="store_true", help="serve the live view of the run in the browser"
+        )
+        g.add_argument(
+            "--view-hold",
+            type=_seconds,
+            default=0.0,
+            metavar="SECONDS",
+            help="keep serving this long after the run (the open page keeps the run anyway)",
+        )
+    if pace:
+        g.add_argument(
+            "--view-speed",
+            type=_speed,
+            default=1.0,
+            metavar="X",
+            help="with --view: simulated time runs X times real time (default 1; inf: unpaced)",
         )
     g.add_argument(
         "--host",
@@ -63,6 +88,75 @@ def open_view(args: argparse.Namespace) -> Any:
     url = server.start()
     print(f"gnc view: {url}", flush=True)
     return server
+
+
+def _speed(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be positive (inf: unpaced), got {text!r}")
+    return v
+
+
+def _hold(server: Any, seconds: float) -> None:
+    """Serve ``seconds`` more (Ctrl-C ends it early), then stop the server."""
+    try:
+        if seconds > 0.0:
+            print(f"gnc view: serving the finished run {seconds:g} s more (Ctrl-C to stop)")
+            time.sleep(seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+
+
+def run_viewed(args: argparse.Namespace, scenario: Any, *, mpc: Any = None) -> Any:
+    """``gnc verify ... --view``: run ``scenario`` (`gnc.sim.loop.run`) with the live view
+    attached (`gnc.view.feed.SimTap`, paced to ``--view-speed``); returns the `RunResult`."""
+    from gnc.sim.loop import run
+    from gnc.sim.verify import load_backend
+    from gnc.view.feed import SimTap
+    from gnc.view.panel import metric_panel
+
+    rt = load_backend(scenario, args.backend, gains=args.gains, mpc=mpc)
+    tap = SimTap(rt, scenario, speed=args.view_speed)
+    server = open_view(args)
+    try:
+        server.attach(tap)
+        result = run(scenario, rt, progress=True, on_tick=tap)
+        server.finish(metric_panel(result.metrics, vessel=scenario.vessel))
+        print(f"gnc view: {server.n_rows} frames streamed, {server.dropped} dropped")
+    except BaseException:
+        server.stop()
+        raise
+    _hold(server, args.view_hold)
+    return result
+
+
+class HardwareView:
+    """``gnc hardware run ... --view``: the `gnc.view.feed.HardwareTap` hook and its server."""
+
+    def __init__(self, args: argparse.Namespace, meta: dict[str, Any]) -> None:
+        from gnc.view.feed import HardwareTap
+
+        self.tap = HardwareTap(args.vessel, meta=meta)
+        self.server = open_view(args)
+        self.server.attach(self.tap)
+        self.hold_s = float(args.view_hold)
+
+    def finish(self, log_path: Path | None) -> None:
+        """The loop ended: the metrics of its log (if any) to the page, then stop serving."""
+        panel = None
+        if log_path is not None and (Path(log_path) / "header.json").is_file():
+            from gnc.rt.runlog import RunLog
+            from gnc.view.replay import scene_of_log
+
+            panel = scene_of_log(RunLog.load(log_path))[0].metrics
+        self.server.finish(panel)
+        print(f"gnc view: {self.server.n_rows} frames streamed, {self.server.dropped} dropped")
+        _hold(self.server, self.hold_s)
 
 
 def newest_log(folder: Path) -> Path:

@@ -94,7 +94,9 @@ class SimTap:
         if not float(speed) > 0.0:
             raise ArgumentError(f"speed must be positive (inf: unpaced), got {speed!r}")
         manifest = rt.manifest.require_vessel("the live view")
-        tick = f"{manifest.vessel}_3dof_tick_{scenario.observer}"
+        # the tick the stack runs (`gnc.rt.stack.ControlStack`: an MPC bundle runs its MPC tick)
+        mpc = "_mpc" if getattr(manifest, "mpc", None) is not None else ""
+        tick = f"{manifest.vessel}_3dof_tick_{scenario.observer}{mpc}"
         if tick not in manifest.ticks:
             raise ArgumentError(f"the bundle has no {tick}: rebuild it")
         self._layout = [(str(n), int(s)) for n, s in manifest.ticks[tick].row]

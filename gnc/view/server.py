@@ -291,6 +291,10 @@ class ViewServer:
             pump = asyncio.create_task(self._pump())
             self._ready.set()
             await self._stop.wait()
+            for _ in range(100):  # let the browsers receive what is queued (at most 2 s)
+                if all(q.empty() for q in self._clients):
+                    break
+                await asyncio.sleep(0.02)
             pump.cancel()
 
 
