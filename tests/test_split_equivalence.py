@@ -9,7 +9,8 @@ The passive-observer run is held against ``PASSIVE_MODEL`` instead, the commit w
 passive observer took the model's full dynamics (a deliberate change of its numbers,
 `gnc.observers.passive`). The commit before it, 99a41e4 (the split complete), was checked
 equal to ``PRE_SPLIT`` on all five runs (0 difference); so every run is covered from the
-split to today.
+split to today. Since ``PASSIVE_CALM`` (the wave model follows the scenario's sea, none in
+calm water: another deliberate change of the passive numbers) that run is held against it.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PRE_SPLIT = "0672846"  # last commit with top-level sim/ and hardware/ packages
 PASSIVE_MODEL = "f61ec72"  # the passive observer on the model's dynamics (new numbers)
+PASSIVE_CALM = "1e03333"  # its wave model off in calm water (omega_wave = 0; new numbers)
 #: reference commit per run of the script (the others: PRE_SPLIT)
-REFERENCE = {"four_corner_passive": PASSIVE_MODEL}
+REFERENCE = {"four_corner_passive": PASSIVE_CALM}
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
 
 
