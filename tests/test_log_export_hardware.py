@@ -1,0 +1,125 @@
+"""The hardware loop writes MCAP directly (``gnc hardware run ... --mcap FILE``), from its own
+thread behind a queue the tick never waits on."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from gnc.cli import main
+from gnc.errors import ArgumentError
+from gnc.hardware.actuators import RecordingSink
+from gnc.hardware.clock import SteppedClock
+from gnc.hardware.config import build_calibration, default_config_path, load_config
+from gnc.hardware.fake import FakeStack, ScriptedPoseSource
+from gnc.hardware.interfaces import Command, thrust_matrix_3dof
+from gnc.hardware.loop import HardwareLoop, LoopConfig
+from gnc.models import fleet
+from gnc.rt.log_mcap import STREAM_RECORD, McapStream, read_mcap, write_mcap
+from gnc.rt.runlog import RunLog
+
+DT = 0.02
+
+
+def _loop(tmp_path, n: int) -> HardwareLoop:
+    cfg = load_config(default_config_path("voyager"))
+    cal = build_calibration(cfg, cfg.thruster_specs(fleet.load("voyager").thrusters))
+    script = [np.array([0.01 * k, -0.02 * k, 0.001 * k]) for k in range(n)]
+    return HardwareLoop(
+        stack=FakeStack(thrust_matrix_3dof(cal.specs), dt=DT), calibration=cal,
+        pose_source=ScriptedPoseSource(script), actuator_sink=RecordingSink(cal.n_channels),
+        config=LoopConfig(rate_hz=1 / DT, arm_on_start=True, stale_pose_s=1.5 * DT),
+        clock=SteppedClock(), log_path=tmp_path / "log", mcap_path=tmp_path / "run.mcap",
+        meta={"vessel": "voyager"}, initial_command=Command(mode="dp", eta_ref=np.ones(3)),
+    )  # fmt: skip
+
+
+def test_the_loop_s_mcap_equals_its_run_log(tmp_path):
+    before = time.time_ns()
+    loop = _loop(tmp_path, 60)
+    loop.run(n_ticks=60)
+    after = time.time_ns()
+    log = RunLog.load(tmp_path / "log")
+    mc = read_mcap(tmp_path / "run.mcap")
+    assert len(log) == len(mc) == 60 and loop.mcap.n_dropped == 0
+    assert mc.channels == log.channels and dict(mc.meta) == dict(log.meta)
+    for n in log.channels:
+        assert mc[n].dtype == log[n].dtype
+        np.testing.assert_array_equal(mc[n], log[n], err_msg=n)
+    assert log["armed"].any() and np.isfinite(log["pose"][:, 0]).all()
+    with open(tmp_path / "run.mcap", "rb") as f:
+        reader = make_reader(f)
+        stamps = [m.log_time for _s, _c, m in reader.iter_messages(topics=["/gnc/t"])]
+        stream = {r.name: r.metadata for r in reader.iter_metadata()}[STREAM_RECORD]
+    # log time: the Unix time of tick 0 plus t, so the run lines up with the lab's ROS bags
+    epoch = stamps[0]
+    assert before <= epoch <= after
+    assert stamps == [epoch + round(t * 1e9) for t in log["t"]]
+    assert stream == {"n_written": "60", "n_dropped": "0"}
+    # the run log records that origin: its export has the same log times
+    assert log.meta["t0_unix_ns"] == epoch
+    write_mcap(log, tmp_path / "export.mcap")
+    with open(tmp_path / "export.mcap", "rb") as f:
+        again = [m.log_time for _s, _c, m in make_reader(f).iter_messages(topics=["/gnc/t"])]
+    assert again == stamps
+
+
+def test_a_stalled_writer_never_blocks_append_and_drops_are_counted(tmp_path):
+    gate = threading.Event()
+    s = McapStream(tmp_path / "s.mcap", {"t": ((), "s"), "x": ((6,), "m")}, meta={},
+                   queue_size=3)  # fmt: skip
+    real = s.writer.append
+
+    def stalled(**v):
+        gate.wait(10.0)
+        real(**v)
+
+    s.writer.append = stalled  # the disk hangs
+    t0 = time.perf_counter()
+    for k in range(10):
+        s.append(t=0.1 * k, x=np.full(6, float(k)))
+        time.sleep(0.005)  # the writer thread takes the first sample meanwhile
+    spent = time.perf_counter() - t0 - 10 * 0.005
+    assert spent < 0.05  # never waited on the stalled writer
+    assert s.n_queued == 4 and s.n_dropped == 6  # one being written, three queued
+    gate.set()
+    s.close()
+    back = read_mcap(tmp_path / "s.mcap")
+    np.testing.assert_array_equal(back["x"][:, 0], [0.0, 1.0, 2.0, 3.0])
+    with open(tmp_path / "s.mcap", "rb") as f:
+        meta = {r.name: r.metadata for r in make_reader(f).iter_metadata()}
+    assert meta[STREAM_RECORD] == {"n_written": "4", "n_dropped": "6"}
+
+
+def test_a_writer_error_surfaces_in_the_loop_thread(tmp_path):
+    s = McapStream(tmp_path / "e.mcap", {"t": ((), "s"), "x": ((2,), "m")}, meta={})
+    s.append(t=0.0, x=np.zeros(3))  # wrong shape: found in the writer thread
+    with pytest.raises(ArgumentError, match="channel x"):
+        for k in range(400):  # a later append raises it, once the thread got there
+            s.append(t=0.01 * (k + 1), x=np.zeros(2))
+            time.sleep(0.005)
+    with pytest.raises(ArgumentError, match="failed"):
+        s.close()
+
+
+def test_cli_hardware_run_writes_mcap(tmp_path, capsys):
+    mcap = tmp_path / "run.mcap"
+    argv = ["hardware", "run", "--vessel", "voyager", "--stack", "fake", "--clock", "stepped",
+            "--set", 'actuators.sink="udp"', "--duration", "0.2", "--log", str(tmp_path / "log"),
+            "--mcap", str(mcap)]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    log = RunLog.load(tmp_path / "log")
+    assert f"MCAP {mcap}: {len(log)} samples, 0 dropped" in out
+    with open(mcap, "rb") as f:
+        summary = make_reader(f).get_summary()
+    chans = {c.topic: c for c in summary.channels.values()}
+    assert chans["/gnc/pulses_us"].metadata["unit"] == "us"
+    props = json.loads(summary.schemas[chans["/gnc/pose"].schema_id].data)["properties"]
+    assert props["down"]["unit"] == "m" and props["theta"]["frame"] == "NED"
+    np.testing.assert_array_equal(read_mcap(mcap)["pulses_us"], log["pulses_us"])
