@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -104,6 +106,10 @@ def _hold(server: Any, seconds: float) -> None:
     """Serve ``seconds`` more (Ctrl-C ends it early), then stop the server."""
     try:
         if seconds > 0.0:
+            if threading.current_thread() is threading.main_thread():
+                # the run's own handlers (gnc hardware run) only set a stop flag
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
             print(f"gnc view: serving the finished run {seconds:g} s more (Ctrl-C to stop)")
             time.sleep(seconds)
     except KeyboardInterrupt:
