@@ -18,7 +18,7 @@ from gnc.errors import ArgumentError
 from gnc.rt import runtime
 from gnc.rt.angles import wrap_angle
 from gnc.rt.sequencer import GoalSequencer
-from gnc.sim.batch import run_whole
+from gnc.sim.batch import run_whole, whole_run_library
 from gnc.sim.loop import run
 from gnc.sim.presets import apply_preset
 from gnc.sim.scenario import four_corner, velocity_profile
@@ -95,6 +95,11 @@ def test_whole_run_equals_harness_ideal_plant(voyager_library):
     for seed, got in zip((0, 1), whole, strict=True):
         _assert_same_run(run(sc.with_(seed=seed), rt), got)
     _assert_same_run(whole[0], alone)
+    path = whole_run_library(sc, batch=2).rt.path  # the library just used, loaded from its file
+    (loaded,) = run_whole(sc, batch=2, library=path)
+    _assert_same_run(whole[0], loaded)
+    with pytest.raises(ArgumentError, match="n_ticks is 18001, not 1001"):
+        run_whole(sc.with_(max_duration_s=20.0), batch=2, library=path)
     assert whole[0].log["x"].shape != whole[1].log["x"].shape or not np.array_equal(
         whole[0].log["x"], whole[1].log["x"]
     ), "two seeds gave the same run"

@@ -13,6 +13,8 @@ Entry points (the campaign runner's, `gnc.campaign`)::
     from gnc.sim.batch import run_whole, run_whole_batch
     results = run_whole(scenario, seeds=range(100))     # list[RunResult], one per seed
     results = run_whole_batch([s1, s2, ...])            # scenarios of one vessel and length
+    path = build_whole_run_library(scenario)            # in a pool's parent, then per worker:
+    results = run_whole_batch(chunk, library=path)      # loads it, no CasADi needed
 
 Each `RunResult` (`gnc.sim.loop.RunResult`) holds the run's log (the harness's channels
 and meta) and its metrics (`gnc.sim.metrics.RunMetrics`, ``.passed``), exactly what
@@ -60,7 +62,15 @@ from gnc.sim.plant import plant_vector
 from gnc.sim.scenario import Scenario
 from gnc.sim.sensors import Mocap
 
-__all__ = ["WholeRunLibrary", "prepare", "run_whole", "run_whole_batch", "whole_run_library"]
+__all__ = [
+    "WholeRunLibrary",
+    "build_whole_run_library",
+    "check_supported",
+    "prepare",
+    "run_whole",
+    "run_whole_batch",
+    "whole_run_library",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -106,7 +116,8 @@ def _plant_key(scenario: Scenario) -> str:
     return "basin" if kind == "basin" else str(scenario.plant_dof)
 
 
-def _check_supported(scenario: Scenario) -> None:
+def check_supported(scenario: Scenario) -> None:
+    """Raise `ArgumentError` (one line, saying why) if whole runs cannot run ``scenario``."""
     if scenario.is_mission or scenario.mode != "dp":
         raise ArgumentError(
             f"{scenario.name}: whole runs support DP goal scenarios; run missions and velocity "
@@ -115,8 +126,61 @@ def _check_supported(scenario: Scenario) -> None:
     _plant_key(scenario)
 
 
+_check_supported = check_supported  # the name the campaign runner first used
+
+
 def _n_ticks(scenario: Scenario) -> int:
     return round(scenario.duration_s / scenario.control_dt) + 1
+
+
+def _spec(scenario: Scenario, batch: int, parallel: str, history: int) -> dict:
+    """What a whole-run library must be for ``scenario`` (its ``extra["whole_run"]``)."""
+    check_supported(scenario)
+    return {
+        "tick": f"{scenario.vessel}_3dof_tick_{scenario.observer}",
+        "plant": _plant_key(scenario),
+        "n_ticks": _n_ticks(scenario),
+        "steps": scenario.steps_per_control,
+        "history": int(history),
+        "n_goals_max": GOAL_BLOCK * math.ceil(len(scenario.goals) / GOAL_BLOCK),
+        "batch": int(batch),
+        "parallel": parallel,
+    }
+
+
+def build_whole_run_library(
+    scenario: Scenario,
+    *,
+    batch: int = BATCH,
+    parallel: Literal["serial", "thread"] = "serial",
+    history: int = HISTORY,
+    gains: Path | None = None,
+) -> Path:
+    """Build (or find in the cache, `gnc.codegen.build`) the whole-run library; its path.
+
+    The library depends on the vessel, rates, gains, observer, plant tier, run length
+    (``round(duration / control_dt) + 1`` periods), ``history``, the padded goal count and
+    ``batch``; scenarios equal in those share it (any seed, noise, disturbance, goals,
+    failures, plant parameters). Needs the design extra; a process pool builds it once in
+    the parent and hands the path to its workers (``library=`` of `run_whole_batch`).
+    """
+    from gnc.codegen import build
+    from gnc.sim.verify import _vessel_bundle
+    from gnc.whole_run import whole_run_bundle
+
+    spec = _spec(scenario, batch, parallel, history)
+    vb = _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
+    wb = whole_run_bundle(
+        vb,
+        observer=scenario.observer,
+        plant=spec["plant"],
+        n_ticks=spec["n_ticks"],
+        history=spec["history"],
+        n_goals_max=spec["n_goals_max"],
+        batch=spec["batch"],
+        parallel=parallel,
+    )
+    return Path(build(wb).path)
 
 
 def whole_run_library(
@@ -126,41 +190,31 @@ def whole_run_library(
     parallel: Literal["serial", "thread"] = "serial",
     history: int = HISTORY,
     gains: Path | None = None,
+    library: Path | None = None,
 ) -> WholeRunLibrary:
-    """Build (or find in the cache) and load the whole-run library for this scenario's kind.
-
-    The library depends on the vessel, rates, gains, observer, plant tier, run length
-    (``round(duration / control_dt) + 1`` periods), ``history``, the padded goal count and
-    ``batch``; scenarios equal in those share it (any seed, noise, disturbance, goals,
-    failures, plant parameters).
-    """
-    _check_supported(scenario)
-    G = GOAL_BLOCK * math.ceil(len(scenario.goals) / GOAL_BLOCK)
+    """The loaded whole-run library for this scenario (built on first use, then kept for the
+    process); ``library``: load that built library instead, checked against the scenario."""
+    spec = _spec(scenario, batch, parallel, history)
     key = (
-        scenario.vessel, scenario.plant_dt, scenario.control_dt, scenario.observer,
-        _plant_key(scenario), _n_ticks(scenario), int(history), G, int(batch), parallel,
-        None if gains is None else str(Path(gains).resolve()),
+        scenario.vessel, scenario.plant_dt, scenario.control_dt, gains and str(gains),
+        None if library is None else str(library), *spec.values(),
     )  # fmt: skip
     with _LIBS_LOCK:
         lib = _LIBS.get(key)
         if lib is None:
-            from gnc.codegen import build
-            from gnc.sim.verify import _vessel_bundle
-            from gnc.whole_run import whole_run_bundle
-
-            vb = _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
-            wb = whole_run_bundle(
-                vb,
-                observer=scenario.observer,
-                plant=key[4],
-                n_ticks=key[5],
-                history=int(history),
-                n_goals_max=G,
-                batch=int(batch),
-                parallel=parallel,
-            )
-            rt = runtime.load(build(wb).path)
-            lib = WholeRunLibrary(rt, dict(rt.manifest.extra["whole_run"]))
+            if library is None:
+                library = build_whole_run_library(
+                    scenario, batch=batch, parallel=parallel, history=history, gains=gains
+                )
+            rt = runtime.load(Path(library))
+            record = dict(rt.manifest.extra.get("whole_run") or {})
+            wrong = [k for k, v in spec.items() if record.get(k) != v]
+            if wrong:
+                raise ArgumentError(
+                    f"{library} is not the whole-run library of {scenario.name}: its "
+                    + ", ".join(f"{k} is {record.get(k)!r}, not {spec[k]!r}" for k in wrong)
+                )
+            lib = WholeRunLibrary(rt, record)
             _LIBS[key] = lib
     return lib
 
@@ -332,6 +386,7 @@ def run_whole_batch(
     parallel: Literal["serial", "thread"] = "serial",
     history: int = HISTORY,
     gains: Path | None = None,
+    library: Path | None = None,
 ) -> list[RunResult]:
     """Run scenarios of one kind (vessel, rates, observer, plant, length), ``batch`` per call.
 
@@ -348,6 +403,8 @@ def run_whole_batch(
         Plant steps of pose history in the library (the motion-capture latency bound).
     gains : Path, optional
         A gains file for the vessel bundle.
+    library : Path, optional
+        A built whole-run library (`build_whole_run_library`) to load instead of building.
 
     Returns
     -------
@@ -357,8 +414,9 @@ def run_whole_batch(
     if not scenarios:
         return []
     lib = whole_run_library(
-        scenarios[0], batch=batch, parallel=parallel, history=history, gains=gains
-    )
+        scenarios[0], batch=batch, parallel=parallel, history=history, gains=gains,
+        library=library,
+    )  # fmt: skip
     rec, rt = lib.record, lib.rt
     rt_hash = getattr(rt, "hash", None)
     single = rt[rec["function"]]
@@ -387,7 +445,8 @@ def run_whole(
 ) -> list[RunResult]:
     """Run one scenario for each seed (default: its own), each a whole compiled run.
 
-    ``options`` go to `run_whole_batch` (``batch``, ``parallel``, ``history``, ``gains``).
+    ``options`` go to `run_whole_batch` (``batch``, ``parallel``, ``history``, ``gains``,
+    ``library``).
     Returns one `RunResult` per seed, in order.
     """
     seeds = [scenario.seed] if seeds is None else [int(s) for s in seeds]
