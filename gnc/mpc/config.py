@@ -25,7 +25,8 @@ nearest valid key)::
     speed_l1 = 10.0               # L1 / L2 weights of the relative speed excess
     speed_l2 = 100.0
     default_rate_limit_N_s = 2.0  # force rate of thrusters whose fleet file gives none [N/s]
-    qp_max_iter = 200             # active-set iterations of the QP solver (qrqp)
+    qp_max_iter = 30              # interior-point iterations of each QP at most
+    qp_tol = 1e-6                 # QP stops at mean complementarity and residual below it
 
 Weights are of the squared errors of the reference-aligned pose error
 ``[R(psi_ref)^T (p - p_ref); psi - psi_ref]`` and of ``nu - nu_ref`` (body frame).
@@ -133,7 +134,9 @@ class MpcConfig:
         Force rate [N/s] of a thruster whose fleet file states none (the bundle allocator's
         default, `gnc.bundles.DEFAULT_DYNAMIC_ALLOCATOR`).
     qp_max_iter : int
-        Iteration cap of the QP solver.
+        Iteration cap of the QP solver (`gnc.mpc.ipm`; ``sqpmethod``'s qrqp: its own default).
+    qp_tol : float
+        The QP stops when the mean complementarity and the primal residual are below it.
     """
 
     N: int = 20
@@ -156,7 +159,8 @@ class MpcConfig:
     speed_l1: float = 10.0
     speed_l2: float = 100.0
     default_rate_limit_N_s: float = 2.0
-    qp_max_iter: int = 200
+    qp_max_iter: int = 30
+    qp_tol: float = 1e-6
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -171,7 +175,7 @@ class MpcConfig:
             raise ArgumentError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.solver not in SOLVERS:
             raise ArgumentError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("dt", "tol", "R_alpha_rate", "default_rate_limit_N_s"):
+        for name in ("dt", "tol", "qp_tol", "R_alpha_rate", "default_rate_limit_N_s"):
             sets(self, name, _number(name, getattr(self, name)))
         for name in ("wall_margin", "wall_l1", "wall_l2", "speed_l1", "speed_l2"):
             sets(self, name, _number(name, getattr(self, name), positive=False))
@@ -239,6 +243,7 @@ SCHEMA = cf.Table(
         "speed_l2": _NONNEG,
         "default_rate_limit_N_s": _POS,
         "qp_max_iter": cf.Int(min=1),
+        "qp_tol": _POS,
     }
 )
 

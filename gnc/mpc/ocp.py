@@ -1,31 +1,36 @@
 """The NMPC optimal control problem of one vessel: RK4 multiple shooting on the 3 DOF model.
 
-Decision vector (stage-major, so that the KKT matrices are banded)::
+Decision vector, stage-major with the same blocks at every stage ``k = 0..N``::
 
-    w = [x_0, u_0, x_1, s_1, u_1, ..., x_{N-1}, s_{N-1}, u_{N-1}, x_N, s_N]
+    w = [z_0; ...; z_N],   z_k = [x_k (6), u_k (m), s_k (ns)]
 
 ``x_k`` the 3 DOF state ``[north, east, psi, u, v, r]`` (NED pose, body velocity), ``u_k`` the
 stage's decisions (variant ``tau``: ``[X, Y, N]``; variant ``thruster``: `gnc.mpc.limits`),
-``s_k >= 0`` the slacks of the soft constraints at stage ``k`` (``[north, east]`` walls,
-``[speed]``; absent when the constraint is not configured). Problem::
+``s_k >= 0`` the slacks of the soft constraints (``[north, east]`` walls, ``[speed]``; each
+present only when configured). ``u_N`` is the input held after the horizon: it enters only the
+rate terms (so at the optimum ``u_N = u_{N-1}`` at zero cost). With ``u_{-1} = u_prev`` (the
+previous command, clipped into the limits) the problem is::
 
-    min  sum_{k<N} |e_k|^2_Q + |u_k|^2_R + |u_k - u_{k-1}|^2_{R_rate} + l1 s_k + l2 |s_k|^2
-         + |e_N|^2_{P_N} + l1 s_N + l2 |s_N|^2
-    s.t. x_0 = x0,  x_{k+1} = RK4(x_k, tau(u_k), dt)            (the bundle's `gnc.models.rk4`)
-         u_min(mask) <= u_k <= u_max(mask),  |u_k - u_{k-1}| <= rate dt  (u_{-1} = u_prev)
-         n_min + margin - s <= north_k <= n_max - margin + s   (same for east)
-         |nu_k,i| / speed_max_i <= 1 + s_speed
+    min  sum_{k<N} |e_k|^2_Q + |u_k|^2_R + |u_k - u_{k-1}|^2_{R_rate} + l1^T s_k + |s_k|^2_{l2}
+         + |e_N|^2_{P_N} + |u_N - u_{N-1}|^2_{R_rate} + l1^T s_N + |s_N|^2_{l2}
+    s.t. x_0 = x0,  x_{k+1} = RK4(x_k, tau(u_k), dt)          (the bundle's `gnc.models.rk4`)
+         C [x_k; u_{k-1}; u_k; s_k] <= d                        (every stage, `MpcOcp.C`)
 
-with ``e_k = [R(psi_ref,k)^T (p_k - p_ref,k); psi_k - psi_ref,k; nu_k - nu_ref,k]`` (the pose
-error in the reference's body axes, so the weights and the LQR terminal cost of the model
-linearised at ``psi = 0`` hold for every heading). ``tau(u)`` is ``u`` (variant ``tau``) or
-``B f(u)`` with the extended thrust vector ``f(u)`` (``T [cos alpha, sin alpha]`` per azimuth).
-The reference headings are shifted by a whole number of turns so that stage 0 is within
-``pi`` of the state (the caller's references may be unwrapped or wrapped).
+The rows of ``C`` (the same at every stage; ``d`` depends on the thruster mask only): the force
+limits ``u_min(mask) <= u_k <= u_max(mask)`` (widened by `FORCE_EPS` so that a failed thruster
+keeps an interior), the rate limits ``|u_k - u_{k-1}| <= rate dt``, the walls
+``n_min + margin - s <= north_k <= n_max - margin + s`` (and east), the speeds
+``|nu_k,i| / speed_max_i <= 1 + s_speed`` and ``s_k >= 0``.
 
-The cost is a convex quadratic of ``w`` (its Hessian depends only on the parameters); the
-only nonlinearity is the dynamics, which is what makes the Gauss-Newton SQP of
-`gnc.mpc.solver` exact in the cost and cheap.
+``e_k = [R(psi_ref,k)^T (p_k - p_ref,k); psi_k - psi_ref,k; nu_k - nu_ref,k]``: the pose error in
+the reference's body axes, so the weights and the LQR terminal cost of the model linearised at
+``psi = 0`` hold at every heading. ``tau(u)`` is ``u`` (variant ``tau``) or ``B f(u)`` with the
+extended thrust vector ``f(u)`` (``T [cos alpha, sin alpha]`` per azimuth). The reference
+headings are shifted by whole turns so that stage 0 lies within ``pi`` of the state.
+
+The cost is a convex quadratic of ``w`` (its Hessian depends only on the references); the only
+nonlinearity is the dynamics, which makes the Gauss-Newton SQP of `gnc.mpc.solver` exact in the
+cost. `MpcOcp.nlp` is the same problem for a general NLP solver (the tests' ipopt reference).
 """
 
 from __future__ import annotations
@@ -43,7 +48,11 @@ from gnc.mpc.config import MpcConfig
 from gnc.mpc.limits import tau_box, thruster_decisions
 from gnc.symbolic import Rz, ssa
 
-__all__ = ["MpcOcp", "build_ocp", "terminal_weight"]
+__all__ = ["FORCE_EPS", "MpcOcp", "build_ocp", "terminal_weight"]
+
+#: Force bounds are widened by this much [N] (a failed thruster's ``[0, 0]`` keeps an interior
+#: for the interior-point QP); the outputs of a failed thruster are then multiplied by its mask.
+FORCE_EPS = 1e-6
 
 
 def _params(vessel: str | VesselParams) -> VesselParams:
@@ -54,7 +63,8 @@ def terminal_weight(params: VesselParams, config: MpcConfig) -> np.ndarray:
     """``P_N``: the configured one, else the DARE solution at rest (`MpcConfig.P_N`).
 
     The model linearised at rest is sampled by the OCP's own RK4 step (``F, G`` its exact
-    Jacobians), ``Q = diag(Q_eta, Q_nu)``, ``R`` the tau weights (3 entries).
+    Jacobians), ``Q = diag(Q_eta, Q_nu)``, ``R`` the tau weights (3 entries, or the mean of the
+    configured ones).
     """
     if config.P_N is not None:
         return np.asarray(config.P_N, dtype=float).reshape(6, 6)
@@ -69,35 +79,33 @@ def terminal_weight(params: VesselParams, config: MpcConfig) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class MpcOcp:
-    """The symbolic OCP of one vessel and configuration (build with `build_ocp`).
+    """The OCP of one vessel and configuration (build with `build_ocp`; module docstring).
 
     Attributes
     ----------
-    params : VesselParams
-    config : MpcConfig
+    params, config :
+        The vessel and the options.
     prefix : str
         ``<vessel>_3dof``.
-    m, ns : int
-        Decisions and slacks per stage.
-    nf, n_az, n_thr : int
-        Extended thrust vector length, azimuths, thrusters (the allocator's layout).
-    nu_prev : int
-        Length of the contract's ``u_prev`` (3, or ``nf + n_az``).
-    X, U, S : numpy.ndarray of int
-        Indices into ``w`` of ``x_k`` (N+1, 6), ``u_k`` (N, m), ``s_k`` (N, ns; stages 1..N).
-    w, p : casadi.SX
-        Decision vector (nw) and parameters ``[x0, eta_ref, nu_ref, u_prev_dec, mask]``.
-    f, g : casadi.SX
-        Cost and constraints; ``bounds`` gives their bounds as functions of ``p``.
-    bounds : casadi.Function
-        ``(p) -> lbw, ubw, lbg, ubg``.
+    m, ns, nzw : int
+        Decisions, slacks and entries per stage of ``w`` (``6 + m + ns``).
+    nf, n_az, n_thr, nu_prev : int
+        The allocator's layout: extended thrust vector, azimuths, thrusters; the contract's
+        ``u_prev`` length (3, or ``nf + n_az``).
+    is_angle : numpy.ndarray of bool, shape (m,)
+        Decisions that are azimuth angles.
+    C : numpy.ndarray, shape (nc, 6 + 2 m + ns)
+        Stage constraint rows over ``q_k = [x_k; u_{k-1}; u_k; s_k]``.
+    step : casadi.Function
+        The RK4 step ``(x, u) -> x_next`` of the OCP (tau from the decisions).
+    stage_cost, terminal_cost : casadi.Function
+        ``(q, eta_r, nu_r) -> l`` of one stage (``k < N``) and of the last.
     parameters : casadi.Function
-        ``(x0, eta_ref, nu_ref, u_prev, mask) -> p`` from the contract's inputs (heading
-        unwrapping, ``u_prev`` into decision space).
+        ``(x0, eta_ref, nu_ref, u_prev, mask) -> p``: the contract inputs to the parameter
+        vector ``p = [x0; eta_ref (unwrapped); nu_ref; u_prev (decision space, clipped); d]``.
     outputs : casadi.Function
-        ``(u0) -> tau, f, alpha``: the contract outputs of the first stage's decisions.
-    shift : numpy.ndarray of int
-        ``w[shift]`` is the warm start shifted by one stage (last stage repeated).
+        ``(u0, mask) -> tau, f, alpha``: the contract outputs of the first stage's decisions.
+    P_N : numpy.ndarray, shape (6, 6)
     """
 
     params: VesselParams
@@ -109,64 +117,151 @@ class MpcOcp:
     n_az: int
     n_thr: int
     nu_prev: int
-    X: np.ndarray
-    U: np.ndarray
-    S: np.ndarray
-    w: ca.SX
-    p: ca.SX
-    f: ca.SX
-    g: ca.SX
-    bounds: ca.Function
+    is_angle: np.ndarray
+    C: np.ndarray
+    step: ca.Function
+    stage_cost: ca.Function
+    terminal_cost: ca.Function
     parameters: ca.Function
     outputs: ca.Function
-    shift: np.ndarray
     P_N: np.ndarray
+
+    @property
+    def N(self) -> int:
+        """Horizon [stages]."""
+        return self.config.N
+
+    @property
+    def nzw(self) -> int:
+        """Entries of ``w`` per stage."""
+        return 6 + self.m + self.ns
 
     @property
     def nw(self) -> int:
         """Length of the decision vector (and of the warm start ``w``)."""
-        return int(self.w.numel())
+        return (self.N + 1) * self.nzw
 
     @property
-    def np_(self) -> int:
-        """Length of the parameter vector."""
-        return int(self.p.numel())
+    def nc(self) -> int:
+        """Constraint rows per stage."""
+        return int(self.C.shape[0])
 
-    def nlp(self) -> dict:
-        """``{"x", "p", "f", "g"}`` for `casadi.nlpsol` (the ipopt reference uses it)."""
-        return {"x": self.w, "p": self.p, "f": self.f, "g": self.g}
+    @property
+    def n_p(self) -> int:
+        """Length of the parameter vector ``p``."""
+        return 6 + 6 * (self.N + 1) + self.m + self.nc
+
+    def split_p(self, p: ca.MX | ca.SX) -> tuple:
+        """``x0, eta_ref (3 x N+1), nu_ref (3 x N+1), u_prev (m), d (nc)`` of ``p``."""
+        N1 = self.N + 1
+        i = 6 + 6 * N1
+        return (
+            p[0:6],
+            ca.reshape(p[6 : 6 + 3 * N1], 3, N1),
+            ca.reshape(p[6 + 3 * N1 : i], 3, N1),
+            p[i : i + self.m],
+            p[i + self.m :],
+        )
+
+    def q_stages(self, w: ca.MX | ca.SX, u_prev: ca.MX | ca.SX) -> ca.MX | ca.SX:
+        """``[q_0, ..., q_N]`` (``6 + 2 m + ns`` x ``N + 1``) of ``w``."""
+        W = ca.reshape(w, self.nzw, self.N + 1)
+        X, U, S = W[0:6, :], W[6 : 6 + self.m, :], W[6 + self.m :, :]
+        V = ca.horzcat(u_prev, U[:, : self.N])
+        return ca.vertcat(X, V, U, S)
+
+    def nlp(self) -> tuple[dict, ca.Function]:
+        """The OCP for `casadi.nlpsol` and its bounds.
+
+        Returns
+        -------
+        nlp : dict
+            ``{"x": w, "p": p, "f": cost, "g": [dynamics (6 N); C q_k - d (nc (N+1))]}``.
+        bounds : casadi.Function
+            ``(p) -> lbx, ubx, lbg, ubg`` (``x_0`` fixed to ``x0``; dynamics ``= 0``; rows
+            ``<= 0``).
+        """
+        N, N1 = self.N, self.N + 1
+        w = ca.SX.sym("w", self.nw)
+        p = ca.SX.sym("p", self.n_p)
+        x0, Er, Nr, up, d = self.split_p(p)
+        Q = self.q_stages(w, up)
+        W = ca.reshape(w, self.nzw, N1)
+        f = sum(self.stage_cost(Q[:, k], Er[:, k], Nr[:, k]) for k in range(N))
+        f += self.terminal_cost(Q[:, N], Er[:, N], Nr[:, N])
+        dyn = [W[0:6, k + 1] - self.step(W[0:6, k], W[6 : 6 + self.m, k]) for k in range(N)]
+        rows = ca.mtimes(ca.DM(self.C), Q) - ca.repmat(d, 1, N1)
+        g = ca.vertcat(*dyn, ca.vec(rows))
+        lbx = ca.vertcat(x0, ca.SX(np.full(self.nw - 6, -np.inf)))
+        ubx = ca.vertcat(x0, ca.SX(np.full(self.nw - 6, np.inf)))
+        ng_rows = self.nc * N1
+        lbg = np.concatenate([np.zeros(6 * N), np.full(ng_rows, -np.inf)])
+        ubg = np.zeros(6 * N + ng_rows)
+        bounds = ca.Function(
+            f"{self.prefix}_mpc_nlp_bounds", [p], [lbx, ubx, ca.DM(lbg), ca.DM(ubg)],
+            ["p"], ["lbx", "ubx", "lbg", "ubg"],
+        )  # fmt: skip
+        return {"x": w, "p": p, "f": f, "g": g}, bounds
+
+    def cost_function(self) -> ca.Function:
+        """``(w, p) -> cost`` of the OCP."""
+        nlp, _ = self.nlp()
+        return ca.Function(f"{self.prefix}_mpc_cost", [nlp["x"], nlp["p"]], [nlp["f"]])
 
 
-def _layout(N: int, m: int, ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    X, U, S = np.zeros((N + 1, 6), int), np.zeros((N, m), int), np.zeros((N, ns), int)
-    i = 0
-    for k in range(N + 1):
-        X[k] = np.arange(i, i + 6)
-        i += 6
-        if k >= 1:
-            S[k - 1] = np.arange(i, i + ns)
-            i += ns
-        if k < N:
-            U[k] = np.arange(i, i + m)
-            i += m
-    return X, U, S, i
+def _rows(
+    m: int, ns: int, lo: np.ndarray, hi: np.ndarray, rate: np.ndarray, config: MpcConfig
+) -> tuple[np.ndarray, list]:
+    """The stage rows ``C`` over ``q = [x, v, u, s]`` and, per row, how to get its bound.
 
+    Each bound spec is ``("hi", i)`` / ``("lo", i)`` (force limit ``i``, mask-dependent) or a
+    number.
+    """
+    nq = 6 + 2 * m + ns
+    iv, iu, is_ = 6, 6 + m, 6 + 2 * m
+    rows, spec = [], []
 
-def _shift(X: np.ndarray, U: np.ndarray, S: np.ndarray, nw: int) -> np.ndarray:
-    perm = np.arange(nw)
-    for blocks in (X, U, S):
-        n = blocks.shape[0]
-        for k in range(n):
-            perm[blocks[k]] = blocks[min(k + 1, n - 1)]
-    return perm
+    def row(entries: dict[int, float], bound: object) -> None:
+        r = np.zeros(nq)
+        for j, v in entries.items():
+            r[j] = v
+        rows.append(r)
+        spec.append(bound)
+
+    for i in range(m):
+        if np.isfinite(hi[i]):
+            row({iu + i: 1.0}, ("hi", i))
+        if np.isfinite(lo[i]):
+            row({iu + i: -1.0}, ("lo", i))
+    for i in range(m):
+        if np.isfinite(rate[i]):
+            rdt = float(rate[i] * config.dt)
+            row({iu + i: 1.0, iv + i: -1.0}, rdt)
+            row({iu + i: -1.0, iv + i: 1.0}, rdt)
+    j = 0
+    if config.walls is not None:
+        nmin, nmax, emin, emax = config.walls
+        mg = config.wall_margin
+        for axis, lo_w, hi_w in ((0, nmin, nmax), (1, emin, emax)):
+            row({axis: 1.0, is_ + j: -1.0}, hi_w - mg)
+            row({axis: -1.0, is_ + j: -1.0}, -(lo_w + mg))
+            j += 1
+    if config.speed_max is not None:
+        for i, vmax in enumerate(config.speed_max):
+            row({3 + i: 1.0 / vmax, is_ + j: -1.0}, 1.0)
+            row({3 + i: -1.0 / vmax, is_ + j: -1.0}, 1.0)
+        j += 1
+    for i in range(ns):
+        row({is_ + i: -1.0}, 0.0)
+    return np.array(rows), spec
 
 
 def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     """The OCP of ``vessel`` with ``config`` (module docstring)."""
     params = _params(vessel)
-    N, dt = config.N, config.dt
+    N = config.N
     model = VesselModel(params, dof=3)
-    step = rk4(model, dt)
+    rk = rk4(model, config.dt)
     B = configuration_matrix(params, 3)
     slices = force_slices(params)
     thrusters = params.thrusters
@@ -176,31 +271,17 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
 
     if config.variant == "tau":
         box = tau_box(params, config.default_rate_limit_N_s)
-        m = 3
-        nu_prev = 3
+        m, nu_prev = 3, 3
         is_angle = np.zeros(3, bool)
-        rate = box.rate
+        rate, owner, wrap = box.rate, None, np.zeros(3, bool)
+        lo_n, hi_n = box.lo, box.hi
     else:
         dec = thruster_decisions(params, config.default_rate_limit_N_s)
-        m = dec.m
-        nu_prev = nf + n_az
-        is_angle = dec.is_angle
-        rate = dec.rate
-    walls = config.walls is not None
-    speed = config.speed_max is not None
-    ns = 2 * walls + speed
-    X, U, S, nw = _layout(N, m, ns)
-    w = ca.SX.sym("w", nw)
-
-    # parameters
-    x0 = ca.SX.sym("x0", 6)
-    eta_ref = ca.SX.sym("eta_ref", 3 * (N + 1))
-    nu_ref = ca.SX.sym("nu_ref", 3 * (N + 1))
-    u_dec = ca.SX.sym("u_prev_dec", m)
-    mask = ca.SX.sym("mask", n_thr)
-    p = ca.vertcat(x0, eta_ref, nu_ref, u_dec, mask)
-    Er = ca.reshape(eta_ref, 3, N + 1)
-    Nr = ca.reshape(nu_ref, 3, N + 1)
+        m, nu_prev = dec.m, nf + n_az
+        is_angle, rate, owner, wrap = dec.is_angle, dec.rate, dec.owner, dec.wrap
+        lo_n, hi_n = dec.lb, dec.ub
+    ns = 2 * (config.walls is not None) + (config.speed_max is not None)
+    C, spec = _rows(m, ns, lo_n, hi_n, rate, config)
 
     def f_of_u(u: ca.SX) -> ca.SX:
         if config.variant == "tau":
@@ -208,8 +289,7 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
         parts, j = [], 0
         for t in thrusters:
             if t.kind == "azimuth":
-                T, a = u[j], u[j + 1]
-                parts += [T * ca.cos(a), T * ca.sin(a)]
+                parts += [u[j] * ca.cos(u[j + 1]), u[j] * ca.sin(u[j + 1])]
                 j += 2
             else:
                 parts += [u[j + i] for i in range(t.n_forces)]
@@ -217,102 +297,46 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
         return ca.vertcat(*parts)
 
     def tau_of_u(u: ca.SX) -> ca.SX:
-        return u if config.variant == "tau" else ca.DM(B) @ f_of_u(u)
+        return u if config.variant == "tau" else ca.mtimes(ca.DM(B), f_of_u(u))
 
-    # cost
-    Q = np.concatenate([config.Q_eta, config.Q_nu])
+    x_s, u_s = ca.SX.sym("x", 6), ca.SX.sym("u", m)
+    step = ca.Function(
+        f"{params.name}_3dof_mpc_step", [x_s, u_s], [rk(x_s, tau_of_u(u_s), ca.DM.zeros(2))],
+        ["x", "u"], ["x_next"],
+    )  # fmt: skip
+
+    # stage costs over q = [x, v, u, s]
+    Qw = ca.DM(np.concatenate([config.Q_eta, config.Q_nu]))
     P_N = terminal_weight(params, config)
-    R_f = config.weights("R", int(np.sum(~is_angle)))
-    R_rate_f = config.weights("R_rate", int(np.sum(~is_angle)))
-    R_u = np.zeros(m)
-    R_du = np.zeros(m)
-    R_u[~is_angle] = R_f
-    R_du[~is_angle] = R_rate_f
+    n_force = int(np.sum(~is_angle))
+    R_u, R_du = np.zeros(m), np.zeros(m)
+    R_u[~is_angle] = config.weights("R", n_force)
+    R_du[~is_angle] = config.weights("R_rate", n_force)
     R_du[is_angle] = config.R_alpha_rate
-
-    def error(k: int) -> ca.SX:
-        xk = w[X[k]]
-        d = xk[0:3] - Er[:, k]
-        return ca.vertcat(Rz(Er[2, k]).T @ d, xk[3:6] - Nr[:, k])
-
-    f = 0
-    for k in range(N):
-        e = error(k)
-        f += ca.sumsqr(ca.sqrt(ca.DM(Q)) * e)
-        u = w[U[k]]
-        du = u - (u_dec if k == 0 else w[U[k - 1]])
-        f += ca.dot(ca.DM(R_u) * u, u) + ca.dot(ca.DM(R_du) * du, du)
-    eN = error(N)
-    f += ca.bilin(ca.DM(P_N), eN, eN)
-    l1 = np.array([config.wall_l1] * (2 * walls) + [config.speed_l1] * speed)
-    l2 = np.array([config.wall_l2] * (2 * walls) + [config.speed_l2] * speed)
-    for k in range(N):
-        s = w[S[k]]
-        if ns:
-            f += ca.dot(ca.DM(l1), s) + ca.dot(ca.DM(l2) * s, s)
-
-    # constraints (stage-major) and their bounds
-    g, lbg, ubg = [], [], []
-    finite_rate = np.isfinite(rate)
-    rdt = ca.DM(rate[finite_rate] * dt)
-    nu_c = ca.DM.zeros(model.ncurrent)
-    for k in range(N):
-        g.append(w[X[k + 1]] - step(w[X[k]], tau_of_u(w[U[k]]), nu_c))
-        lbg.append(ca.DM.zeros(6))
-        ubg.append(ca.DM.zeros(6))
-        if k >= 1 and finite_rate.any():
-            g.append((w[U[k]] - w[U[k - 1]])[np.flatnonzero(finite_rate).tolist()])
-            lbg.append(-rdt)
-            ubg.append(rdt)
-        xk, s = w[X[k + 1]], w[S[k]]
-        if walls:
-            nmin, nmax, emin, emax = config.walls
-            mg = config.wall_margin
-            for axis, lo, hi, si in ((0, nmin, nmax, 0), (1, emin, emax, 1)):
-                g += [xk[axis] - s[si], xk[axis] + s[si]]
-                lbg += [ca.DM(-np.inf), ca.DM(lo + mg)]
-                ubg += [ca.DM(hi - mg), ca.DM(np.inf)]
-        if speed:
-            vmax = np.asarray(config.speed_max)
-            rel = xk[3:6] / ca.DM(vmax)
-            g += [rel - s[ns - 1], rel + s[ns - 1]]
-            lbg += [ca.DM(np.full(3, -np.inf)), ca.DM(np.full(3, -1.0))]
-            ubg += [ca.DM.ones(3), ca.DM(np.full(3, np.inf))]
-    g = ca.vertcat(*g)
-
-    # decision bounds as functions of p
-    if config.variant == "tau":
-        u_lo = ca.mtimes(ca.DM(box.lo_share).T, mask)
-        u_hi = ca.mtimes(ca.DM(box.hi_share).T, mask)
-    else:
-        # forces scale with their thruster's mask; angle ranges do not (their bounds may be inf)
-        scale = [1 if dec.is_angle[i] else mask[int(dec.owner[i])] for i in range(m)]
-        u_lo = ca.vertcat(*[dec.lb[i] * scale[i] for i in range(m)])
-        u_hi = ca.vertcat(*[dec.ub[i] * scale[i] for i in range(m)])
-    u_prev_c = ca.fmin(ca.fmax(u_dec, u_lo), u_hi)
-    big = np.where(np.isfinite(rate), rate * dt, np.inf)
-    u0_lo = ca.fmax(u_lo, u_prev_c - ca.DM(big))
-    u0_hi = ca.fmin(u_hi, u_prev_c + ca.DM(big))
-    lbw_v = ca.SX.zeros(nw)
-    ubw_v = ca.SX.zeros(nw)
-    for k in range(N + 1):
-        for j, i in enumerate(X[k]):
-            lbw_v[int(i)] = x0[j] if k == 0 else -np.inf
-            ubw_v[int(i)] = x0[j] if k == 0 else np.inf
-    for k in range(N):
-        lo, hi = (u0_lo, u0_hi) if k == 0 else (u_lo, u_hi)
-        for j, i in enumerate(U[k]):
-            lbw_v[int(i)] = lo[j]
-            ubw_v[int(i)] = hi[j]
-        for i in S[k]:
-            lbw_v[int(i)] = 0.0
-            ubw_v[int(i)] = np.inf
-    bounds = ca.Function(
-        f"{params.name}_3dof_mpc_bounds",
-        [p],
-        [lbw_v, ubw_v, ca.vertcat(*lbg), ca.vertcat(*ubg)],
-        ["p"],
-        ["lbw", "ubw", "lbg", "ubg"],
+    l1 = np.array(
+        [config.wall_l1] * (ns - (config.speed_max is not None))
+        + [config.speed_l1] * (config.speed_max is not None)
+    )
+    l2 = np.array(
+        [config.wall_l2] * (ns - (config.speed_max is not None))
+        + [config.speed_l2] * (config.speed_max is not None)
+    )
+    q = ca.SX.sym("q", 6 + 2 * m + ns)
+    eta_r, nu_r = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3)
+    x, v, u, s = q[0:6], q[6 : 6 + m], q[6 + m : 6 + 2 * m], q[6 + 2 * m :]
+    e = ca.vertcat(ca.mtimes(Rz(eta_r[2]).T, x[0:3] - eta_r), x[3:6] - nu_r)
+    du = u - v
+    common = ca.dot(ca.DM(R_du) * du, du)
+    if ns:
+        common += ca.dot(ca.DM(l1), s) + ca.dot(ca.DM(l2) * s, s)
+    stage = ca.dot(Qw * e, e) + ca.dot(ca.DM(R_u) * u, u) + common
+    terminal = ca.bilin(ca.DM(P_N), e, e) + common
+    names = (["q", "eta_r", "nu_r"], ["l"])
+    stage_cost = ca.Function(
+        f"{params.name}_3dof_mpc_stage_cost", [q, eta_r, nu_r], [stage], *names
+    )
+    terminal_cost = ca.Function(
+        f"{params.name}_3dof_mpc_terminal_cost", [q, eta_r, nu_r], [terminal], *names
     )
 
     # contract inputs -> p
@@ -323,46 +347,57 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     i_mask = ca.SX.sym("mask", n_thr)
     E = ca.reshape(i_eta, 3, N + 1)
     d0 = E[2, 0] - i_x0[2]
-    turns = d0 - ssa(d0)
-    E_un = ca.vertcat(E[0:2, :], E[2, :] - turns)
+    E_un = ca.vertcat(E[0:2, :], E[2, :] - (d0 - ssa(d0)))
     if config.variant == "tau":
+        u_lo = ca.mtimes(ca.DM(box.lo_share).T, i_mask) - FORCE_EPS
+        u_hi = ca.mtimes(ca.DM(box.hi_share).T, i_mask) + FORCE_EPS
         u_prev_dec = i_up
     else:
-        parts, j = [], 0
+        scale = [1 if is_angle[i] else i_mask[int(owner[i])] for i in range(m)]
+        eps = np.where(is_angle, 0.0, FORCE_EPS)
+        u_lo = ca.vertcat(*[lo_n[i] * scale[i] - eps[i] for i in range(m)])
+        u_hi = ca.vertcat(*[hi_n[i] * scale[i] + eps[i] for i in range(m)])
+        parts = []
         alphas = i_up[nf : nf + n_az]
-        for t, sl in zip(thrusters, slices, strict=True):
+        for ti, (t, sl) in enumerate(zip(thrusters, slices, strict=True)):
             if t.kind == "azimuth":
-                a = alphas[az.index(thrusters.index(t))]
+                a = alphas[az.index(ti)]
                 fx, fy = i_up[sl.start], i_up[sl.start + 1]
                 parts += [fx * ca.cos(a) + fy * ca.sin(a), a]
             else:
                 parts += [i_up[sl.start + r] for r in range(t.n_forces)]
         u_prev_dec = ca.vertcat(*parts)
+    # clipped strictly inside the limits (an interior for the rate rows of stage 0)
+    inner = 0.5 * FORCE_EPS
+    u_prev_c = ca.fmin(ca.fmax(u_prev_dec, u_lo + inner), u_hi - inner)
+    d = ca.vertcat(
+        *[
+            u_hi[b[1]] if isinstance(b, tuple) and b[0] == "hi"
+            else -u_lo[b[1]] if isinstance(b, tuple) else ca.SX(b)
+            for b in spec
+        ]
+    )  # fmt: skip
     parameters = ca.Function(
         f"{params.name}_3dof_mpc_parameters",
         [i_x0, i_eta, i_nu, i_up, i_mask],
-        [ca.vertcat(i_x0, ca.reshape(E_un, -1, 1), i_nu, u_prev_dec, i_mask)],
+        [ca.vertcat(i_x0, ca.vec(E_un), i_nu, u_prev_c, d)],
         ["x0", "eta_ref", "nu_ref", "u_prev", "mask"],
         ["p"],
     )
 
-    u0 = ca.SX.sym("u0", m)
-    f0 = f_of_u(u0)
+    u0, m0 = ca.SX.sym("u0", m), ca.SX.sym("mask", n_thr)
     if config.variant == "tau":
-        alpha0 = ca.SX.zeros(n_az)
+        f0, alpha0, tau0 = ca.SX.zeros(nf), ca.SX.zeros(n_az, 1), u0
     else:
-        alpha0 = (
-            ca.vertcat(*[ssa(u0[i]) if dec.wrap[i] else u0[i] for i in range(m) if dec.is_angle[i]])
-            if n_az
-            else ca.SX.zeros(0)
-        )
+        fm = ca.vertcat(*[m0[i] * ca.SX.ones(t.n_forces) for i, t in enumerate(thrusters)])
+        f0 = f_of_u(u0) * fm
+        tau0 = ca.mtimes(ca.DM(B), f0)
+        angles = [ssa(u0[i]) if wrap[i] else u0[i] for i in range(m) if is_angle[i]]
+        alpha0 = ca.vertcat(*angles) if angles else ca.SX.zeros(0, 1)
     outputs = ca.Function(
-        f"{params.name}_3dof_mpc_outputs",
-        [u0],
-        [tau_of_u(u0), f0, alpha0],
-        ["u0"],
+        f"{params.name}_3dof_mpc_outputs", [u0, m0], [tau0, f0, alpha0], ["u0", "mask"],
         ["tau", "f", "alpha"],
-    )
+    )  # fmt: skip
     return MpcOcp(
         params=params,
         config=config,
@@ -373,16 +408,12 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
         n_az=n_az,
         n_thr=n_thr,
         nu_prev=nu_prev,
-        X=X,
-        U=U,
-        S=S,
-        w=w,
-        p=p,
-        f=f,
-        g=g,
-        bounds=bounds,
+        is_angle=is_angle,
+        C=C,
+        step=step,
+        stage_cost=stage_cost,
+        terminal_cost=terminal_cost,
         parameters=parameters,
         outputs=outputs,
-        shift=_shift(X, U, S, nw),
         P_N=P_N,
     )

@@ -44,9 +44,16 @@ import numpy as np
 
 from gnc.models import VesselParams
 from gnc.mpc.config import MpcConfig
+from gnc.mpc.ipm import riccati_ipm
 from gnc.mpc.ocp import MpcOcp, build_ocp
 
-__all__ = ["SOLVER_CHOICE", "mpc_function", "mpc_functions", "reference_solver"]
+__all__ = [
+    "SOLVER_CHOICE",
+    "mpc_function",
+    "mpc_functions",
+    "reference_solver",
+    "warm_start_size",
+]
 
 #: The measured reason for the default solver (filled by the benchmark's numbers).
 SOLVER_CHOICE = (
@@ -56,8 +63,8 @@ SOLVER_CHOICE = (
 
 
 def _finite(x: ca.MX) -> ca.MX:
-    """1 where an entry is finite (``x - x == 0`` is false for inf and NaN), else 0."""
-    return x - x == 0
+    """1 where an entry is finite (``|x| < inf`` is false for inf and NaN), else 0."""
+    return ca.fabs(x) < np.inf
 
 
 def _clean(x: ca.MX) -> tuple[ca.MX, ca.MX]:
@@ -65,51 +72,47 @@ def _clean(x: ca.MX) -> tuple[ca.MX, ca.MX]:
     return ca.if_else(ok, x, 0), ca.mmin(ok) if x.numel() else ca.MX(1)
 
 
-def _qp_options(config: MpcConfig) -> dict:
-    return {
-        "print_iter": False,
-        "print_header": False,
-        "print_info": False,
-        "error_on_fail": False,
-        "max_iter": config.qp_max_iter,
-    }
+def _qp_data(ocp: MpcOcp) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """Stage QP data: cost ``(eta_r, nu_r) -> H, h`` (stage and terminal, one sparsity) and the
+    linearised dynamics ``(x, u) -> A, B, b`` over ``q = [x, v, u, s]`` (`gnc.mpc.ocp`)."""
+    m, ns = ocp.m, ocp.ns
+    nq = 6 + 2 * m + ns
+    q = ca.SX.sym("q", nq)
+    eta_r, nu_r = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3)
+    out = []
+    for fn in (ocp.stage_cost, ocp.terminal_cost):
+        l = fn(q, eta_r, nu_r)
+        H, g = ca.hessian(l, q)
+        out.append((H, ca.substitute(g, q, ca.DM.zeros(nq))))
+    sp = out[0][0].sparsity() + out[1][0].sparsity()
+    cost = [
+        ca.Function(f"{ocp.prefix}_mpc_qp_{tag}", [eta_r, nu_r], [ca.project(H, sp), h],
+                    ["eta_r", "nu_r"], ["H", "h"])
+        for tag, (H, h) in zip(("stage", "terminal"), out, strict=True)
+    ]  # fmt: skip
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", m)
+    xn = ocp.step(x, u)
+    Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
+    nx = 6 + m
+    A = ca.SX(nx, nx)
+    A[0:6, 0:6] = Ax
+    B = ca.SX(nx, m)  # the slacks (last ns inputs) enter no dynamics
+    B[0:6, 0:m] = Bu
+    B[6 : 6 + m, 0:m] = ca.SX.eye(m)
+    b = ca.vertcat(xn - ca.mtimes(Ax, x) - ca.mtimes(Bu, u), ca.SX.zeros(m))
+    lin = ca.Function(f"{ocp.prefix}_mpc_lin", [x, u], [A, B, b], ["x", "u"], ["A", "B", "b"])
+    return cost[0], cost[1], lin
 
 
-def _gn_step(ocp: MpcOcp) -> tuple[ca.Function, ca.Function]:
-    """``hess(p) -> H`` and one Gauss-Newton SQP step ``(w, p, H, bounds) -> w_next, step``."""
-    w, p = ocp.w, ocp.p
-    H = ca.hessian(ocp.f, w)[0]
-    hess = ca.Function(f"{ocp.prefix}_mpc_hess", [p], [H], ["p"], ["H"])
-    data = ca.Function(
-        f"{ocp.prefix}_mpc_qpdata",
-        [w, p],
-        [ca.gradient(ocp.f, w), ca.jacobian(ocp.g, w), ocp.g],
-        ["w", "p"],
-        ["grad", "A", "g"],
-    )
-    A_sp = ca.jacobian(ocp.g, w).sparsity()
-    qp = ca.conic(
-        f"{ocp.prefix}_mpc_qp", "qrqp", {"h": H.sparsity(), "a": A_sp}, _qp_options(ocp.config)
-    )
-    W = ca.MX.sym("w", ocp.nw)
-    P = ca.MX.sym("p", ocp.np_)
-    Hm = ca.MX.sym("H", H.sparsity())
-    lbw, ubw = ca.MX.sym("lbw", ocp.nw), ca.MX.sym("ubw", ocp.nw)
-    ng = int(ocp.g.numel())
-    lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
-    grad, A, g = data(W, P)
-    sol = qp(h=Hm, g=grad, a=A, lba=lbg - g, uba=ubg - g, lbx=lbw - W, ubx=ubw - W)
-    dw = sol["x"]
-    ins = [W, P, Hm, lbw, ubw, lbg, ubg]
-    names = ["w", "p", "H", "lbw", "ubw", "lbg", "ubg"]
-    step = ca.Function(
-        f"{ocp.prefix}_mpc_gn_step", ins, [W + dw, ca.norm_inf(dw)], names, ["w_next", "step"]
-    )
-    skip = ca.Function(f"{ocp.prefix}_mpc_gn_skip", ins, [W, ca.MX(0)], names, ["w_next", "step"])
-    return hess, ca.Function.if_else(f"{ocp.prefix}_mpc_gn_iter", step, skip)
+def warm_start_size(ocp: MpcOcp) -> int:
+    """Length ``nw`` of the warm start: the decision vector, then the QP's constraint slacks
+    and multipliers per stage (``nc (N + 1)`` each)."""
+    return ocp.nw + 2 * ocp.nc * (ocp.N + 1)
 
 
-def mpc_function(vessel: str | VesselParams, config: MpcConfig) -> ca.Function:
+def mpc_function(
+    vessel: str | VesselParams, config: MpcConfig, *, diagnostics: bool = False
+) -> ca.Function:
     """The contract function ``<prefix>_mpc_<config.variant>`` (module docstring).
 
     Parameters
@@ -117,6 +120,8 @@ def mpc_function(vessel: str | VesselParams, config: MpcConfig) -> ca.Function:
     vessel : str or VesselParams
         Fleet name or parameters.
     config : MpcConfig
+    diagnostics : bool
+        Add the output ``qp_iters`` (interior-point iterations of the call, all SQP steps).
 
     Returns
     -------
@@ -124,90 +129,155 @@ def mpc_function(vessel: str | VesselParams, config: MpcConfig) -> ca.Function:
         Pure; code-generates to self-contained C (`gnc.codegen.build`).
     """
     ocp = build_ocp(vessel, config)
-    N = config.N
+    N, N1, m, nzw, nc = config.N, config.N + 1, ocp.m, ocp.nzw, ocp.nc
+    nw = warm_start_size(ocp)
     x0 = ca.MX.sym("x0", 6)
-    eta_ref = ca.MX.sym("eta_ref", 3 * (N + 1))
-    nu_ref = ca.MX.sym("nu_ref", 3 * (N + 1))
+    eta_ref = ca.MX.sym("eta_ref", 3 * N1)
+    nu_ref = ca.MX.sym("nu_ref", 3 * N1)
     u_prev = ca.MX.sym("u_prev", ocp.nu_prev)
-    w_in = ca.MX.sym("w", ocp.nw)
+    w_in = ca.MX.sym("w", nw)
     mask = ca.MX.sym("mask", ocp.n_thr)
     cleaned = [_clean(v) for v in (x0, eta_ref, nu_ref, u_prev, w_in, mask)]
     (x0c, ok0), (erc, ok1), (nrc, ok2), (upc, ok3), (wc, ok4), (mc, ok5) = cleaned
     inputs_ok = ok0 * ok1 * ok2 * ok3 * ok4 * ok5
     mc = ca.fmin(ca.fmax(mc, 0), 1)
     P = ocp.parameters(x0c, erc, nrc, upc, mc)
-    lbw, ubw, lbg, ubg = ocp.bounds(P)
+    _, Er, Nr, up, d = ocp.split_p(P)
+    wp = wc[: ocp.nw]
+    T0 = ca.reshape(wc[ocp.nw : ocp.nw + nc * N1], nc, N1)
+    L0 = ca.reshape(wc[ocp.nw + nc * N1 :], nc, N1)
 
     # initial guess: cold (w == 0) from x0 and u_prev, else the warm start turned to x0's heading
-    u_dec = P[6 + 6 * (N + 1) : 6 + 6 * (N + 1) + ocp.m]
-    cold = ca.MX.zeros(ocp.nw)
-    for k in range(N + 1):
-        cold[ocp.X[k].tolist()] = x0c
-    for k in range(N):
-        cold[ocp.U[k].tolist()] = ca.fmin(
-            ca.fmax(u_dec, lbw[ocp.U[k].tolist()]), ubw[ocp.U[k].tolist()]
-        )
-    psi_idx = ocp.X[:, 2].tolist()
-    d = wc[psi_idx[0]] - x0c[2]
-    turns = d - ca.atan2(ca.sin(d), ca.cos(d))
-    warm = ca.MX(wc)
-    warm[psi_idx] = wc[psi_idx] - turns
-    is_cold = ca.norm_inf(wc) == 0
-    w_k = ca.if_else(is_cold, cold, warm)
-    # the state of stage 0 is the measurement (its bounds); start the iterate there too
-    w_k[ocp.X[0].tolist()] = x0c
+    cold = ca.vec(ca.repmat(ca.vertcat(x0c, up, ca.MX.zeros(ocp.ns)), 1, N1))
+    Wc = ca.reshape(wp, nzw, N1)
+    dpsi = Wc[2, 0] - x0c[2]
+    turns = dpsi - ca.atan2(ca.sin(dpsi), ca.cos(dpsi))
+    Wc = ca.vertcat(Wc[0:2, :], Wc[2, :] - turns, Wc[3:, :])
+    w_k = ca.if_else(ca.norm_inf(wp) == 0, cold, ca.vec(Wc))
+    # stage 0's state is the measurement
+    W = ca.reshape(w_k, nzw, N1)
+    w_k = ca.vec(ca.horzcat(ca.vertcat(x0c, W[6:, 0]), W[:, 1:]))
 
     if config.solver == "sqpmethod":
-        w_k, iters, done = _sqpmethod(ocp, w_k, P, lbw, ubw, lbg, ubg)
+        w_k, iters, done = _sqpmethod(ocp, w_k, P)
+        T, L, qp_iters = ca.MX.zeros(nc, N1), ca.MX.zeros(nc, N1), ca.MX(-1)
     else:
-        hess, iterate = _gn_step(ocp)
-        H = hess(P)
-        done = ca.MX(0)
-        iters = ca.MX(0)
-        for _ in range(config.max_iter):
-            w_k, st = iterate(1 - done, w_k, P, H, lbw, ubw, lbg, ubg)
-            iters = iters + (1 - done)
-            done = ca.fmax(done, st < config.tol)
+        w_k, T, L, iters, done, qp_iters = _gauss_newton(ocp, w_k, T0, L0, x0c, Er, Nr, up, d)
 
-    cost_fn = ca.Function("cost", [ocp.w, ocp.p], [ocp.f])
-    cost = cost_fn(w_k, P)
-    u0 = w_k[ocp.U[0].tolist()]
-    tau, f, alpha = ocp.outputs(u0)
-    result_ok = ca.mmin(_finite(ca.vertcat(w_k, cost)))
-    ok = inputs_ok * result_ok
+    cost = ocp.cost_function()(w_k, P)
+    W = ca.reshape(w_k, nzw, N1)
+    tau, f, alpha = ocp.outputs(W[6 : 6 + m, 0], mc)
+    ok = inputs_ok * ca.mmin(_finite(ca.vertcat(w_k, cost)))
     alpha_prev = upc[ocp.nf : ocp.nf + ocp.n_az] if config.variant == "thruster" else None
     alpha_fail = alpha_prev if alpha_prev is not None else ca.MX.zeros(ocp.n_az)
-    status = ca.if_else(ok, ca.if_else(done, 0, 1), 2)
+
+    def shift(M: ca.MX) -> ca.MX:
+        return ca.vec(ca.horzcat(M[:, 1:], M[:, N]))
+
+    shifted = ca.vertcat(shift(W), shift(T), shift(L))
     outs = [
         ca.if_else(ok, tau, ca.MX.zeros(3)),
         ca.if_else(ok, f, ca.MX.zeros(ocp.nf)),
         ca.if_else(ok, alpha, alpha_fail) if ocp.n_az else ca.MX.zeros(0, 1),
-        ca.if_else(ok, w_k[ocp.shift.tolist()], ca.MX.zeros(ocp.nw)),
-        status,
+        ca.if_else(ok, shifted, ca.MX.zeros(nw)),
+        ca.if_else(ok, ca.if_else(done, 0, 1), 2),
         ca.if_else(ok, cost, ca.MX(np.nan)),
         iters,
     ]
+    out_names = ["tau", "f", "alpha", "w_next", "status", "cost", "iters"]
+    if diagnostics:
+        outs.append(qp_iters)
+        out_names.append("qp_iters")
     return ca.Function(
         f"{ocp.prefix}_mpc_{config.variant}",
         [x0, eta_ref, nu_ref, u_prev, w_in, mask],
         outs,
         ["x0", "eta_ref", "nu_ref", "u_prev", "w", "mask"],
-        ["tau", "f", "alpha", "w_next", "status", "cost", "iters"],
+        out_names,
     )
 
 
-def _sqpmethod(
-    ocp: MpcOcp, w0: ca.MX, P: ca.MX, lbw: ca.MX, ubw: ca.MX, lbg: ca.MX, ubg: ca.MX
-) -> tuple[ca.MX, ca.MX, ca.MX]:
+def _gauss_newton(
+    ocp: MpcOcp,
+    w0: ca.MX,
+    T0: ca.MX,
+    L0: ca.MX,
+    x0: ca.MX,
+    Er: ca.MX,
+    Nr: ca.MX,
+    up: ca.MX,
+    d: ca.MX,
+) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
+    """Gauss-Newton SQP (``max_iter`` steps at most, skipped once the step is below ``tol``);
+    each QP starts from the last one's slacks and multipliers (the first from ``T0, L0``)."""
+    cfg = ocp.config
+    N, N1, m, nzw = cfg.N, cfg.N + 1, ocp.m, ocp.nzw
+    stage_qp, terminal_qp, lin = _qp_data(ocp)
+    Hs, hs = stage_qp.map(N)(Er[:, :N], Nr[:, :N])
+    HN, hN = terminal_qp(Er[:, N], Nr[:, N])
+    H, h = ca.horzcat(Hs, HN), ca.horzcat(hs, hN)
+    D = ca.repmat(d, 1, N1)
+    xi0 = ca.vertcat(x0, up)
+    qp = riccati_ipm(
+        f"{ocp.prefix}_mpc_{cfg.variant}_qp",
+        nx=6 + m,
+        nu=m + ocp.ns,
+        N=N,
+        C=ocp.C,
+        H_sparsity=stage_qp.sparsity_out("H"),
+        A_sparsity=lin.sparsity_out("A"),
+        B_sparsity=lin.sparsity_out("B"),
+        max_iter=cfg.qp_max_iter,
+        tol=cfg.qp_tol,
+        n_elim=ocp.ns,
+    )
+    lin_map = lin.map(N)
+    # one step as a function of symbols (the switch below skips it once converged)
+    vals = (T0, L0, xi0, H, h, D)
+    names = ["t", "lam", "xi0", "H", "h", "D"]
+    syms = [ca.MX.sym(n, v.sparsity()) for n, v in zip(names, vals, strict=True)]
+    T_s, L_s, xi0_s, H_s, h_s, D_s = syms
+    W_ = ca.MX.sym("w", ocp.nw)
+    Wm = ca.reshape(W_, nzw, N1)
+    A, B, b = lin_map(Wm[0:6, :N], Wm[6 : 6 + m, :N])
+    sol = qp(xi0_s, H_s, h_s, A, B, b, D_s, ocp.q_stages(W_, xi0_s[6:]), T_s, L_s)
+    Z, T_n, L_n, n_qp = sol[0], sol[1], sol[2], sol[3]
+    W_new = ca.vec(ca.vertcat(Z[0:6, :], Z[6 + m :, :]))  # q = [x, v, u, s] -> [x, u, s]
+    outs = ["w_next", "t_next", "lam_next", "step", "qp_iters"]
+    step_fn = ca.Function(
+        f"{ocp.prefix}_mpc_{cfg.variant}_gn", [W_, *syms],
+        [W_new, T_n, L_n, ca.norm_inf(W_new - W_), n_qp], ["w", *names], outs,
+    )  # fmt: skip
+    skip_fn = ca.Function(
+        f"{ocp.prefix}_mpc_{cfg.variant}_gn_skip", [W_, *syms],
+        [W_, T_s, L_s, ca.MX(0), ca.MX(0)], ["w", *names], outs,
+    )  # fmt: skip
+    iterate = ca.Function.if_else(f"{ocp.prefix}_mpc_{cfg.variant}_gn_iter", step_fn, skip_fn)
+    done, iters, n_total, w_k, T, L = ca.MX(0), ca.MX(0), ca.MX(0), w0, T0, L0
+    for _ in range(cfg.max_iter):
+        w_k, T, L, st, n_qp = iterate(1 - done, w_k, T, L, xi0, H, h, D)
+        iters = iters + (1 - done)
+        n_total = n_total + n_qp
+        done = ca.fmax(done, st < cfg.tol)
+    return w_k, T, L, iters, done, n_total
+
+
+def _sqpmethod(ocp: MpcOcp, w0: ca.MX, P: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
     """CasADi's sqpmethod + qrqp on the OCP; converged from the KKT residuals at its result."""
     cfg = ocp.config
+    nlp, bounds = ocp.nlp()
     solver = ca.nlpsol(
         f"{ocp.prefix}_mpc_sqpmethod",
         "sqpmethod",
-        ocp.nlp(),
+        nlp,
         {
             "qpsol": "qrqp",
-            "qpsol_options": _qp_options(cfg),
+            "qpsol_options": {
+                "print_iter": False,
+                "print_header": False,
+                "print_info": False,
+                "error_on_fail": False,
+            },
             "max_iter": cfg.max_iter,
             "tol_pr": cfg.tol,
             "tol_du": cfg.tol,
@@ -218,10 +288,11 @@ def _sqpmethod(
             "convexify_strategy": "regularize",
         },
     )
-    sol = solver(x0=w0, p=P, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+    lbx, ubx, lbg, ubg = bounds(P)
+    sol = solver(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     w = sol["x"]
-    grad = ca.Function("grad", [ocp.w, ocp.p], [ca.gradient(ocp.f, ocp.w)])(w, P)
-    jac = ca.Function("jac", [ocp.w, ocp.p], [ca.jacobian(ocp.g, ocp.w)])(w, P)
+    grad = ca.Function("grad", [nlp["x"], nlp["p"]], [ca.gradient(nlp["f"], nlp["x"])])(w, P)
+    jac = ca.Function("jac", [nlp["x"], nlp["p"]], [ca.jacobian(nlp["g"], nlp["x"])])(w, P)
     g = sol["g"]
     stat = ca.norm_inf(grad + ca.mtimes(jac.T, sol["lam_g"]) + sol["lam_x"])
     prim = ca.norm_inf(ca.fmax(ca.fmax(lbg - g, g - ubg), 0))
@@ -253,14 +324,12 @@ def mpc_functions(vessel: str | VesselParams, config: MpcConfig) -> dict[str, ca
     return {f.name(): f}
 
 
-def reference_solver(ocp: MpcOcp, *, tol: float = 1e-12) -> ca.Function:
-    """ipopt on the OCP (the tests' reference, never deployed): ``nlpsol`` of `MpcOcp.nlp`."""
-    return ca.nlpsol(
-        f"{ocp.prefix}_mpc_ipopt",
-        "ipopt",
-        ocp.nlp(),
-        {
-            "print_time": False,
-            "ipopt": {"print_level": 0, "tol": tol, "acceptable_tol": tol, "max_iter": 500},
-        },
-    )
+def reference_solver(ocp: MpcOcp, *, tol: float = 1e-12) -> tuple[ca.Function, ca.Function]:
+    """ipopt on the OCP (the tests' reference, never deployed): the solver and its bounds."""
+    nlp, bounds = ocp.nlp()
+    opts = {
+        "print_time": False,
+        "ipopt": {"print_level": 0, "tol": tol, "acceptable_tol": tol, "max_iter": 500,
+                  "sb": "yes"},
+    }  # fmt: skip
+    return ca.nlpsol(f"{ocp.prefix}_mpc_ipopt", "ipopt", nlp, opts), bounds
