@@ -158,3 +158,46 @@ def test_mcap_needs_the_time_channel(tmp_path):
     log = RunLog.from_arrays({"x": np.ones((2, 6))}, {"x": "m"})
     with pytest.raises(ArgumentError, match="time channel 't'"):
         export_log(log, "mcap", tmp_path / "a.mcap")
+
+
+def test_mcap_ros2_topics_decode_with_rosbags(sim_log, tmp_path):
+    """``--ros2``: CDR messages with ``ros2msg`` schemas, decoded by rosbags (an independent
+    CDR decoder and message store): the estimate's odometry in ENU/FLU (REP-103), the
+    commanded wrench in FLU; the JSON channels still read back exactly."""
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    path = export_log(sim_log, "mcap", tmp_path / "ros.mcap", ros2=True)
+    _same(sim_log, load_log(path))
+    odom, wrench, stamps, schemas = [], [], [], {}
+    with open(path, "rb") as f:
+        for schema, ch, msg in make_reader(f).iter_messages(
+            topics=["/gnc/ros2/odom", "/gnc/ros2/force_command", "/tf"], log_time_order=False
+        ):
+            assert ch.message_encoding == "cdr" and schema.encoding == "ros2msg"
+            schemas[schema.name] = schema.data.decode()
+            m = ts.deserialize_cdr(msg.data, schema.name)
+            if ch.topic == "/gnc/ros2/odom":
+                odom.append(m)
+                stamps.append((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, msg.log_time))
+            elif ch.topic == "/gnc/ros2/force_command":
+                wrench.append(m)
+            else:
+                assert m.transforms[0].child_frame_id == "base_link"
+    for name, text in schemas.items():
+        assert text == ts.generate_msgdef(name, ros_version=2)[0], name
+    xh, tau = sim_log["x_hat"], sim_log["tau_cmd"]
+    assert len(odom) == len(wrench) == len(sim_log)
+    finite = np.all(np.isfinite(xh), axis=1)
+    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in odom])
+    np.testing.assert_array_equal(pos[finite], xh[finite][:, [1, 0]])  # ENU = (east, north)
+    q = np.array([[m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in odom])
+    yaw_enu = 2.0 * np.arctan2(q[:, 0], q[:, 1])
+    err = np.angle(np.exp(1j * (np.pi / 2 - yaw_enu - xh[:, 2])))
+    assert np.max(np.abs(err[finite])) < 1e-12
+    assert [m.child_frame_id for m in odom[:1]] == ["base_link"]
+    fw = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.torque.z] for m in wrench])
+    np.testing.assert_array_equal(fw, tau * [1.0, -1.0, -1.0])  # FRD -> FLU
+    assert max(abs(a - b) for a, b in stamps) < 1000  # header stamp = log time (< 1 us)
+    with pytest.raises(ArgumentError, match="MCAP"):
+        export_log(sim_log, "csv", tmp_path / "x.csv", ros2=True)

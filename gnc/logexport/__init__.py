@@ -3,14 +3,15 @@
 `export_log` writes a run log (`gnc.rt.runlog`: a log directory or a single ``.npz``) as
 
 - ``mcap``: one JSON topic per channel with a JSON Schema naming each component's unit and
-  frame, log time in ns (`gnc.rt.log_mcap`; Foxglove, PlotJuggler);
+  frame, log time in ns (`gnc.rt.log_mcap`; Foxglove, PlotJuggler); with ``ros2=True`` also
+  ROS 2 odometry, TF and wrench topics in CDR (`gnc.logexport.ros2`);
 - ``parquet``: one column per scalar entry with units in the schema metadata
   (`gnc.logexport.parquet`; pandas, xarray, polars; needs pyarrow);
 - ``csv``: a line of column names and a line of units (`gnc.logexport.csvfile`).
 
 `load_log` reads any of the log directory, ``.npz``, ``.mcap`` and ``.parquet`` back into a
 `gnc.rt.runlog.RunLog` (CSV keeps no shapes or run metadata and is export-only). The command
-line is ``gnc log export LOG --to mcap|parquet|csv [--out FILE]``.
+line is ``gnc log export LOG --to mcap|parquet|csv [--out FILE] [--ros2]``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import os
 from pathlib import Path
 from typing import Literal
 
-from gnc.errors import check_choice
+from gnc.errors import ArgumentError, check_choice
 from gnc.rt.runlog import RunLog
 
 __all__ = ["FORMATS", "default_output", "export_log", "load_log"]
@@ -58,8 +59,9 @@ def load_log(path: str | os.PathLike[str]) -> RunLog:
     return RunLog.load(p)
 
 
-def export_log(log: RunLog, to: Format, out: str | os.PathLike[str]) -> Path:
-    """Write ``log`` to ``out`` in format ``to`` (``"mcap"``, ``"parquet"`` or ``"csv"``).
+def export_log(log: RunLog, to: Format, out: str | os.PathLike[str], *, ros2: bool = False) -> Path:
+    """Write ``log`` to ``out`` in format ``to`` (``"mcap"``, ``"parquet"`` or ``"csv"``;
+    ``ros2``: the MCAP file also gets the ROS 2 topics of `gnc.logexport.ros2`).
 
     Returns
     -------
@@ -69,15 +71,22 @@ def export_log(log: RunLog, to: Format, out: str | os.PathLike[str]) -> Path:
     Raises
     ------
     ArgumentError
-        Unknown format, or (MCAP) no scalar time channel ``t``.
+        Unknown format, ``ros2`` for a format other than MCAP, or (MCAP) no scalar time
+        channel ``t``.
     DependencyError
-        The format's package (mcap, pyarrow) is not installed.
+        The format's package (mcap, pyarrow; cyclonedds for ``ros2``) is not installed.
     """
     check_choice("to", to, tuple(FORMATS))
+    if ros2 and to != "mcap":
+        raise ArgumentError(f"ROS 2 topics go into an MCAP file, not {to}")
     if to == "mcap":
         from gnc.rt.log_mcap import write_mcap
 
-        return write_mcap(log, out)
+        if not ros2:
+            return write_mcap(log, out)
+        from gnc.logexport.ros2 import add_ros2_topics
+
+        return write_mcap(log, out, extra=lambda w, epoch: add_ros2_topics(w, log, epoch))
     if to == "parquet":
         from gnc.logexport.parquet import write_parquet
 

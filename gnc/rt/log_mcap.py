@@ -33,7 +33,7 @@ import math
 import os
 import queue
 import threading
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
@@ -216,6 +216,31 @@ class McapLogWriter:
             self._w.add_message(self._ids[name], stamp, data, stamp, seq)
         self.n_samples += 1
 
+    def add_channel(
+        self,
+        topic: str,
+        *,
+        schema_name: str,
+        schema_encoding: str,
+        schema: bytes,
+        message_encoding: str,
+        metadata: Mapping[str, str] | None = None,
+    ) -> int:
+        """Register a further topic beside the channels (e.g. a ROS 2 ``cdr`` topic with its
+        ``ros2msg`` schema); returns its id for `add_message`. `read_mcap` skips it."""
+        if message_encoding == "json" and topic.startswith(TOPIC_PREFIX):
+            raise ArgumentError(f"topic {topic}: JSON topics under {TOPIC_PREFIX} are channels")
+        sid = self._w.register_schema(schema_name, schema_encoding, schema)
+        return self._w.register_channel(topic, message_encoding, sid, dict(metadata or {}))
+
+    def add_message(
+        self, channel_id: int, log_time_ns: int, data: bytes, sequence: int = 0
+    ) -> None:
+        """Write one message of a topic of `add_channel` (log and publish time [ns])."""
+        if self._closed:
+            raise ArgumentError(f"MCAP log {self.path} is closed")
+        self._w.add_message(channel_id, int(log_time_ns), data, int(log_time_ns), sequence)
+
     def close(self, extra: Mapping[str, Mapping[str, str]] | None = None) -> None:
         """Finish the file (``extra``: further metadata records, name -> string mapping).
         Idempotent."""
@@ -236,7 +261,13 @@ class McapLogWriter:
         self.close()
 
 
-def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int | None = None) -> Path:
+def write_mcap(
+    log: RunLog,
+    path: str | os.PathLike[str],
+    *,
+    epoch_ns: int | None = None,
+    extra: Callable[[McapLogWriter, int], None] | None = None,
+) -> Path:
     """Write a whole run log as MCAP; returns the path.
 
     Parameters
@@ -248,6 +279,9 @@ def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int | Non
     epoch_ns : int, optional
         Added to each sample's ``round(t 1e9)`` for its log time [ns]; default the log's
         ``meta["t0_unix_ns"]`` (the hardware loop records the Unix time of its tick 0), else 0.
+    extra : callable, optional
+        ``extra(writer, epoch_ns)`` adds further topics (`McapLogWriter.add_channel`) before
+        the file is finished, e.g. `gnc.logexport.ros2.add_ros2_topics`.
     """
     if epoch_ns is None:
         epoch_ns = int(log.meta.get("t0_unix_ns", 0))
@@ -256,6 +290,8 @@ def write_mcap(log: RunLog, path: str | os.PathLike[str], *, epoch_ns: int | Non
         cols = [log[n] for n in names]
         for i in range(len(log)):
             w.append(**{n: c[i] for n, c in zip(names, cols, strict=True)})
+        if extra is not None:
+            extra(w, epoch_ns)
     return Path(path)
 
 
@@ -284,6 +320,8 @@ def read_mcap(path: str | os.PathLike[str]) -> RunLog:
         rows: dict[str, list[list[Any]]] = {n: [] for n in specs}
         keys = {n: _keys(s) for n, s in specs.items()}
         for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.message_encoding != "json" or not channel.topic.startswith(TOPIC_PREFIX):
+                continue  # a further topic (ROS 2, ...), not a channel of the log
             name = channel.topic.removeprefix(TOPIC_PREFIX)
             if name not in specs:
                 raise ArgumentError(f"{p}: topic {channel.topic} is not a channel of the log")
