@@ -19,7 +19,7 @@ from gnc.rt.runlog import RunLog
 from gnc.view.panel import panel_from_log
 from gnc.view.scene import Scene, frame_rows, scenario_marks, title_of, vessel_mark
 
-__all__ = ["log_vessel", "replay_of", "scene_of_log"]
+__all__ = ["channel_notes", "log_vessel", "replay_of", "scene_of_log"]
 
 
 def log_vessel(meta: Mapping[str, Any]) -> str:
@@ -32,6 +32,14 @@ def log_vessel(meta: Mapping[str, Any]) -> str:
     raise ArgumentError("the log's meta names no vessel (neither scenario.vessel nor vessel)")
 
 
+def channel_notes(log: RunLog) -> dict[str, dict[str, str]]:
+    """Unit, frame and description of every channel of a log (`ChannelSpec` metadata)."""
+    return {
+        n: {k: str(getattr(c, k, "") or "") for k in ("unit", "frame", "description")}
+        for n, c in log.channels.items()
+    }
+
+
 def scene_of_log(log: RunLog, *, source: str = "replay") -> tuple[Scene, np.ndarray]:
     """The scene (metrics included) and frame rows of a loaded log."""
     vessel = vessel_mark(log_vessel(log.meta))
@@ -39,7 +47,7 @@ def scene_of_log(log: RunLog, *, source: str = "replay") -> tuple[Scene, np.ndar
     rows = frame_rows({n: np.asarray(log[n]) for n in log.channels}, vessel)
     scene = Scene(
         source=source, title=title_of(log.meta, vessel), vessel=vessel, basin=basin,
-        goals=goals, paths=paths, units=dict(log.units),
+        goals=goals, paths=paths, channels=channel_notes(log),
     )  # fmt: skip
     panel = panel_from_log(log, rows, scene.columns, vessel.name)
     return replace(scene, metrics=panel), rows

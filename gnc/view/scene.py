@@ -104,8 +104,9 @@ class Scene:
     """Everything drawn once: the page's first message.
 
     ``source`` is ``"replay"``, ``"sim"`` or ``"hardware"``; ``columns`` names the entries of
-    every frame row; ``paths`` are the waypoint polylines of path legs (NED [m]); ``units``
-    maps the source log's channels to their units; ``metrics`` is the panel of
+    every frame row; ``paths`` are the waypoint polylines of path legs (NED [m]); ``channels``
+    maps the source log's channels to their ``unit``, ``frame`` and ``description`` (the run
+    log's metadata, `gnc.rt.runlog.ChannelSpec`); ``metrics`` is the panel of
     `gnc.view.panel.metric_panel` (None until known).
     """
 
@@ -115,7 +116,7 @@ class Scene:
     basin: BasinOutline = field(default_factory=BasinOutline)
     goals: tuple[GoalMark, ...] = ()
     paths: tuple[tuple[tuple[float, float], ...], ...] = ()
-    units: Mapping[str, str] = field(default_factory=dict)
+    channels: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
     metrics: Mapping[str, Any] | None = None
 
     @property
@@ -126,7 +127,7 @@ class Scene:
     def to_json(self) -> dict[str, Any]:
         """The JSON message (``type: "scene"``)."""
         doc = asdict(self)
-        doc["units"] = dict(self.units)
+        doc["channels"] = {k: dict(v) for k, v in self.channels.items()}
         doc["metrics"] = None if self.metrics is None else dict(self.metrics)
         return {"type": "scene", "columns": list(self.columns), **doc}
 

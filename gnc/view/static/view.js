@@ -28,6 +28,22 @@ function setScene(scene) {
   $("title").textContent = scene.title || "gnc live view";
   document.title = (scene.title || "gnc") + " · live view";
   showMetrics(scene.metrics);
+  showSources(scene.channels || {});
+}
+
+/* the log channels the page draws from, with their frame and description (run-log metadata) */
+function showSources(ch) {
+  const used = [["x", "pose"], ["pose", "pose"], ["eta_d", "reference"], ["eta_ref", "reference"],
+    ["goal", "goal"], ["f", "thrust commanded"], ["f_act", "thrust actual"], ["thrust_N", "thrust actual"]];
+  const seen = new Set(), lines = [];
+  for (const [name, role] of used) {
+    const c = ch[name];
+    if (!c || seen.has(role)) continue;
+    seen.add(role);
+    const what = c.description || c.unit || "";
+    lines.push(`<b>${esc(role)}</b> ${esc(name)}${c.frame ? ` [${esc(c.frame)}]` : ""}: ${esc(what)}`);
+  }
+  $("sources").innerHTML = lines.join("<br>");
 }
 
 function appendRows(buf) {
@@ -244,7 +260,11 @@ function drawBasin(ctx, m, w, h, detailed) {
 }
 
 function drawGoals(ctx, m, leg, small) {
-  const goals = S.scene.goals;
+  const goals = S.scene.goals, labels = {};
+  goals.forEach((g, k) => { /* one label per position: "1, 6" where goals coincide */
+    const key = `${g.eta[0].toFixed(2)},${g.eta[1].toFixed(2)}`;
+    labels[key] = labels[key] ? `${labels[key]}, ${k + 1}` : String(k + 1);
+  });
   goals.forEach((g, k) => {
     const [gx, gy, gp] = g.eta, X = m.X(gy), Y = m.Y(gx);
     const active = k === leg, past = isFinite(leg) && k < leg;
@@ -259,7 +279,11 @@ function drawGoals(ctx, m, leg, small) {
     ctx.beginPath(); ctx.moveTo(X, Y); ctx.arc(X, Y, L, a - g.yaw_tol_rad, a + g.yaw_tol_rad); ctx.closePath(); ctx.fill();
     ctx.beginPath(); ctx.moveTo(X, Y); ctx.lineTo(X + L * Math.cos(a), Y + L * Math.sin(a)); ctx.stroke();
     ctx.fillStyle = col; ctx.font = "bold 13px DejaVu Sans, sans-serif";
-    ctx.fillText(String(k + 1), X - r * 0.75 - 12, Y - r * 0.75 - 3);
+    const key = `${g.eta[0].toFixed(2)},${g.eta[1].toFixed(2)}`;
+    if (labels[key]) { /* drawn once, by the first goal at this position */
+      const text = labels[key]; delete labels[key];
+      ctx.fillText(text, X - r * 0.75 - ctx.measureText(text).width - 2, Y - r * 0.75 - 3);
+    }
   });
   for (const p of S.scene.paths) {
     ctx.setLineDash([8, 6]); ctx.strokeStyle = "#ffb547"; ctx.lineWidth = 1.5;
@@ -302,13 +326,14 @@ function drawVessel(ctx, m, i) {
   ctx.strokeStyle = "#ffffff"; ctx.lineWidth = 1.5; ctx.stroke();
   const bow = body(x, y, psi, ves.L * 0.5 + 0.15, 0); /* heading line */
   ctx.strokeStyle = "#ffffff"; ctx.lineWidth = 1.5; ctx.beginPath(); ctx.moveTo(m.X(y), m.Y(x)); ctx.lineTo(m.X(bow[1]), m.Y(bow[0])); ctx.stroke();
-  const scale = Math.max(0.9 * ves.L, 70 / m.s); /* metres of arrow at full thrust */
+  const full = Math.max(1.0 * ves.L, 80 / m.s); /* metres of arrow at full thrust */
   for (const th of ves.thrusters) {
     const p = body(x, y, psi, th.x, th.y), X = m.X(p[1]), Y = m.Y(p[0]);
     for (const kind of ["cmd", "act"]) {
       const fx = v(i, `${th.name}.fx_${kind}`), fy = v(i, `${th.name}.fy_${kind}`);
       if (!isFinite(fx) || !isFinite(fy)) continue;
-      const k = scale / th.max_force_N;
+      const mag = Math.hypot(fx, fy); /* length grows as sqrt(|F|): small forces stay visible */
+      const k = mag > 0 ? (full * Math.sqrt(Math.min(1, mag / th.max_force_N))) / mag : 0;
       const q = body(p[0], p[1], psi, fx * k, fy * k); /* force direction rotated to NED */
       arrow(ctx, X, Y, m.X(q[1]), m.Y(q[0]), kind === "cmd" ? "#ff7a45" : "#39d98a", kind === "cmd" ? 2 : 3.5, kind !== "cmd");
     }
