@@ -105,6 +105,10 @@ class MpcOcp:
         vector ``p = [x0; eta_ref (unwrapped); nu_ref; u_prev (decision space, clipped); d]``.
     outputs : casadi.Function
         ``(u0, mask) -> tau, f, alpha``: the contract outputs of the first stage's decisions.
+    limits : casadi.Function
+        ``(mask) -> u_lo, u_hi``: the decision bounds (widened by `FORCE_EPS`).
+    rate_dt : numpy.ndarray, shape (m,)
+        Largest change of each decision per stage (``inf``: none).
     P_N : numpy.ndarray, shape (6, 6)
     """
 
@@ -124,6 +128,8 @@ class MpcOcp:
     terminal_cost: ca.Function
     parameters: ca.Function
     outputs: ca.Function
+    limits: ca.Function
+    rate_dt: np.ndarray
     P_N: np.ndarray
 
     @property
@@ -415,5 +421,9 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
         terminal_cost=terminal_cost,
         parameters=parameters,
         outputs=outputs,
+        limits=ca.Function(
+            f"{params.name}_3dof_mpc_limits", [i_mask], [u_lo, u_hi], ["mask"], ["u_lo", "u_hi"]
+        ),
+        rate_dt=np.where(np.isfinite(rate), rate * config.dt, np.inf),
         P_N=P_N,
     )
