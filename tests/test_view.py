@@ -251,3 +251,11 @@ def test_gnc_view_command_errors_are_one_line(tmp_path):
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "gnc: error:" in p.stderr
     p = subprocess.run(gnc, capture_output=True, text=True, cwd=tmp_path, timeout=60, check=False)
     assert p.returncode == 2 and "runs/" in p.stderr
+
+
+def test_without_websockets_the_view_names_its_extra(monkeypatch):
+    from gnc.errors import DependencyError
+
+    monkeypatch.setitem(sys.modules, "websockets", None)  # as on a vessel install
+    with pytest.raises(DependencyError, match=r"pip install 'basin-gnc\[view\]'"):
+        ViewServer(port=0).start()

@@ -29,7 +29,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
-from gnc.errors import ArgumentError
+from gnc.errors import ArgumentError, DependencyError
 from gnc.view.scene import Scene
 
 __all__ = ["PUMP_S", "STATIC_DIR", "LiveSource", "ViewServer"]
@@ -96,6 +96,12 @@ class ViewServer:
         """Start the server thread; returns `url` once it listens."""
         if self._thread is not None:
             return self.url
+        try:
+            import websockets  # noqa: F401
+        except ImportError:
+            raise DependencyError(
+                "the live view needs websockets (the view extra): pip install 'basin-gnc[view]'"
+            ) from None
         self._thread = threading.Thread(target=self._run, name="gnc-view", daemon=True)
         self._thread.start()
         self._ready.wait(10.0)
