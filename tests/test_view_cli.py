@@ -95,3 +95,33 @@ def test_gnc_hardware_run_view_streams_the_loop_log(tmp_path):
     log = RunLog.load(tmp_path / "log")
     _same(rows, frame_rows({n: np.asarray(log[n]) for n in log.channels}, vessel_mark("voyager")))
     assert len(log) >= 140 and status["dropped"] == 0  # 3 s at 50 Hz (real clock)
+
+
+def test_gnc_view_serves_a_log_until_ctrl_c(tmp_path):
+    import signal
+    import urllib.request
+
+    t = np.arange(0.0, 2.0, 0.1)
+    x = np.zeros((t.size, 6))
+    x[:, 0] = t
+    RunLog.from_arrays(
+        {"t": t, "x": x, "f": np.zeros((t.size, 5))}, {"t": "s", "x": "m", "f": "N"},
+        meta={"vessel": "voyager"},
+    ).save(tmp_path / "run.npz")  # fmt: skip
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gnc", "view", "run.npz", "--port", "0", "--exit-after", "60"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("gnc view: http://127.0.0.1:") and "20 frames" in line, line
+        with urllib.request.urlopen(line.split()[2] + "api/scene", timeout=10) as r:
+            doc = json.loads(r.read())
+        assert doc["title"] == "C/S Voyager" and doc["status"]["rows"] == 20
+        assert doc["metrics"] is None  # no goal, no reference: no errors to report
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in err

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from gnc.cli._args import nonnegative_float
 from gnc.errors import ArgumentError
 
 __all__ = [
@@ -56,7 +57,7 @@ def add_view_arguments(
         )
         g.add_argument(
             "--view-hold",
-            type=_seconds,
+            type=nonnegative_float,
             default=0.0,
             metavar="SECONDS",
             help="keep serving this long after the run (the open page keeps the run anyway)",
@@ -82,13 +83,15 @@ def add_view_arguments(
     )
 
 
-def open_view(args: argparse.Namespace) -> Any:
-    """Start the view server of ``args.host`` / ``args.port``; prints its address."""
+def open_view(args: argparse.Namespace, *, port: int | None = None, quiet: bool = False) -> Any:
+    """Start the view server on ``args.host`` and ``port`` (default ``args.port``); prints its
+    address unless ``quiet``."""
     from gnc.view.server import ViewServer
 
-    server = ViewServer(host=args.host, port=args.port)
+    server = ViewServer(host=args.host, port=args.port if port is None else port)
     url = server.start()
-    print(f"gnc view: {url}", flush=True)
+    if not quiet:
+        print(f"gnc view: {url}", flush=True)
     return server
 
 
@@ -183,7 +186,7 @@ def _view(args: argparse.Namespace) -> int:
     if args.screenshot:
         from gnc.view.screenshot import screenshot
 
-        server = _server(args, port=0 if args.port == DEFAULT_PORT else args.port)
+        server = open_view(args, port=0 if args.port == DEFAULT_PORT else args.port, quiet=True)
         try:
             server.show(scene, rows)
             t = "end" if args.at is None else f"{args.at:g}"
@@ -192,24 +195,18 @@ def _view(args: argparse.Namespace) -> int:
             server.stop()
         print(f"wrote {out} ({path}, {len(rows)} frames)")
         return 0
-    server = _server(args, port=args.port)
+    server = open_view(args, quiet=True)
     server.show(scene, rows)
     print(f"gnc view: {server.url} ({path}, {len(rows)} frames); Ctrl-C to stop", flush=True)
     try:
         deadline = None if args.exit_after is None else time.monotonic() + args.exit_after
         while deadline is None or time.monotonic() < deadline:
             time.sleep(0.2)
+    except KeyboardInterrupt:  # Ctrl-C is how a viewer is stopped
+        pass
     finally:
         server.stop()
     return 0
-
-
-def _server(args: argparse.Namespace, *, port: int) -> Any:
-    from gnc.view.server import ViewServer
-
-    server = ViewServer(host=args.host, port=port)
-    server.start()
-    return server
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -221,16 +218,6 @@ def _size(text: str) -> tuple[int, int]:
     if not sep or min(size) < 200 or max(size) > 7680:
         raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT (200..7680), got {text!r}")
     return size
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not v >= 0.0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text!r}")
-    return v
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -250,7 +237,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--at",
-        type=_seconds,
+        type=nonnegative_float,
         default=None,
         help="run time of the screenshot [s] (default: the end of the run)",
     )
@@ -263,7 +250,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--exit-after",
-        type=_seconds,
+        type=nonnegative_float,
         default=None,
         metavar="SECONDS",
         help="stop serving after this many seconds (default: until Ctrl-C)",
