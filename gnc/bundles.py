@@ -90,8 +90,8 @@ def vessel_bundle(
     hydro : HydroDatabase, optional
         Adds the high-fidelity plant tier (`gnc.plant_hifi.hifi_functions`): a ``"hifi"``
         period per tick (`gnc.hifi_period`) for any sea of up to ``n_waves`` components
-        (an input of the period), and its record in ``meta.extra["hifi"]``
-        (`gnc.sim.hifi_inputs.HifiRecord`).
+        (an input of the period), and its record ``meta.hifi``
+        (`gnc.rt.manifest.HifiRecord`).
     n_waves : int
         Wave components of the hifi tier.
     fluid_memory : FluidMemory, optional
@@ -200,6 +200,6 @@ def vessel_bundle(
             actuator_state_size=actuator_state_size(params),
             p_layout=plant_parameter_layout(params),
         ),
-        extra={} if hifi is None else {"hifi": hifi[3]},
+        hifi=None if hifi is None else hifi[3],
     ).require_vessel(f"vessel_bundle({params.name})")
     return Bundle(params.name, functions, params=params, meta=meta)

@@ -9,10 +9,8 @@ Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
     mu = C_r x_r,   x_r_dot = A_r x_r + B_r nu          (fluid memory, `gnc.hydro.fluid_memory`)
 
 - the hull terms are the parametric hull's (`gnc.models.parametric`, the same function as the
-  basin plant, its matrices in ``p_plant``): for this tier the harness packs ``M_A = A_inf``
-  and the restoring diagonal of the database (`gnc.sim.hifi_inputs.hifi_plant_vector`), and
-  ``D`` / ``D_quad`` are the viscous (low-frequency) damping, since the potential damping is
-  in the fluid memory;
+  basin plant, its matrices in ``p_plant``, packed by `gnc.sim.hifi_inputs.hifi_plant_vector`
+  from the library's `gnc.rt.manifest.HifiRecord`); see "Hull" below;
 - ``C_c`` is the off-diagonal part of the database's hydrostatic stiffness (e.g. heave-pitch),
   folded in as a constant (the diagonal is the potential restoring ``g(eta)`` of ``p_hull``);
 - ``tau_wave(t, eta)`` [N, N m, body]: first-order loads, mean and slowly varying (Newman)
@@ -23,6 +21,27 @@ Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
   control period (`wave_coefficient_function`, heading held over the period) and the loads
   evaluated at every RK4 stage (`wave_load_expr`, blocks of components looped in the C);
 - ``A_r, B_r, C_r`` are folded in as constants (``None``: no fluid memory, ``n_r = 0``).
+
+Hull: the hydrodynamics belong to one loading condition, so the plant is that hull, not the
+controllers' model of the fleet vessel:
+
+- ``A_inf`` is the one estimated by the fluid-memory fit itself
+  (``fit_fluid_memory(db, a_inf="estimate")``, `hifi_bundle_inputs`): the constant that makes
+  ``A(w)`` Kramers-Kronig consistent with ``B(w)``, so the memory and the mass matrix agree.
+  On CSAD: 60 states, every pair (couplings heave-pitch, sway-roll-yaw included) within 2 %
+  of ``A(w)``, ``B(w)``, passive at every frequency. (The lab file's ``MA`` as ``A_inf`` left
+  heave 5 % off and the model not passive; its heave-pitch couplings had to be dropped.)
+- ``M_RB`` and the linear viscous damping ``D`` are the database's (``HydroDatabase.M_RB``,
+  ``D_visc``) when it has them: for CSAD the lab file's ``MRB`` (127.5 kg, the draft of the
+  VERES data, T = 0.133 m) and ``Bv`` (surge 16.4 kg/s, sway 128.8 kg/s, roll 1.53, yaw
+  50.5 kg m^2/s; zero in heave and pitch, whose damping is the memory's), the hull the lab's
+  ``CSAD_DP_Seakeeping`` integrates. The fleet's ``drillship`` (92.7 kg, the controllers'
+  model) is thus 27 % lighter than the plant: the hifi run is a real model mismatch, as a
+  basin run is. ``Bv`` is the lab's total low-frequency damping; the potential damping of the
+  memory vanishes as ``w -> 0`` (``B(0) = 0``), so nothing is counted twice at DP speeds.
+- ``D_quad``, the thrusters, actuators and sensors are the scenario's basin plant's. A
+  database without a loading condition (a Capytaine build) keeps the fleet vessel's ``M_RB``
+  and ``D``.
 
 Why an input and not constants (measured on CSAD, N = 500, one control period with the passive
 tick and two plant steps, gcc -O3, one core): tables as C constants and the loads unrolled:
@@ -61,15 +80,12 @@ from gnc.plant import actuator_state_size, actuator_step, external_load
 _log = logging.getLogger(__name__)
 
 __all__ = [
-    "MAX_MEMORY_FIT_ERROR",
     "FluidMemoryMatrices",
-    "fluid_memory_blocks",
     "hifi_bundle_inputs",
     "hifi_dynamics_function",
     "hifi_functions",
     "hifi_step_function",
     "hifi_wave_load_function",
-    "memory_from_blocks",
     "memory_matrices",
     "wave_coefficient_function",
     "wave_load_expr",
@@ -394,8 +410,8 @@ def hifi_functions(
     n_waves: int = 500,
     memory: Any | None = None,
     interpolation: str = "polar",
-) -> tuple[ca.Function, ca.Function, ca.Function, dict]:
-    """The hifi tier of a vessel bundle for one hydrodynamic database.
+) -> tuple[ca.Function, ca.Function, ca.Function, Any]:
+    """The hifi tier of a vessel bundle for one hydrodynamic database (module docstring).
 
     Parameters
     ----------
@@ -405,11 +421,13 @@ def hifi_functions(
         Plant step [s].
     db : HydroDatabase
         The hull's database (`gnc.hydro.database`): its headings (a full circle), drift DOFs,
-        ``A_inf`` and hydrostatic stiffness (off-diagonal part folded in as ``C_coupling``).
+        hydrostatic stiffness (off-diagonal part folded in as ``C_coupling``), loading
+        condition (``M_RB``, ``D_visc``) and, without ``memory``, its ``A_inf``.
     n_waves : int
         Most wave components a sea may have (a smaller sea is padded).
     memory : FluidMemory or None
-        Fluid memory of the database (`gnc.hydro.fluid_memory.fit_fluid_memory`).
+        Fluid memory of the database (`gnc.hydro.fluid_memory.fit_fluid_memory`); its
+        ``A_inf`` is the plant's added mass.
     interpolation : {"polar", "complex"}
         Heading interpolation of the force RAO (`gnc.hydro.loads`).
 
@@ -417,10 +435,11 @@ def hifi_functions(
     -------
     (step, coefficients, wave_load, record)
         `hifi_step_function`, `wave_coefficient_function`, `hifi_wave_load_function` and the
-        manifest record (`gnc.sim.hifi_inputs.HifiRecord.to_json`).
+        manifest record (`gnc.rt.manifest.HifiRecord`).
     """
     from gnc.hydro.loads import wave_load_model
-    from gnc.sim.hifi_inputs import HifiRecord
+    from gnc.rt.manifest import HifiRecord
+    from gnc.sim.hifi_inputs import database_digest
 
     if isinstance(n_waves, bool) or not isinstance(n_waves, int) or n_waves < 2:
         raise ArgumentError(f"n_waves must be an integer >= 2, got {n_waves!r}")
@@ -437,6 +456,7 @@ def hifi_functions(
     kw = {"n_waves": n_waves, "heading": heading, "drift_dofs": drift_dofs}
     coef = wave_coefficient_function(params.name, interpolation=interpolation, **kw)
     load = hifi_wave_load_function(params.name, interpolation=interpolation, **kw)
+    a_inf = getattr(memory, "A_inf", None)
     record = HifiRecord(
         step=step.name(),
         n_r=mem.n,
@@ -444,11 +464,15 @@ def hifi_functions(
         heading=tuple(float(v) for v in heading),
         drift_dofs=drift_dofs,
         interpolation=interpolation,
-        A_inf=tuple(float(v) for v in np.asarray(db.A_inf, dtype=float).ravel()),
-        C=tuple(float(v) for v in C.ravel()),
+        A_inf=np.asarray(db.A_inf if a_inf is None else a_inf, dtype=float),
+        C=C,
+        M_RB=getattr(db, "M_RB", None),
+        D_visc=getattr(db, "D_visc", None),
+        a_inf_source="database" if a_inf is None else str(memory.a_inf_source),
         database=f"{db.vessel}: {db.source}",
+        database_sha256=database_digest(db),
     )
-    return step, coef, load, record.to_json()
+    return step, coef, load, record
 
 
 def _probe_components(db: Any) -> Any:
@@ -458,114 +482,20 @@ def _probe_components(db: Any) -> Any:
     return WaveComponents(amplitude=[0.0], omega=w, phase=[0.0], direction=[0.0], k=w**2 / db.g)
 
 
-#: Largest fit error ``max(e_A, e_B)`` of a DOF pair whose fluid memory the plant keeps: a pair
-#: fitted worse (CSAD heave-pitch: 0.99) is left out (no memory in that pair) rather than
-#: integrated; with them CSAD's closed loop diverged within 0.5 s (non-passive memory).
-MAX_MEMORY_FIT_ERROR = 0.1
-
-
-def _memory_cache_file(db: Any) -> Any:
-    import hashlib
-    import importlib.util
-    from pathlib import Path
-
-    from gnc.rt.runtime import default_cache_dir
-
-    h = hashlib.sha256()
-    for arr in (db.omega, db.A, db.B, db.A_inf):
-        h.update(np.ascontiguousarray(arr, dtype="<f8").tobytes())
-    for mod in ("gnc.hydro.fluid_memory", "gnc.hydro.kernel_fit"):  # the fit's own code
-        spec = importlib.util.find_spec(mod)
-        if spec is not None and spec.origin:
-            h.update(Path(spec.origin).read_bytes())
-    return Path(default_cache_dir()) / "hydro" / f"fluid_memory_{h.hexdigest()[:24]}.npz"
-
-
-def fluid_memory_blocks(db: Any) -> list[dict]:
-    """The per-pair fits of `gnc.hydro.fluid_memory.fit_fluid_memory` on ``db``, cached.
-
-    Each block: ``i``, ``j`` (the load DOF and the velocity DOF), ``a`` (n, n), ``b`` (n,),
-    ``c`` (n,), ``error`` (``max(e_A, e_B)``). The fit takes minutes, so its numbers are kept
-    in ``<cache>/hydro/fluid_memory_<digest>.npz`` (digest of omega, A, B, A_inf and of the
-    fit's source files, so a changed fit is redone; a private folder
-    of the cache, `gnc.rt.cachetrust.check_private`; read without pickles).
-    """
-    from gnc.rt.cachetrust import check_private
-
-    path = _memory_cache_file(db)
-    if path.is_file():
-        check_private(path.parent, "fluid-memory cache folder")
-        check_private(path, "fluid-memory cache file")
-        with np.load(path, allow_pickle=False) as z:
-            n = int(z["n"])
-            return [
-                {
-                    "i": int(z[f"i{k}"]),
-                    "j": int(z[f"j{k}"]),
-                    "a": z[f"a{k}"],
-                    "b": z[f"b{k}"],
-                    "c": z[f"c{k}"],
-                    "error": float(z[f"e{k}"]),
-                }
-                for k in range(n)
-            ]
-    from gnc.hydro.fluid_memory import fit_fluid_memory
-
-    fm = fit_fluid_memory(db)
-    blocks = [
-        {
-            "i": int(f.i),
-            "j": int(f.j),
-            "a": np.asarray(f.a, dtype=float),
-            "b": np.asarray(f.b, dtype=float).reshape(-1),
-            "c": np.asarray(f.c, dtype=float).reshape(-1),
-            "error": float(max(f.error_A, f.error_B)),
-        }
-        for f in fm.fits
-    ]
-    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
-    check_private(path.parent, "fluid-memory cache folder")
-    data = {"n": np.array(len(blocks))}
-    for k, b in enumerate(blocks):
-        data.update({f"i{k}": np.array(b["i"]), f"j{k}": np.array(b["j"]), f"a{k}": b["a"]})
-        data.update({f"b{k}": b["b"], f"c{k}": b["c"], f"e{k}": np.array(b["error"])})
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, **data)
-    tmp.replace(path)
-    return blocks
-
-
-def memory_from_blocks(blocks: list[dict], max_error: float = MAX_MEMORY_FIT_ERROR):
-    """`FluidMemoryMatrices` of the blocks fitted within ``max_error`` (block-diagonal ``A_r``:
-    ``x_r_dot = A_r x_r + B_r nu``, ``mu = C_r x_r``, as `gnc.hydro.fluid_memory`)."""
-    kept = [b for b in blocks if b["error"] <= max_error]
-    for b in blocks:
-        if b["error"] > max_error:
-            _log.warning(
-                "fluid memory K%d%d left out: fit error %.3g > %.3g",
-                b["i"] + 1, b["j"] + 1, b["error"], max_error,
-            )  # fmt: skip
-    n = sum(b["a"].shape[0] for b in kept)
-    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))
-    k = 0
-    for b in kept:
-        sl = slice(k, k + b["a"].shape[0])
-        Ar[sl, sl] = b["a"]
-        Br[sl, b["j"]] = b["b"]
-        Cr[b["i"], sl] = b["c"]
-        k += b["a"].shape[0]
-    return FluidMemoryMatrices(Ar, Br, Cr)
-
-
 def hifi_bundle_inputs(vessel: str, hydro: str = "") -> dict:
     """``hydro`` and ``fluid_memory`` arguments of `gnc.bundles.vessel_bundle` for a hifi run.
 
     The database as `gnc.sim.hifi_inputs.load_hydro` finds it (``hydro``: ``"csad"``, a netCDF
-    file or ``""`` for the vessel's default), and its fluid memory fitted by
-    `gnc.hydro.fluid_memory.fit_fluid_memory` (cached, `fluid_memory_blocks`), the pairs fitted
-    within `MAX_MEMORY_FIT_ERROR` (`memory_from_blocks`).
+    file or ``""`` for the vessel's default), and its fluid memory
+    ``fit_fluid_memory(db, a_inf="estimate")`` (every pair, bounded couplings, passive; cached
+    by `gnc.hydro.memory_cache.cached_fluid_memory`), whose ``A_inf`` the plant uses.
     """
+    from gnc.hydro.memory_cache import cached_fluid_memory
     from gnc.sim.hifi_inputs import load_hydro
 
     db = load_hydro(vessel, hydro)
-    return {"hydro": db, "fluid_memory": memory_from_blocks(fluid_memory_blocks(db))}
+    fm = cached_fluid_memory(db, a_inf="estimate")
+    if not fm.passivity.passive:
+        _log.warning("the fluid memory of %s is not passive on %s", db.vessel,
+                     fm.passivity.violations)  # fmt: skip
+    return {"hydro": db, "fluid_memory": fm}

@@ -30,7 +30,7 @@ from gnc.plant_hifi import (
     hifi_wave_load_function,
     wave_coefficient_function,
 )
-from gnc.sim.hifi_inputs import HifiRecord, wave_vector
+from gnc.sim.hifi_inputs import HifiRecord, database_digest, wave_vector
 from gnc.sim.plant import HullMismatch, PlantConfig, plant_vector
 from gnc.tick import basin_period_function
 
@@ -134,8 +134,9 @@ def csad_sea():
     dd = tuple(int(i) for i in model.drift_dofs)
     record = HifiRecord(
         step="", n_r=0, n_waves=120, heading=tuple(model.heading), drift_dofs=dd,
-        interpolation=model.interpolation, A_inf=tuple(db.A_inf.ravel()),
-        C=tuple(db.C.ravel()), database=db.source,
+        interpolation=model.interpolation, A_inf=db.A_inf, C=db.C, M_RB=db.M_RB,
+        D_visc=db.D_visc, a_inf_source="database", database=db.source,
+        database_sha256=database_digest(db),
     )  # fmt: skip
     return db, model, record
 

@@ -31,13 +31,41 @@ def _hifi(base: Scenario, sea: SeaState | None) -> Scenario:
 
 @pytest.fixture(scope="module")
 def small_runtime():
-    """CasADi Functions of a drillship bundle whose hifi tier takes 40 components."""
+    """CasADi Functions of a drillship bundle whose hifi tier takes 40 components, with the
+    plant's fluid memory (`gnc.plant_hifi.hifi_bundle_inputs`: CSAD, A_inf estimated)."""
     from gnc.bundles import vessel_bundle
     from gnc.codegen import casadi_runtime
-    from gnc.hydro.csad import load_csad
     from gnc.models import fleet
+    from gnc.plant_hifi import hifi_bundle_inputs
 
-    return casadi_runtime(vessel_bundle(fleet.load("drillship"), hydro=load_csad(), n_waves=40))
+    inputs = hifi_bundle_inputs("drillship")
+    return casadi_runtime(vessel_bundle(fleet.load("drillship"), n_waves=40, **inputs))
+
+
+def test_the_plant_is_the_database_hull_with_the_fitted_a_inf(small_runtime):
+    """The record and p_plant carry the fit's A_inf (not the lab file's MA) and the database's
+    127.5 kg loading condition (not the fleet's 92.7 kg drillship)."""
+    from gnc.hydro.csad import load_csad
+    from gnc.hydro.fluid_memory import fit_fluid_memory
+    from gnc.models import fleet
+    from gnc.models.hull_params import HULL_LAYOUT
+    from gnc.sim.hifi_inputs import hifi_plant_vector
+
+    rec = small_runtime.manifest.hifi
+    db = load_csad()
+    fm = fit_fluid_memory(db, a_inf="estimate", couplings="free")  # A_inf as the bounded fit's
+    assert rec.a_inf_source == "estimated" and rec.n_r >= 50
+    np.testing.assert_allclose(np.diag(rec.A_inf), np.diag(fm.A_inf), rtol=0.02)
+    assert abs(rec.A_inf[2, 2] - db.A_inf[2, 2]) > 0.03 * db.A_inf[2, 2]  # not the file's MA
+    np.testing.assert_array_equal(rec.M_RB, db.M_RB)
+    base = four_corner("drillship")
+    p = hifi_plant_vector(fleet.load("drillship"), _hifi(base, None).plant, base.plant_dt, rec)
+    sizes = dict(HULL_LAYOUT)
+    off = {n: sum(sizes[m] for m, _ in HULL_LAYOUT[:k]) for k, (n, _) in enumerate(HULL_LAYOUT)}
+    M_RB = p[off["M_RB"] : off["M_RB"] + 36].reshape(6, 6, order="F")
+    M_inv = p[off["M_inv"] : off["M_inv"] + 36].reshape(6, 6, order="F")
+    assert M_RB[0, 0] == pytest.approx(127.51, abs=0.01) and fleet.load("drillship").m < 93.0
+    np.testing.assert_allclose(M_inv @ (db.M_RB + rec.A_inf), np.eye(6), atol=1e-9)
 
 
 def test_calm_water_hifi_run_follows_the_basin_run(small_runtime):
@@ -85,6 +113,17 @@ def test_scenario_and_cli_checks():
         load_hydro("voyager")
 
 
+def test_sea_example_scenario():
+    """examples/scenarios/dp_in_sea.toml: the hifi plant on CSAD and a short-crested sea."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "dp_in_sea.toml"
+    s = Scenario.from_toml(path)
+    assert s.plant.kind == "hifi" and s.plant.hydro == "csad" and s.vessel == "drillship"
+    assert (s.sea.Hs, s.sea.Tp, s.sea.gamma, s.sea.spreading) == (0.03, 1.0, 3.3, 4.0)
+    assert s.sea.direction == pytest.approx(math.pi / 4)
+
+
 def _band_power(t: np.ndarray, y: np.ndarray, w_lo: float, w_hi: float) -> float:
     from scipy.signal import welch
 
@@ -112,7 +151,11 @@ def test_cli_four_corner_hifi_and_the_passive_wave_filter(tmp_path, capsys):
     for i in range(3):  # x, y, psi: the first-order motion is in the true pose, not in the estimate
         true = _band_power(t, x[:, i], 0.7 * w0, 1.4 * w0)
         est = _band_power(t, x_hat[:, i], 0.7 * w0, 1.4 * w0)
-        assert est < (0.3 if i == 1 else 0.1) * true, (i, est, true)  # measured 0.02, 0.16, 0.005
+        assert est < (0.3 if i == 1 else 0.1) * true, (i, est, true)  # measured 0.03, 0.20, 0.009
+        # while the low-frequency motion (below 0.2 w0: the manoeuvres, the slow drift) is kept
+        true_lf = _band_power(t, x[:, i], 0.0, 0.2 * w0)
+        est_lf = _band_power(t, x_hat[:, i], 0.0, 0.2 * w0)
+        assert 0.8 < est_lf / true_lf < 1.25, (i, est_lf, true_lf)  # measured 0.997, 0.994, 0.94
     # the EKF (no wave model) on the same sea passes the wave motion on: the check can fail
     code = main([*argv, "--tp", "1.0", "--observer", "ekf", "--out", str(out)])
     capsys.readouterr()

@@ -36,6 +36,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "VESSEL_FIELDS",
     "EkfRecord",
+    "HifiRecord",
     "Manifest",
     "PlantRecord",
     "Port",
@@ -46,8 +47,8 @@ __all__ = [
 ]
 
 #: Version of the bundle contract written by the builder and required by the loader. Raise it
-#: whenever a field is added, removed or changes meaning.
-SCHEMA_VERSION = 1
+#: whenever a field is added, removed or changes meaning (2: the ``hifi`` record).
+SCHEMA_VERSION = 2
 
 #: Fields every vessel bundle carries (`Manifest.require_vessel`).
 VESSEL_FIELDS: tuple[str, ...] = (
@@ -338,6 +339,104 @@ class PlantRecord:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class HifiRecord:
+    """The compiled high-fidelity plant (`gnc.plant_hifi`) and the database it was built for.
+
+    Attributes
+    ----------
+    step : str
+        Name of the plant step Function.
+    n_r : int
+        Fluid-memory states appended to the hull state.
+    n_waves : int
+        Wave components of the period's ``wave`` input (`gnc.sim.hifi_inputs.wave_vector`).
+    heading : tuple of float
+        Closed relative-heading grid [rad] of the wave tables.
+    drift_dofs : tuple of int
+        DOFs with drift coefficients (rows ``12 ..`` of the tables).
+    interpolation : {"polar", "complex"}
+        Heading interpolation of the force RAOs (`gnc.hydro.loads`).
+    A_inf : numpy.ndarray, shape (6, 6)
+        Infinite-frequency added mass of the fluid-memory fit [kg, kg m, kg m^2] (the plant's
+        ``M_A``).
+    C : numpy.ndarray, shape (6, 6)
+        Hydrostatic stiffness (its diagonal goes into ``p_hull``, the rest is in the library).
+    M_RB : numpy.ndarray or None, shape (6, 6)
+        Rigid-body mass of the database's loading condition (None: the fleet vessel's).
+    D_visc : numpy.ndarray or None, shape (6, 6)
+        Linear viscous damping of the database (None: the fleet vessel's).
+    a_inf_source : {"estimated", "database"}
+        Where ``A_inf`` came from (`gnc.hydro.fluid_memory`).
+    database : str
+        The database's vessel and provenance.
+    database_sha256 : str
+        SHA-256 of the database's arrays (`gnc.sim.hifi_inputs.database_digest`).
+    """
+
+    step: str
+    n_r: int
+    n_waves: int
+    heading: tuple[float, ...]
+    drift_dofs: tuple[int, ...]
+    interpolation: Literal["polar", "complex"]
+    A_inf: np.ndarray
+    C: np.ndarray
+    M_RB: np.ndarray | None
+    D_visc: np.ndarray | None
+    a_inf_source: Literal["estimated", "database"]
+    database: str
+    database_sha256: str
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "heading", tuple(float(v) for v in self.heading))
+        object.__setattr__(self, "drift_dofs", tuple(int(v) for v in self.drift_dofs))
+        for name in ("A_inf", "C", "M_RB", "D_visc"):
+            v = getattr(self, name)
+            if v is None and name in ("A_inf", "C"):
+                raise ArgumentError(f"hifi {name} must be a (6, 6) array")
+            if v is not None:
+                a = _square(v, f"hifi {name}")
+                if a.shape != (6, 6):
+                    raise DimensionError(f"hifi {name} must be (6, 6), got {a.shape}")
+                object.__setattr__(self, name, a)
+
+    @property
+    def rows(self) -> int:
+        """``m = 12 + nd``: table rows per component and heading node."""
+        return 12 + len(self.drift_dofs)
+
+    @property
+    def wave_size(self) -> int:
+        """Length of the ``wave`` input."""
+        return 5 * self.n_waves + self.rows * self.n_waves * len(self.heading)
+
+    def to_json(self) -> dict:
+        """The JSON form."""
+        out: dict[str, object] = {
+            "step": self.step,
+            "n_r": self.n_r,
+            "n_waves": self.n_waves,
+            "heading": list(self.heading),
+            "drift_dofs": list(self.drift_dofs),
+            "interpolation": self.interpolation,
+            "A_inf": self.A_inf.tolist(),
+            "C": self.C.tolist(),
+            "a_inf_source": self.a_inf_source,
+            "database": self.database,
+            "database_sha256": self.database_sha256,
+        }
+        for name in ("M_RB", "D_visc"):
+            if getattr(self, name) is not None:
+                out[name] = getattr(self, name).tolist()
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, HifiRecord) and self.to_json() == other.to_json()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 def _port_tuple(entry: object, n: int) -> tuple:
     """``(name, size[, source])`` of a port entry (a list from JSON or a tuple)."""
     e = tuple(entry)  # type: ignore[arg-type]
@@ -374,11 +473,12 @@ class Manifest:
     feedforward : bool or None
         DP PID with reference feed-forward.
     plant : PlantRecord or None
+    hifi : HifiRecord or None
+        The high-fidelity plant tier (a bundle built with a hydrodynamic database).
     dof, dt, state_names
         A model export (``gnc codegen``): DOF, RK4 step [s], state names.
     extra : Mapping[str, object]
-        Free data (read-only): of ad-hoc bundles (tests, tools), and records whose schema lives
-        with their reader (``extra["hifi"]``, `gnc.sim.hifi_inputs.HifiRecord`).
+        Free data (read-only) of ad-hoc bundles (tests, tools).
     """
 
     schema_version: int = SCHEMA_VERSION
@@ -395,6 +495,7 @@ class Manifest:
     gains_file_sha256: str | None = None
     feedforward: bool | None = None
     plant: PlantRecord | None = None
+    hifi: HifiRecord | None = None
     dof: int | None = None
     dt: float | None = None
     state_names: tuple[str, ...] | None = None
@@ -448,6 +549,7 @@ class Manifest:
                 gains_file_sha256=d.get("gains_file_sha256"),
                 feedforward=d.get("feedforward"),
                 plant=None if d.get("plant") is None else PlantRecord(**d["plant"]),
+                hifi=None if d.get("hifi") is None else _hifi(d["hifi"]),
                 dof=d.get("dof"),
                 dt=d.get("dt"),
                 state_names=d.get("state_names"),
@@ -557,6 +659,10 @@ def _entry_json(t: ThrusterEntry) -> dict:
     }
 
 
+def _hifi(d: Mapping[str, Any]) -> HifiRecord:
+    return HifiRecord(**{"M_RB": None, "D_visc": None, **d})
+
+
 def _layout(d: Mapping[str, Any]) -> ThrusterLayout:
     return ThrusterLayout(
         vessel=d["vessel"],
@@ -651,6 +757,28 @@ class _TableOf(cf.Spec):
 
 
 _SQUARE = cf.FloatArray(shape=(None, None))
+_M6 = cf.FloatArray(shape=(6, 6))
+_HIFI = cf.Table(
+    {
+        "step": _NAME,
+        "n_r": _SIZE,
+        "n_waves": cf.Int(min=2, max=1 << 20),
+        "heading": cf.FloatArray(shape=(None,)),
+        "drift_dofs": cf.ArrayOf(cf.Int(min=0, max=5)),
+        "interpolation": cf.Str(choices=("polar", "complex")),
+        "A_inf": _M6,
+        "C": _M6,
+        "M_RB": _M6,
+        "D_visc": _M6,
+        "a_inf_source": cf.Str(choices=("estimated", "database")),
+        "database": cf.Str(max_len=2000),
+        "database_sha256": cf.Str(max_len=64),
+    },
+    required=(
+        "step", "n_r", "n_waves", "heading", "drift_dofs", "interpolation", "A_inf", "C",
+        "a_inf_source", "database", "database_sha256",
+    ),
+)  # fmt: skip
 _SCHEMA = cf.Table(
     {
         "schema_version": cf.Int(),
@@ -679,6 +807,7 @@ _SCHEMA = cf.Table(
             {"basin_step": _NAME, "actuator_state_size": _SIZE, "p_layout": cf.ArrayOf(_Entry(2))},
             required=("basin_step", "actuator_state_size", "p_layout"),
         ),
+        "hifi": _HIFI,
         "dof": cf.Int(min=3, max=6),
         "dt": cf.Float(min=0.0, exclusive_min=True),
         "state_names": cf.ArrayOf(_NAME),

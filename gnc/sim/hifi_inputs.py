@@ -10,18 +10,19 @@ frequency onto the components)::
 ``n = n_waves`` (a smaller sea is padded with components of zero amplitude), ``V`` of shape
 ``(m, n, nh + 1)`` flattened column-major (``m`` fastest, then the component, then the
 heading): ``m = 12 + nd`` rows ``[rao_a (6); rao_b (6); drift of the drift DOFs (nd)]`` per
-component and closed heading node (`HifiRecord.heading`, periodic: last = first + 2 pi).
+component and closed heading node (`gnc.rt.manifest.HifiRecord.heading`, periodic: last =
+first + 2 pi).
 
 ``p_plant`` has the basin plant's layout (`gnc.plant.plant_parameter_layout`); for this tier
-the hull's added mass is the database's infinite-frequency added mass ``A_inf`` and the
-restoring diagonal the database's hydrostatic stiffness, the rest (rigid body, viscous damping,
-thrusters, actuators) as the scenario's basin plant (`gnc.sim.plant.plant_vector`).
+the hull is the database's (`hifi_plant_vector`): added mass ``A_inf`` of the fluid-memory
+fit, the restoring diagonal, and the rigid body and viscous damping of its loading condition
+when it has one; quadratic damping, thrusters and actuators as the scenario's basin plant
+(`gnc.sim.plant.plant_vector`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+import hashlib
 from typing import Any
 
 import numpy as np
@@ -29,11 +30,13 @@ import numpy as np
 from gnc.errors import ArgumentError
 from gnc.models.hull_params import HULL_LAYOUT
 from gnc.models.params import VesselParams
+from gnc.rt.manifest import HifiRecord
 from gnc.sim.plant import PlantConfig, plant_vector
 
 __all__ = [
     "DEFAULT_DATABASES",
     "HifiRecord",
+    "database_digest",
     "hifi_plant_vector",
     "load_hydro",
     "sea_wave_vector",
@@ -43,86 +46,17 @@ __all__ = [
 _FIELDS = ("amplitude", "omega", "phase", "direction", "k")
 
 
-@dataclass(frozen=True)
-class HifiRecord:
-    """What a library's hifi tier was built for (the manifest's ``extra["hifi"]``).
-
-    Attributes
-    ----------
-    step : str
-        Name of the plant step Function.
-    n_r : int
-        Fluid-memory states appended to the hull state.
-    n_waves : int
-        Wave components of the ``wave`` input.
-    heading : tuple of float
-        Closed relative-heading grid [rad] of ``V``.
-    drift_dofs : tuple of int
-        DOFs with drift coefficients (rows ``12 ..`` of ``V``).
-    interpolation : str
-        ``"polar"`` or ``"complex"`` (`gnc.hydro.loads`).
-    A_inf : tuple of 36 float
-        Infinite-frequency added mass, row-major [kg, kg m, kg m^2].
-    C : tuple of 36 float
-        Hydrostatic stiffness, row-major (its diagonal goes into ``p_hull``, the rest is folded
-        into the library).
-    database : str
-        The database's vessel and provenance.
-    """
-
-    step: str
-    n_r: int
-    n_waves: int
-    heading: tuple[float, ...]
-    drift_dofs: tuple[int, ...]
-    interpolation: str
-    A_inf: tuple[float, ...]
-    C: tuple[float, ...]
-    database: str
-
-    @classmethod
-    def from_json(cls, data: Any) -> HifiRecord:
-        """From the manifest's ``extra["hifi"]`` (a plain mapping)."""
-        if not isinstance(data, Mapping):
-            raise ArgumentError("the bundle has no hifi plant: rebuild it with a database")
-        try:
-            return cls(
-                step=str(data["step"]),
-                n_r=int(data["n_r"]),
-                n_waves=int(data["n_waves"]),
-                heading=tuple(float(v) for v in data["heading"]),
-                drift_dofs=tuple(int(v) for v in data["drift_dofs"]),
-                interpolation=str(data["interpolation"]),
-                A_inf=tuple(float(v) for v in data["A_inf"]),
-                C=tuple(float(v) for v in data["C"]),
-                database=str(data["database"]),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ArgumentError(f"the bundle's hifi record is malformed: {exc}") from None
-
-    def to_json(self) -> dict:
-        """Plain values for the manifest."""
-        return {
-            "step": self.step,
-            "n_r": self.n_r,
-            "n_waves": self.n_waves,
-            "heading": list(self.heading),
-            "drift_dofs": list(self.drift_dofs),
-            "interpolation": self.interpolation,
-            "A_inf": list(self.A_inf),
-            "C": list(self.C),
-            "database": self.database,
-        }
-
-    @property
-    def rows(self) -> int:
-        """``m = 12 + nd``: table rows per component and heading node."""
-        return 12 + len(self.drift_dofs)
-
-    @property
-    def wave_size(self) -> int:
-        """Length of the ``wave`` input."""
-        return 5 * self.n_waves + self.rows * self.n_waves * len(self.heading)
+def database_digest(db: Any) -> str:
+    """SHA-256 of a database's arrays and provenance: the library's ``HifiRecord`` names the
+    database it was built on by it (a run on another database is refused)."""
+    h = hashlib.sha256(f"{db.vessel}: {db.source}".encode())
+    for name in ("omega", "heading", "A", "B", "A_inf", "C", "force_rao", "motion_rao", "drift",
+                 "M_RB", "D_visc"):  # fmt: skip
+        v = getattr(db, name, None)
+        h.update(name.encode())
+        if v is not None:
+            h.update(np.ascontiguousarray(v, dtype=complex if np.iscomplexobj(v) else "<f8"))
+    return h.hexdigest()
 
 
 def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
@@ -179,22 +113,28 @@ def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
 def hifi_plant_vector(
     nominal: VesselParams, config: PlantConfig, plant_dt: float, record: HifiRecord
 ) -> np.ndarray:
-    """``p_plant`` of the hifi plant: the basin plant's, with ``M_A = A_inf`` and the
-    restoring diagonal of the database (module docstring)."""
+    """``p_plant`` of the hifi plant: the basin plant's, with the hull of the database.
+
+    ``M_A = A_inf`` of the fluid-memory fit, the restoring diagonal of the database, and, where
+    the database holds its loading condition, its rigid-body mass ``M_RB`` and linear viscous
+    damping ``D`` (`gnc.plant_hifi`, "Hull"); the rest (quadratic damping, thrusters,
+    actuators) as the scenario's basin plant (`gnc.sim.plant.plant_vector`).
+    """
     from dataclasses import replace
 
     basin = replace(config, kind="basin")
     p = plant_vector(nominal, basin, plant_dt).copy()
-    A_inf = np.asarray(record.A_inf, dtype=float).reshape(6, 6)
-    C = np.asarray(record.C, dtype=float).reshape(6, 6)
     off, parts = 0, {}
     for name, size in HULL_LAYOUT:
         parts[name] = slice(off, off + size)
         off += size
-    p[parts["M_A"]] = A_inf.reshape(-1, order="F")
-    p[parts["G_diag"]] = np.diag(C)
-    M_RB = p[parts["M_RB"]].reshape(6, 6, order="F")
-    M = M_RB + A_inf
+    p[parts["M_A"]] = record.A_inf.reshape(-1, order="F")
+    p[parts["G_diag"]] = np.diag(record.C)
+    if record.M_RB is not None:
+        p[parts["M_RB"]] = record.M_RB.reshape(-1, order="F")
+    if record.D_visc is not None:
+        p[parts["D"]] = record.D_visc.reshape(-1, order="F")
+    M = p[parts["M_RB"]].reshape(6, 6, order="F") + record.A_inf
     try:
         M_inv = np.linalg.inv(M)
     except np.linalg.LinAlgError:
@@ -242,13 +182,11 @@ def load_hydro(vessel: str, hydro: str = "") -> Any:
 def sea_wave_vector(sea: Any | None, db: Any, record: HifiRecord) -> np.ndarray:
     """The ``wave`` input for a scenario's sea (`gnc.hydro.seastate.SeaState`; ``None``: calm
     water) on the library's database, checked against the library's record."""
-    if f"{db.vessel}: {db.source}" != record.database:
+    if database_digest(db) != record.database_sha256:
         raise ArgumentError(
             f"the library's hifi plant was built on {record.database!r}, not on "
-            f"{db.vessel!r} ({db.source}): rebuild it"
+            f"{db.vessel!r} ({db.source}) as it is now: rebuild it"
         )
-    if np.max(np.abs(np.asarray(db.A_inf, dtype=float).ravel() - record.A_inf)) > 0.0:
-        raise ArgumentError("the database's A_inf differs from the library's: rebuild it")
     if sea is None:
         return wave_vector(None, record)
     from gnc.hydro.loads import wave_load_model

@@ -358,14 +358,11 @@ def run(
         a = ins["a"]
         a[:] = 0.0  # at rest, servos at 0
         if kind == "hifi":
-            from gnc.sim.hifi_inputs import (
-                HifiRecord,
-                hifi_plant_vector,
-                load_hydro,
-                sea_wave_vector,
-            )
+            from gnc.sim.hifi_inputs import hifi_plant_vector, load_hydro, sea_wave_vector
 
-            record = HifiRecord.from_json(manifest.extra.get("hifi"))
+            record = manifest.hifi
+            if record is None:
+                raise ArgumentError("the bundle has no hifi plant: rebuild it with a database")
             p_plant = hifi_plant_vector(
                 fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt, record
             )
