@@ -18,6 +18,7 @@ twice.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -236,28 +237,41 @@ def _task(plan: RunPlan, job: Job, keep_log: bool) -> tuple[dict, Any]:
     return row, _portable(log)
 
 
-def _pool(todo: list[RunPlan], job: Job, keep_log: bool, jobs: int) -> Iterator[tuple]:
-    if jobs <= 1:
-        for p in todo:
-            yield _task(p, job, keep_log)
+Submit = Callable[[list[RunPlan], bool], Iterator[tuple]]
+
+
+@contextlib.contextmanager
+def _backend(job: Job, jobs: int, scheduler: str | None) -> Iterator[Submit]:
+    """``submit(plans, keep_log)``: an iterator of `_task` results as they finish, on the
+    local process pool (``jobs`` workers; 1: in this process) or the Dask scheduler."""
+    if scheduler:
+        from distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            job_f = client.scatter(job, broadcast=True)
+
+            def submit_dask(plans: list[RunPlan], keep_log: bool) -> Iterator[tuple]:
+                futures = client.map(_task, plans, job=job_f, keep_log=keep_log, pure=False)
+                for fut in as_completed(futures):
+                    yield fut.result()
+                    fut.release()
+
+            yield submit_dask
         return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    if jobs <= 1:
+        yield lambda plans, keep_log: (_task(p, job, keep_log) for p in plans)
+        return
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import as_completed as completed
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, p, job, keep_log) for p in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
 
+        def submit_pool(plans: list[RunPlan], keep_log: bool) -> Iterator[tuple]:
+            futures = [pool.submit(_task, p, job, keep_log) for p in plans]
+            for fut in completed(futures):
+                yield fut.result()
 
-def _dask(todo: list[RunPlan], job: Job, keep_log: bool, scheduler: str) -> Iterator[tuple]:
-    from distributed import Client, as_completed
-
-    with Client(scheduler) as client:
-        job_f = client.scatter(job, broadcast=True)
-        futures = client.map(_task, todo, job=job_f, keep_log=keep_log, pure=False)
-        for fut in as_completed(futures):
-            yield fut.result()
-            fut.release()
+        yield submit_pool
 
 
 def score(row: dict[str, Any]) -> float:
@@ -296,19 +310,21 @@ def _save_log(store: CampaignStore, run_id: int, parts: tuple[dict, dict, dict])
     RunLog.from_arrays(arrays, units, meta=meta).save(store.log_path(run_id), overwrite=True)
 
 
-def _keep_worst(store: CampaignStore, plans: dict[int, RunPlan], job: Job, k: int) -> None:
-    """Logs of the worst ``k`` runs: re-run here, deterministically, if not kept yet."""
-    for row in worst_runs(store.rows(), k):
-        rid = int(row["run_id"])
-        if store.log_path(rid).exists() or row.get("error"):
-            continue
-        again, log = execute(plans[rid], job, keep_log=True)
+def _keep_worst(store: CampaignStore, plans: dict[int, RunPlan], submit: Submit, k: int) -> None:
+    """Logs of the worst ``k`` runs: re-run (deterministically, from their seeds) if not kept
+    yet; a re-run whose metrics or robustness differ from the journal's is logged."""
+    rows = {int(r["run_id"]): r for r in worst_runs(store.rows(), k)}
+    again = [plans[i] for i, r in rows.items() if not (store.log_path(i).exists() or r["error"])]
+    for new, parts in submit(again, True):
+        rid = int(new["run_id"])
+        row = rows[rid]
         for key in (c for c in row if c.startswith(("metric.", "rob."))):
-            a, b = row[key], again.get(key)
+            a, b = row[key], new.get(key)
             if not (a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))):
                 _log.warning("run %d is not reproducible: %s %r != %r", rid, key, a, b)
                 break
-        _save_log(store, rid, _portable(log))
+        if parts is not None:
+            _save_log(store, rid, parts)
 
 
 def run_campaign(
@@ -365,28 +381,24 @@ def run_campaign(
     _log.info(
         "campaign %s: %d runs, %d done, %d to run", spec.name, len(plans), len(done), len(todo)
     )
-    keep = logs == "all"
-    if scheduler:
-        results = _dask(todo, job, keep, scheduler)
-    else:
-        results = _pool(todo, job, keep, jobs or os.cpu_count() or 1)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=len(plans), initial=len(done), unit="run", desc=spec.name)
     n_new = 0
-    for row, parts in results:
-        if parts is not None:
-            _save_log(store, int(row["run_id"]), parts)
-        store.append(row)
-        n_new += 1
+    with _backend(job, jobs or os.cpu_count() or 1, scheduler) as submit:
+        for row, parts in submit(todo, logs == "all"):
+            if parts is not None:
+                _save_log(store, int(row["run_id"]), parts)
+            store.append(row)
+            n_new += 1
+            if bar is not None:
+                bar.update(1)
         if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    if logs == "worst" and spec.keep_worst:
-        _keep_worst(store, {p.run_id: p for p in plans}, job, spec.keep_worst)
+            bar.close()
+        if logs == "worst" and spec.keep_worst:
+            _keep_worst(store, {p.run_id: p for p in plans}, submit, spec.keep_worst)
     path = store.compact()
     rows = store.rows()
     return CampaignSummary(
