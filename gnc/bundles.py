@@ -22,7 +22,14 @@ from gnc.errors import ArgumentError, ParameterError, check_positive
 from gnc.models import VesselModel, VesselParams, rk4
 from gnc.observers.noise import load_ekf_noise
 from gnc.plant import actuator_state_size, basin_step_function, plant_parameter_layout
-from gnc.rt.manifest import EkfRecord, Manifest, PlantRecord, ThrusterLayout, TickLayout
+from gnc.rt.manifest import (
+    EkfRecord,
+    Manifest,
+    MpcRecord,
+    PlantRecord,
+    ThrusterLayout,
+    TickLayout,
+)
 from gnc.rt.modes import Mode
 from gnc.tick import (
     OBSERVER_STATE_SIZE,
@@ -68,6 +75,7 @@ def vessel_bundle(
     hydro: object | None = None,
     n_waves: int = 500,
     fluid_memory: object | None = None,
+    mpc: object | None = None,
 ) -> Bundle:
     """Bundle of one vessel: plant, observers, controllers and allocators.
 
@@ -96,6 +104,13 @@ def vessel_bundle(
         Wave components of the hifi tier.
     fluid_memory : FluidMemory, optional
         The database's fluid memory (`gnc.hydro.fluid_memory`); ``None``: none.
+    mpc : MpcConfig, optional
+        An MPC bundle (`gnc.mpc.MpcConfig`, its ``dt`` the control period): the MPC
+        ``<vessel>_3dof_mpc_<variant>`` (`gnc.mpc.mpc_functions`) and, in place of the PID
+        ticks, the MPC ticks ``<vessel>_3dof_tick_<observer>_mpc`` (`gnc.tick_mpc`: every
+        mode plus ``mpc``) with their periods; recorded in ``meta.mpc``
+        (`gnc.rt.manifest.MpcRecord`). The bundle is named ``<vessel>_mpc``. ``None``: the
+        vessel bundle without MPC.
 
     Returns
     -------
@@ -137,10 +152,14 @@ def vessel_bundle(
     by_name = {f.name(): f for f in functions}
     prefix = f"{params.name}_3dof"
     observer_noise = {"Q": noise.Q, "R_pose": noise.R_pose, "gate": gate}
-    ticks = [
-        control_tick_function(by_name, prefix, observer=obs, **observer_noise)
-        for obs in OBSERVER_STATE_SIZE
-    ]
+    mpc_record = None
+    if mpc is None:
+        ticks = [
+            control_tick_function(by_name, prefix, observer=obs, **observer_noise)
+            for obs in OBSERVER_STATE_SIZE
+        ]
+    else:
+        ticks, mpc_record = _mpc_ticks(params, mpc, control_dt, by_name, functions, observer_noise)
     observes = [
         observe_function(by_name, prefix, observer=obs, **observer_noise)
         for obs in OBSERVER_STATE_SIZE
@@ -200,6 +219,54 @@ def vessel_bundle(
             actuator_state_size=actuator_state_size(params),
             p_layout=plant_parameter_layout(params),
         ),
+        mpc=mpc_record,
         hifi=None if hifi is None else hifi[3],
     ).require_vessel(f"vessel_bundle({params.name})")
-    return Bundle(params.name, functions, params=params, meta=meta)
+    name = params.name if mpc is None else f"{params.name}_mpc"
+    return Bundle(name, functions, params=params, meta=meta)
+
+
+def _mpc_ticks(
+    params: VesselParams,
+    config: object,
+    control_dt: float,
+    by_name: dict,
+    functions: list,
+    observer_noise: dict,
+) -> tuple[list, MpcRecord]:
+    """The MPC ticks of an MPC bundle, per observer, and its manifest record; the MPC
+    Function is appended to ``functions`` (and ``by_name``)."""
+    from gnc.mpc import mpc_functions
+    from gnc.tick_mpc import mpc_tick_function
+
+    if abs(float(config.dt) - control_dt) > 1e-12:  # type: ignore[attr-defined]
+        raise ParameterError(
+            f"the MPC's dt {config.dt:g} s is not the bundle's control_dt {control_dt:g} s"  # type: ignore[attr-defined]
+        )
+    prefix = f"{params.name}_3dof"
+    name = f"{prefix}_mpc_{config.variant}"  # type: ignore[attr-defined]
+    mpc_fn = mpc_functions(params, config)[name]
+    functions.append(mpc_fn)
+    by_name[name] = mpc_fn
+    ticks = [
+        mpc_tick_function(
+            by_name,
+            prefix,
+            params,
+            observer=obs,
+            horizon=int(config.N),  # type: ignore[attr-defined]
+            fallback_on_cap=config.solver != "rti",  # type: ignore[attr-defined]
+            **observer_noise,
+        )
+        for obs in OBSERVER_STATE_SIZE
+    ]
+    record = MpcRecord(
+        function=name,
+        variant=config.variant,  # type: ignore[attr-defined]
+        horizon=int(config.N),  # type: ignore[attr-defined]
+        dt=float(config.dt),  # type: ignore[attr-defined]
+        n_w=int(mpc_fn.numel_in("w")),
+        config=config.to_table(),  # type: ignore[attr-defined]
+    )
+    return ticks, record
+

@@ -322,12 +322,15 @@ def vessel_lib() -> str:
     return str(build(vessel_bundle(fleet.load("voyager"))).path)
 
 
-def check_four_corner_hil(tmp_path: Path, library: str, python: str = sys.executable) -> RunLog:
+def check_four_corner_hil(
+    tmp_path: Path, library: str, python: str = sys.executable, mode: str = "dp"
+) -> RunLog:
     """The issue's check: the 4-corner test through the hardware loop against the virtual
     vessel (separate processes of ``python``, UDP on loopback, lock-step) passes and gives the
     metrics of the pure simulation run (`gnc.sim.loop.run`, in this process) within 10 %;
     noise-free mocap on both sides so that the comparison is not one of two noise
-    realisations. Returns the merged HIL log."""
+    realisations. ``mode``: the loop's DP mode (``mpc`` on an MPC bundle). Returns the merged
+    HIL log."""
     from gnc.rt import runtime
     from gnc.sim.loop import run
     from gnc.sim.metrics import compute_metrics
@@ -343,7 +346,7 @@ def check_four_corner_hil(tmp_path: Path, library: str, python: str = sys.execut
     vv = _start_vessel(settings, tmp_path / "vessel", python=python, cwd=tmp_path)
     loop = _gnc(
         "run", "--vessel", "voyager", *settings, "--stack", "gnc", "--scenario", "four_corner",
-        "--mode", "dp", "--clock", "stepped", "--log", str(tmp_path / "loop"),
+        "--mode", mode, "--clock", "stepped", "--log", str(tmp_path / "loop"),
         "--duration", str(sc.duration_s), python=python, cwd=tmp_path,
     )  # fmt: skip
     try:

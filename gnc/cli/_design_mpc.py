@@ -117,6 +117,7 @@ def measure_solve_time(rt: Any, *, ticks: int = 250) -> SolveTimes:
 def _run(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from gnc.cli.verify import with_basin_walls
     from gnc.models import fleet
     from gnc.mpc.config import MpcConfig, load_mpc_config
     from gnc.mpc.ocp import terminal_weight
@@ -127,6 +128,9 @@ def _run(args: argparse.Namespace) -> int:
     cfg = MpcConfig() if args.config is None else load_mpc_config(args.config)
     if args.variant is not None:
         cfg = dataclasses.replace(cfg, variant=args.variant)
+    from gnc.sim.scenario import Basin
+
+    cfg = with_basin_walls(cfg, Basin())  # as gnc verify --controller mpc: the same library
     P = terminal_weight(params, cfg)
     print(f"MPC of {params.display_name}: variant {cfg.variant}, solver {cfg.solver}, "
           f"max_iter {cfg.max_iter}, qp_max_iter {cfg.qp_max_iter}")  # fmt: skip

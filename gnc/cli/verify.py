@@ -75,7 +75,8 @@ def _common(p: argparse.ArgumentParser, *, vessel: bool = True) -> None:
         "is its fallback)",
     )
     mpc.add_argument(
-        "--mpc-config", type=Path, metavar="FILE", help="TOML file with an [mpc] table (gnc.mpc)"
+        "--mpc-config", type=Path, metavar="FILE",
+        help="TOML file with an [mpc] table (gnc.mpc); walls default to the scenario basin",
     )
     mpc.add_argument(
         "--mpc-variant",
@@ -247,13 +248,20 @@ def _mpc_config(args: argparse.Namespace, scenario):
             f"the MPC's dt {cfg.dt:g} s is not the scenario's control period "
             f"{scenario.control_dt:g} s (set dt in the [mpc] table)"
         )
-    changes: dict = {}
     if args.mpc_variant is not None:
-        changes["variant"] = args.mpc_variant
-    if cfg.walls is None:
-        b = scenario.basin
-        changes["walls"] = (b.x_min, b.x_max, b.y_min, b.y_max)
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+        cfg = dataclasses.replace(cfg, variant=args.mpc_variant)
+    return with_basin_walls(cfg, scenario.basin)
+
+
+def with_basin_walls(cfg, basin):
+    """``cfg`` (a `gnc.mpc.MpcConfig`) with the basin outline as its walls if it has none
+    (the same library for ``gnc verify --controller mpc`` and ``gnc design mpc``)."""
+    import dataclasses
+
+    if cfg.walls is not None:
+        return cfg
+    b = basin
+    return dataclasses.replace(cfg, walls=(b.x_min, b.x_max, b.y_min, b.y_max))
 
 
 def _verify(args: argparse.Namespace, base) -> int:

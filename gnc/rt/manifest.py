@@ -38,6 +38,7 @@ __all__ = [
     "EkfRecord",
     "HifiRecord",
     "Manifest",
+    "MpcRecord",
     "PlantRecord",
     "Port",
     "StatePort",
@@ -47,7 +48,7 @@ __all__ = [
 ]
 
 #: Version of the bundle contract written by the builder and required by the loader. Raise it
-#: whenever a field is added, removed or changes meaning (2: the ``hifi`` record).
+#: whenever a field is added, removed or changes meaning (2: the ``mpc`` and ``hifi`` records).
 SCHEMA_VERSION = 2
 
 #: Fields every vessel bundle carries (`Manifest.require_vessel`).
@@ -339,6 +340,56 @@ class PlantRecord:
         }
 
 
+@dataclass(frozen=True)
+class MpcRecord:
+    """The model-predictive controller of an MPC bundle (`gnc.bundles.vessel_bundle` with
+    ``mpc``; its ticks are ``<vessel>_3dof_tick_<observer>_mpc``, `gnc.tick_mpc`).
+
+    Attributes
+    ----------
+    function : str
+        The compiled MPC, ``<vessel>_3dof_mpc_<variant>`` (`gnc.mpc`).
+    variant : {"tau", "thruster"}
+        Decision variables: generalised force (then the dynamic allocator) or per-thruster
+        forces and servo angles.
+    horizon : int
+        Stages ``N``.
+    dt : float
+        Stage length [s] (the control period).
+    n_w : int
+        Entries of the warm start ``w`` (the tick's state ``w_mpc``).
+    config : Mapping[str, object]
+        The MPC configuration it was generated from (`gnc.mpc.MpcConfig`, as JSON data).
+    """
+
+    function: str
+    variant: Literal["tau", "thruster"]
+    horizon: int
+    dt: float
+    n_w: int
+    config: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.variant not in ("tau", "thruster"):
+            raise ArgumentError(f"mpc variant must be 'tau' or 'thruster', got {self.variant!r}")
+        try:
+            config = json.loads(json.dumps(_plain(dict(self.config)), allow_nan=False))
+        except (TypeError, ValueError) as exc:
+            raise ArgumentError(f"mpc config must be JSON data (finite numbers): {exc}") from None
+        object.__setattr__(self, "config", _readonly(config))
+
+    def to_json(self) -> dict:
+        """The JSON form."""
+        return {
+            "function": self.function,
+            "variant": self.variant,
+            "horizon": self.horizon,
+            "dt": self.dt,
+            "n_w": self.n_w,
+            "config": _plain(self.config),
+        }
+
+
 @dataclass(frozen=True, eq=False)
 class HifiRecord:
     """The compiled high-fidelity plant (`gnc.plant_hifi`) and the database it was built for.
@@ -475,6 +526,8 @@ class Manifest:
     plant : PlantRecord or None
     hifi : HifiRecord or None
         The high-fidelity plant tier (a bundle built with a hydrodynamic database).
+    mpc : MpcRecord or None
+        The MPC of an MPC bundle (None: a bundle without MPC ticks).
     dof, dt, state_names
         A model export (``gnc codegen``): DOF, RK4 step [s], state names.
     extra : Mapping[str, object]
@@ -496,6 +549,7 @@ class Manifest:
     feedforward: bool | None = None
     plant: PlantRecord | None = None
     hifi: HifiRecord | None = None
+    mpc: MpcRecord | None = None
     dof: int | None = None
     dt: float | None = None
     state_names: tuple[str, ...] | None = None
@@ -550,6 +604,7 @@ class Manifest:
                 feedforward=d.get("feedforward"),
                 plant=None if d.get("plant") is None else PlantRecord(**d["plant"]),
                 hifi=None if d.get("hifi") is None else _hifi(d["hifi"]),
+                mpc=None if d.get("mpc") is None else MpcRecord(**d["mpc"]),
                 dof=d.get("dof"),
                 dt=d.get("dt"),
                 state_names=d.get("state_names"),
@@ -806,6 +861,17 @@ _SCHEMA = cf.Table(
         "plant": cf.Table(
             {"basin_step": _NAME, "actuator_state_size": _SIZE, "p_layout": cf.ArrayOf(_Entry(2))},
             required=("basin_step", "actuator_state_size", "p_layout"),
+        ),
+        "mpc": cf.Table(
+            {
+                "function": _NAME,
+                "variant": cf.Str(choices=("tau", "thruster")),
+                "horizon": cf.Int(min=1, max=10000),
+                "dt": cf.Float(min=0.0, exclusive_min=True),
+                "n_w": _SIZE,
+                "config": cf.Table(extra=True),
+            },
+            required=("function", "variant", "horizon", "dt", "n_w"),
         ),
         "hifi": _HIFI,
         "dof": cf.Int(min=3, max=6),

@@ -96,9 +96,11 @@ class ControlStack:
         A vessel bundle's runtime (compiled or CasADi), ``runtime[name].call(*inputs)``.
     observer : {'ekf', 'passive', 'truth'}
         'truth' feeds the true state given to `tick` (verification of the control laws).
-    mode : {'dp', 'velocity', 'manual'}
+    mode : {'dp', 'velocity', 'manual', 'path', 'mpc'}
         Initial mode: dynamic positioning (reference ``eta_r``), velocity tracking
-        (``nu_d``, ``nu_d_dot``) or a manual load (``tau_manual``); see `set_mode`.
+        (``nu_d``, ``nu_d_dot``) or a manual load (``tau_manual``); see `set_mode`. ``mpc``
+        (DP on the MPC, reference ``eta_r``) needs an MPC bundle, whose MPC tick
+        ``<vessel>_3dof_tick_<observer>_mpc`` the stack then calls in every mode.
     envelope : gnc.rt.reference_guard.ReferenceEnvelope, optional
         Admissible references; default: the basin and the layout's attainable load
         (`ReferenceEnvelope.for_layout`). A reference outside it is rejected (counted in
@@ -114,6 +116,9 @@ class ControlStack:
         Pose measurements rejected at the boundary for NaN/inf entries (each also warns).
     n_gated : int
         Valid pose measurements rejected by the EKF's NIS gate.
+    n_mpc_fallbacks : int
+        Ticks of mode ``mpc`` that ran the DP PID's command because the MPC failed (status
+        not 0 or a non-finite output; `gnc.tick_mpc`), each logged (throttled).
     n_state_faults : int
         Ticks whose compiled tick found a corrupted (non-finite or absurd) state port and
         reset it to its safe state (`gnc.tick` ``state_fault``).
@@ -149,8 +154,10 @@ class ControlStack:
             )
         self.prefix = f"{self.vessel}_3dof"
         self.observer_kind = observer
-        self.mode = Mode.parse(mode).label
-        name = f"{self.prefix}_tick_{observer}"
+        # an MPC bundle runs its MPC tick (every mode, plus 'mpc': gnc.tick_mpc)
+        self.has_mpc = manifest.mpc is not None
+        self.mode = self._mode(mode).label
+        name = f"{self.prefix}_tick_{observer}" + ("_mpc" if self.has_mpc else "")
         if name not in runtime or name not in ticks:
             raise ArgumentError(f"the runtime has no {name}: rebuild the vessel bundle")
         self.tick_name = name
@@ -207,6 +214,7 @@ class ControlStack:
         self.n_invalid = 0
         self.n_gated = 0
         self.n_state_faults = 0
+        self.n_mpc_fallbacks = 0
         self.envelope = envelope or ReferenceEnvelope.for_layout(self.layout)
         self.n_rejected: dict[str, int] = {}
         self.reset(np.zeros(3))
@@ -231,9 +239,19 @@ class ControlStack:
         the path-following ``wp_from``, ``wp_to`` (2 each) and ``U_d`` (1)."""
         return tuple(self._ref)
 
+    def _mode(self, mode: ControlMode) -> Mode:
+        """The mode, refused if it is ``mpc`` and the bundle has no MPC."""
+        m = Mode.parse(mode)
+        if m is Mode.MPC and not self.has_mpc:
+            raise ArgumentError(
+                "mode 'mpc' needs an MPC bundle (gnc.bundles.vessel_bundle(mpc=...), "
+                "gnc verify --controller mpc)"
+            )
+        return m
+
     def set_mode(self, mode: ControlMode) -> None:
         """Switch the active controller from the next tick on (the multiplexer blends)."""
-        m = Mode.parse(mode)
+        m = self._mode(mode)
         self.mode = m.label
         self._mode_in[0] = m
 
@@ -347,6 +365,11 @@ class ControlStack:
         if "state_fault" in r and float(np.asarray(r["state_fault"]).reshape(-1)[0]) > 0.5:
             self.n_state_faults += 1
             log.warning("%s: corrupted state reset to the safe state", self.tick_name)
+        if "mpc_fallback" in r and float(np.asarray(r["mpc_fallback"]).reshape(-1)[0]) > 0.5:
+            n = self.n_mpc_fallbacks = self.n_mpc_fallbacks + 1
+            if n & (n - 1) == 0:  # 1, 2, 4, ...: logged, not flooded
+                log.warning("%s: MPC status %g, DP PID fallback (%d so far)", self.tick_name,
+                            float(np.asarray(r["mpc_status"]).reshape(-1)[0]), n)  # fmt: skip
         if commands:
             # the allocator's own servo angles (held at zero force, kept in the servo range)
             angles = np.asarray(r["alpha"]).reshape(-1) if "alpha" in r else None

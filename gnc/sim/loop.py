@@ -158,6 +158,10 @@ _UNITS = {
     "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
     "psi_d": "rad (LOS heading reference; 0 off path mode)",
     "mode": "- (multiplexer mode code set this tick, gnc.rt.modes.Mode)",
+    "mpc_status": "- (MPC: 0 converged, 1 iteration cap, 2 non-finite/infeasible; gnc.tick_mpc)",
+    "mpc_fallback": "1 where the MPC mode ran the DP PID's command instead (gnc.tick_mpc)",
+    "mpc_cost": "- (MPC objective of the tick's solve)",
+    "mpc_iters": "- (MPC solver iterations of the tick)",
     "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
     "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
     "U_d": "m/s (path surge speed reference; NaN off path legs)",
@@ -278,6 +282,7 @@ def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
 
 def run(
     scenario: Scenario,
+    controller: str | None = None,
     rt: Any,
     *,
     progress: bool = False,
@@ -296,12 +301,21 @@ def run(
     on_tick : callable, optional
         Called after every tick as ``on_tick(t=, row=, act=, goal=, leg=)``: time [s], the
         period's ``row`` (`gnc.rt.manifest.TickLayout.row` order), the basin plant's ``act``
+    controller : {'pid', 'mpc'}, optional
+        The DP controller of DP goals and legs: ``mpc`` runs them in mode ``mpc`` (the MPC
+        tick of an MPC bundle, `gnc.tick_mpc`), ``pid`` in mode ``dp``; default ``mpc`` on an
+        MPC bundle, else ``pid``.
         (None on the ideal plant), the DP goal (NaN off DP legs) and the leg index, as views of
         the run's own arrays (written once, never copied); it must not block (the live view,
         `gnc.view.feed.SimTap`, only queues them).
 
     Returns
     -------
+    controller = controller or ("mpc" if manifest.mpc is not None else "pid")
+    if controller not in ("pid", "mpc"):
+        raise ArgumentError(f"controller must be 'pid' or 'mpc', got {controller!r}")
+    # the mode DP goals run in (an MPC tick without MPC is refused by the stack)
+    dp_mode = Mode.MPC if controller == "mpc" else Mode.DP
     RunResult
     """
     manifest = rt.manifest.require_vessel("a simulation run")
@@ -332,7 +346,8 @@ def run(
         k,
         scenario.plant_dt,
     )
-    stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
+    mode0 = dp_mode.label if scenario.mode == "dp" else scenario.mode
+    stack = ControlStack(rt, observer=scenario.observer, mode=mode0)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
     kind = scenario.plant.kind
@@ -390,7 +405,7 @@ def run(
         part[name] = ref[off : off + int(size)]
         off += int(size)
     ref[:] = 0.0
-    part["mode"][0] = Mode.parse(scenario.mode)
+    part["mode"][0] = Mode.parse(mode0)
     if "omega_wave" in part:  # the passive observer's wave model: the scenario's sea, or calm
         part["omega_wave"][0] = 0.0 if scenario.sea is None else scenario.sea.omega_p
     part["eta_r"][:] = x0[:3]
@@ -407,6 +422,7 @@ def run(
     legs = np.full(n_ticks, np.nan)
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
+        codes["dp"] = float(dp_mode)
     ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
     if mission is not None:
         codes = {m.label: float(m) for m in Mode}
@@ -527,7 +543,10 @@ def run(
         ]
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
     metrics = scenario_metrics(log, scenario_dict)
+        "controller": controller,
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
+    if "mpc_fallback" in arrays:
+        meta_out["mpc_fallbacks"] = int(np.sum(arrays["mpc_fallback"] > 0.5))
     return RunResult(log=log, metrics=metrics)
 
 

@@ -1,0 +1,80 @@
+"""Real-time factor of the closed loop with the MPC (plant 100 Hz, control and MPC 50 Hz).
+
+The 4-corner DP test on C/S Voyager (EKF, noisy motion capture) in mode ``mpc`` on the
+compiled MPC bundle (`gnc.bundles.vessel_bundle` with ``mpc``, variants ``tau`` and
+``thruster``, the default `gnc.mpc.MpcConfig`: RTI, N = 20), beside the same test on the PID
+bundle, measured in this one run on one core; ideal and basin plants. A run includes its set-up,
+the log and the metrics. The MPC bundles are built (or found in the cache) first; the build
+time is printed, not counted.
+
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_mpc_closed_loop.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from targets import target
+
+from gnc.mpc import MpcConfig
+from gnc.rt import runtime
+from gnc.sim.loop import run
+from gnc.sim.presets import apply_preset
+from gnc.sim.scenario import four_corner
+from gnc.sim.verify import build_vessel_library
+
+
+def real_time_factor(scenario, rt, repeat: int = 2) -> tuple[float, float, bool]:
+    """Best real-time factor over ``repeat`` runs, the simulated duration [s], passed."""
+    best, sim_s, passed = 0.0, 0.0, False
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = run(scenario, rt)
+        wall = time.perf_counter() - t0
+        sim_s, passed = float(res.log["t"][-1]), res.passed
+        best = max(best, sim_s / wall)
+    return best, sim_s, passed
+
+
+def main() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    full = four_corner("voyager")
+    basin = apply_preset(full, "basin")
+    b = full.basin
+    cfg = MpcConfig(dt=full.control_dt, walls=(b.x_min, b.x_max, b.y_min, b.y_max))
+    t0 = time.perf_counter()
+    pid = runtime.load(build_vessel_library("voyager", plant_dt=0.01, control_dt=0.02))
+    libs = {
+        v: runtime.load(
+            build_vessel_library(
+                "voyager", plant_dt=0.01, control_dt=0.02, mpc=dataclasses.replace(cfg, variant=v)
+            )
+        )
+        for v in ("tau", "thruster")
+    }
+    print(f"bundles built or found in the cache in {time.perf_counter() - t0:.1f} s")
+    print("closed loop, C/S Voyager 4-corner DP test, plant 100 Hz, control 50 Hz, one core")
+    rows = [("PID + dynamic allocation", pid)] + [(f"MPC {v}", rt) for v, rt in libs.items()]
+    rtf = {}
+    for label, rt in rows:
+        for plant, sc in (("ideal", full), ("basin", basin)):
+            f, sim_s, ok = real_time_factor(sc, rt)
+            rtf[label, plant] = f
+            print(f"  {label:26s} {plant:5s}: {f:8.1f}x real time ({sim_s:.1f} s simulated, "
+                  f"{'PASS' if ok else 'FAIL'})")  # fmt: skip
+    ratio = rtf[rows[0][0], "ideal"] / rtf["MPC tau", "ideal"]
+    print(f"  ratio PID / MPC tau (ideal): {ratio:.1f}x")
+    for v in libs:
+        target(f"closed loop 4-corner, MPC {v}, real-time factor", rtf[f"MPC {v}", "ideal"],
+               ">=", 100.0, "x")  # fmt: skip
+        target(f"closed loop 4-corner basin, MPC {v}, real-time factor",
+               rtf[f"MPC {v}", "basin"], ">=", 100.0, "x")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
