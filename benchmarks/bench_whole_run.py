@@ -36,12 +36,20 @@ from gnc.sim.verify import build_vessel_library
 BATCH = 8
 
 
-def _best(fn, repeat: int = 3) -> tuple[float, object]:
+#: CPU seconds (this process) of the best repetition of each timed call, by label.
+CPU: dict[str, float] = {}
+
+
+def _best(fn, repeat: int = 3, label: str = "") -> tuple[float, object]:
+    """Best wall-clock seconds of ``repeat`` calls and the last result; the CPU seconds of
+    the best call go to ``CPU[label]`` (the machine is shared: CPU time shows the work)."""
     best, out = float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, CPU[label] = wall, time.process_time() - c0
     return best, out
 
 
@@ -71,22 +79,22 @@ def main() -> None:
         os.sched_setaffinity(0, {cores[0]})
     k = sc.steps_per_control
 
-    wall_h, ref = _best(lambda: run(sc, rt))
+    wall_h, ref = _best(lambda: run(sc, rt), label="harness")
     sim_s = float(ref.log["t"][-1])
-    wall_w, (res,) = _best(lambda: run_whole(sc, batch=BATCH))
+    wall_w, (res,) = _best(lambda: run_whole(sc, batch=BATCH), label="whole")
     assert np.array_equal(res.log["x"], ref.log["x"]), "whole run differs from the harness"
     p = prepare(sc, lib)
     single = lib.rt[lib.record["function"]]
-    wall_c, _ = _best(lambda: single(X0=p.X0, series=p.series))
+    wall_c, _ = _best(lambda: single(X0=p.X0, series=p.series), label="call")
 
     scenarios = [sc.with_(seed=s) for s in range(BATCH)]
-    wall_b, batch = _best(lambda: run_whole_batch(scenarios, batch=BATCH), repeat=2)
+    wall_b, batch = _best(lambda: run_whole_batch(scenarios, batch=BATCH), 2, "batch")
     periods = sum(len(r.log["t"]) for r in batch)
     pp = [prepare(s, lib) for s in scenarios]
     X0 = np.stack([q.X0 for q in pp], axis=1)
     series = np.concatenate([q.series for q in pp], axis=1)
     mapped = lib.rt[lib.record["batch_function"]]
-    wall_m, _ = _best(lambda: mapped(X0=X0, series=series), repeat=2)
+    wall_m, _ = _best(lambda: mapped(X0=X0, series=series), 2, "map")
 
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, set(cores))
@@ -114,6 +122,17 @@ def main() -> None:
     print(f"  harness               : {len(ref.log['t']) / wall_h / 1e3:9.1f} k vessel-steps/s")
     print(f"  generated C           : {c_size / 1e6:.2f} MB, gcc {t_gcc:.1f} s "
           f"(library found or built in {t_lib:.1f} s)")  # fmt: skip
+    print("  CPU seconds of the same calls (this process; the machine is shared):")
+    cpu = {k: v for k, v in CPU.items() if k}
+    print(f"    harness {sim_s / cpu['harness']:.1f}x, whole run {sim_s / cpu['whole']:.1f}x, "
+          f"call only {sim_s / cpu['call']:.1f}x real time; batch "
+          f"{periods / cpu['batch'] / 1e3:.1f} k, map call {periods / cpu['map'] / 1e3:.1f} k "
+          "vessel-steps/s")  # fmt: skip
+    import resource
+
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    mb = series.nbytes / 1e6
+    print(f"  peak memory           : {rss:.0f} MB (batch of {BATCH}: inputs {mb:.0f} MB)")
     target("whole 4-corner run, real-time factor (end to end, one core)", rtf_w, ">=", 5000.0, "x")
     target("batched whole runs, vessel-steps per second per core", steps_b, ">=", 2e6)
 

@@ -30,8 +30,8 @@ A period whose sequencer had already finished before it (every leg ended) runs n
 tick: a CasADi ``Switch`` (`casadi.Function.if_else`) passes the state through and writes
 zeros, so the idle tail of a run that ends before its timeout costs almost nothing.
 
-Code generation: ``Function.fold`` nests its calls in base 10 (``N = 18001`` is four levels
-of at most ten calls), so the C grows with ``log10 N``, not with ``N``.
+Code generation: ``Function.fold`` nests its calls in base 10, and the run is a fold of
+folds (`whole_run_function`), so the C grows with ``log10 N``, not with ``N``.
 """
 
 from __future__ import annotations
@@ -249,6 +249,9 @@ def period_body_function(
     seq_next, goal, held, done_before = seqf(
         X[so["seq"]], t, X[so["x_hat"]][0:3], goals, X[so["n_goals"]]
     )
+    real = t >= 0  # a padding column of the nested fold has t = -1: nothing happens
+    seq_next = ca.if_else(real, seq_next, X[so["seq"]])
+    held = ca.if_else(real, held, 0)
 
     # the active period: pose feed, reference, the bundle's period, history shift
     Xa, ca_col, goal_a = ca.MX.sym("X", n_X), ca.MX.sym("col", n_col), ca.MX.sym("goal", 3)
@@ -288,7 +291,7 @@ def period_body_function(
     active = ca.Function("active", [Xa, ca_col, goal_a], [Xa_next, ca.vertcat(*outs)])
     idle = ca.Function("idle", [Xa, ca_col, goal_a], [Xa, ca.DM.zeros(n_out)])
     switch = ca.Function.if_else(f"{period.name()}_step", active, idle)
-    X_per, out_per = switch(1 - done_before, X, col, goal)
+    X_per, out_per = switch(ca.logic_and(real, 1 - done_before), X, col, goal)
     X_next = ca.vertcat(*[seq_next if name == "seq" else X_per[so[name]] for name, _n in lay.state])
     out = ca.vertcat(out_per, seq_next[0], held)
     body = ca.Function(
@@ -315,16 +318,35 @@ def whole_run_function(
         state and constants (`WholeRunLayout.state`), ``series`` (n_col x n_ticks) one
         column per period (`WholeRunLayout.series`), ``out`` (n_out x n_ticks) one column
         per period (`WholeRunLayout.outputs`); see the module docstring.
+
+    Notes
+    -----
+    The fold is nested: ``ceil(sqrt(N))`` periods inside, folded again over the chunks, the
+    last chunk padded with idle periods (``t = -1``). CasADi builds a fold of ``N`` in
+    memory linear in ``N`` (55 kB a period here: 1.2 GB for 18,001 periods); nested, the
+    build takes ``O(sqrt N)``.
     """
     if n_ticks < 1:
         raise ArgumentError(f"n_ticks must be >= 1, got {n_ticks}")
     body, lay = period_body_function(
         period, ref_layout, steps=steps, history=history, n_goals_max=n_goals_max
     )
-    fold = body.fold(int(n_ticks))
+    n = int(n_ticks)
+    inner = max(1, math.ceil(math.sqrt(n)))
+    outer = math.ceil(n / inner)
+    fold = body.fold(inner)
+    if outer > 1:
+        fold = fold.fold(outer)
     X0 = ca.MX.sym("X0", body.sparsity_in(0))
-    series = ca.MX.sym("series", body.size1_in(1), int(n_ticks))
-    X_end, out = fold(X0, series)
+    series = ca.MX.sym("series", body.size1_in(1), n)
+    pad = inner * outer - n
+    padded = series
+    if pad:
+        cols = ca.DM.zeros(body.size1_in(1), pad)
+        cols[0, :] = -1.0  # row t: idle
+        padded = ca.horzcat(series, cols)
+    X_end, out = fold(X0, padded)
+    out = out[:, :n]
     f = ca.Function(
         f"{period.name()}_whole{n_ticks}",
         [X0, series],

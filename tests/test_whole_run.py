@@ -119,6 +119,21 @@ def test_whole_run_equals_harness_basin_plant(_session_codegen_cache):
     _assert_same_run(run(sc, rt), got)
 
 
+@pytest.mark.slow
+def test_whole_run_equals_harness_passive_observer_3dof(voyager_library):
+    """The passive observer on the 3 DOF ideal plant, with a constant load and a current."""
+    from gnc.sim.scenario import Disturbance
+
+    sc = four_corner("voyager", timeout_s=30.0).with_(
+        observer="passive",
+        plant_dof=3,
+        seed=5,
+        disturbance=Disturbance(force_ned=(0.2, -0.1, 0.0), current_ned=(0.02, 0.01)),
+    )
+    (got,) = run_whole(sc, batch=1)
+    _assert_same_run(run(sc, runtime.load(voyager_library)), got)
+
+
 def test_unsupported_scenarios_are_refused():
     with pytest.raises(ArgumentError, match="DP goal scenarios"):
         run_whole(velocity_profile("voyager"))
