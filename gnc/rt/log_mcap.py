@@ -33,6 +33,7 @@ import math
 import os
 import queue
 import threading
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -147,6 +148,10 @@ class McapLogWriter:
         JSON-serialisable run metadata (stored in the ``gnc.runlog`` record).
     epoch_ns : int, optional
         Added to ``round(t 1e9)`` for the messages' log time [ns] (default 0).
+    yield_gil : bool, optional
+        Release the interpreter lock after every message (``time.sleep(0)``), so that a
+        writer thread holds up a waking control loop by one message (tens of us) rather than
+        by the interpreter's switch interval (5 ms); `McapStream` sets it.
     """
 
     def __init__(
@@ -156,6 +161,7 @@ class McapLogWriter:
         *,
         meta: Mapping[str, Any],
         epoch_ns: int = 0,
+        yield_gil: bool = False,
     ) -> None:
         self.path = Path(path)
         self.meta = dict(meta)
@@ -166,6 +172,7 @@ class McapLogWriter:
         if isinstance(epoch_ns, bool) or not isinstance(epoch_ns, int | np.integer):
             raise ArgumentError(f"epoch_ns must be an int [ns], got {epoch_ns!r}")
         self.epoch_ns = int(epoch_ns)
+        self._yield = bool(yield_gil)
         header = header_bytes(self.specs, self.meta)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, "wb")  # closed in close()
@@ -214,6 +221,8 @@ class McapLogWriter:
             except ArgumentError as exc:
                 raise ArgumentError(f"channel {name}: {exc}") from None
             self._w.add_message(self._ids[name], stamp, data, stamp, seq)
+            if self._yield:
+                time.sleep(0)
         self.n_samples += 1
 
     def add_channel(
@@ -368,7 +377,7 @@ class McapStream:
     ) -> None:
         if isinstance(queue_size, bool) or not isinstance(queue_size, int) or queue_size < 1:
             raise ArgumentError(f"queue_size must be a positive int, got {queue_size!r}")
-        self.writer = McapLogWriter(path, channels, meta=meta, epoch_ns=epoch_ns)
+        self.writer = McapLogWriter(path, channels, meta=meta, epoch_ns=epoch_ns, yield_gil=True)
         self.path = self.writer.path
         self._q: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
         self.n_dropped = 0
