@@ -106,11 +106,10 @@ class SimTap:
         self.speed = float(speed)
         self._wall0: float | None = None
         sd = scenario.to_dict()
-        basin, goals, paths = scenario_marks(sd)
+        marks = scenario_marks(sd)
         meta = {"scenario": sd, "vessel_display_name": manifest.display_name}
         self.scene = Scene(
-            source="sim", title=title_of(meta, self.vessel), vessel=self.vessel,
-            basin=basin, goals=goals, paths=paths,
+            source="sim", title=title_of(meta, self.vessel), vessel=self.vessel, **marks
         )  # fmt: skip
 
     def __call__(
@@ -170,10 +169,9 @@ class HardwareTap:
         self.vessel: VesselMark = vessel_mark(vessel)
         self.feed = LiveFeed(maxlen)
         meta = dict(meta or {})
-        basin, goals, paths = scenario_marks(meta.get("scenario"))
+        marks = scenario_marks(meta.get("scenario"))
         self.scene = Scene(
-            source="hardware", title=title_of(meta, self.vessel), vessel=self.vessel,
-            basin=basin, goals=goals, paths=paths,
+            source="hardware", title=title_of(meta, self.vessel), vessel=self.vessel, **marks
         )  # fmt: skip
         self._last_pose = np.full(6, np.nan)
 

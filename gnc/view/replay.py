@@ -43,11 +43,11 @@ def channel_notes(log: RunLog) -> dict[str, dict[str, str]]:
 def scene_of_log(log: RunLog, *, source: str = "replay") -> tuple[Scene, np.ndarray]:
     """The scene (metrics included) and frame rows of a loaded log."""
     vessel = vessel_mark(log_vessel(log.meta))
-    basin, goals, paths = scenario_marks(log.meta.get("scenario"))
+    marks = scenario_marks(log.meta.get("scenario"))
     rows = frame_rows({n: np.asarray(log[n]) for n in log.channels}, vessel)
     scene = Scene(
-        source=source, title=title_of(log.meta, vessel), vessel=vessel, basin=basin,
-        goals=goals, paths=paths, channels=channel_notes(log),
+        source=source, title=title_of(log.meta, vessel), vessel=vessel,
+        channels=channel_notes(log), **marks,
     )  # fmt: skip
     panel = panel_from_log(log, rows, scene.columns, vessel.name)
     return replace(scene, metrics=panel), rows

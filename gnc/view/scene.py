@@ -92,17 +92,19 @@ class VesselMark:
 @dataclass(frozen=True)
 class GoalMark:
     """A DP goal pose ``(x, y, psi)`` [m, m, rad] with its position [m] and yaw [rad]
-    tolerances."""
+    tolerances, and the index of its leg in the scenario (missions mix leg kinds)."""
 
     eta: tuple[float, float, float]
     pos_tol_m: float
     yaw_tol_rad: float
+    leg: int = 0
 
 
 @dataclass(frozen=True)
 class Scene:
     """Everything drawn once: the page's first message.
 
+    ``n_legs`` counts the scenario's legs (DP goals, velocity segments or mission legs);
     ``source`` is ``"replay"``, ``"sim"`` or ``"hardware"``; ``columns`` names the entries of
     every frame row; ``paths`` are the waypoint polylines of path legs (NED [m]); ``channels``
     maps the source log's channels to their ``unit``, ``frame`` and ``description`` (the run
@@ -115,6 +117,7 @@ class Scene:
     vessel: VesselMark
     basin: BasinOutline = field(default_factory=BasinOutline)
     goals: tuple[GoalMark, ...] = ()
+    n_legs: int = 0
     paths: tuple[tuple[tuple[float, float], ...], ...] = ()
     channels: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
     metrics: Mapping[str, Any] | None = None
@@ -153,28 +156,29 @@ def vessel_mark(vessel: str) -> VesselMark:
     return VesselMark(p.name, p.display_name, float(p.L), float(p.B), tuple(marks))
 
 
-def scenario_marks(
-    scenario: Mapping[str, Any] | None,
-) -> tuple[BasinOutline, tuple[GoalMark, ...], tuple[tuple[tuple[float, float], ...], ...]]:
-    """Basin, DP goals and path polylines of a scenario dict (``Scenario.to_dict()``)."""
+def scenario_marks(scenario: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``basin``, ``goals`` (DP), ``n_legs`` and ``paths`` (waypoint polylines) of a scenario
+    dict (``Scenario.to_dict()``): keyword arguments of `Scene`."""
     if not scenario:
-        return BasinOutline(), (), ()
+        return {}
     b = scenario.get("basin") or {}
     basin = BasinOutline(**{k: float(v) for k, v in b.items() if k in BasinOutline.__annotations__})
-    goals, paths = [], []
-    for g in scenario.get("goals") or ():
-        goals.append(_goal(g))
-    for leg in scenario.get("legs") or ():
+    goals = [_goal(g, k) for k, g in enumerate(scenario.get("goals") or ())]
+    paths = []
+    legs = scenario.get("legs") or ()
+    for k, leg in enumerate(legs):
         if leg.get("kind") == "dp":
-            goals.append(_goal(leg))
+            goals.append(_goal(leg, k))
         elif leg.get("kind") == "path":
             paths.append(tuple((float(p[0]), float(p[1])) for p in leg["waypoints"]))
-    return basin, tuple(goals), tuple(paths)
+    n_legs = len(legs) or len(goals) or len(scenario.get("segments") or ())
+    return {"basin": basin, "goals": tuple(goals), "n_legs": n_legs, "paths": tuple(paths)}
 
 
-def _goal(g: Mapping[str, Any]) -> GoalMark:
+def _goal(g: Mapping[str, Any], leg: int) -> GoalMark:
     eta = tuple(float(v) for v in g["eta"])
-    return GoalMark(eta, float(g.get("pos_tol_m", 0.25)), float(g.get("yaw_tol_rad", 0.1)))  # type: ignore[arg-type]
+    tol_p, tol_y = float(g.get("pos_tol_m", 0.25)), float(g.get("yaw_tol_rad", 0.1))
+    return GoalMark(eta, tol_p, tol_y, leg)  # type: ignore[arg-type]
 
 
 def _col(arrays: Mapping[str, np.ndarray], name: str, n: int, width: int) -> np.ndarray | None:

@@ -232,18 +232,20 @@ function drawBasin(ctx, m, w, h, detailed) {
   const grad = ctx.createLinearGradient(0, Y0, 0, Y1);
   grad.addColorStop(0, "#0d2a3d"); grad.addColorStop(1, "#0a2233");
   ctx.fillStyle = grad; ctx.fillRect(X0, Y0, X1 - X0, Y1 - Y0);
-  if (detailed) { /* 1 m grid (0.5 m when zoomed in), labelled at the edges */
-    const step = m.s > 140 ? 0.5 : 1;
+  if (detailed) { /* a grid of 0.5, 1, 2, 5 or 10 m (lines >= 40 px apart), labelled at the edges */
+    const step = [0.5, 1, 2, 5, 10].find((d) => d * m.s >= 40) || 10;
+    const major = step < 1 ? 1 : step, lab = (v) => `${v >= 0 ? "+" : ""}${v.toFixed(step < 1 ? 1 : 0)}`;
+    const isMajor = (v) => Math.abs(v / major - Math.round(v / major)) < 1e-9;
     ctx.lineWidth = 1; ctx.font = "11px DejaVu Sans, sans-serif"; ctx.fillStyle = "#5f7487";
     for (let e = Math.ceil(m.e0 / step) * step; e <= m.e1; e += step) {
-      ctx.strokeStyle = Math.abs(e % 1) < 1e-9 ? "#1d3a50" : "#16303f";
+      ctx.strokeStyle = isMajor(e) ? "#1d3a50" : "#16303f";
       ctx.beginPath(); ctx.moveTo(m.X(e), 0); ctx.lineTo(m.X(e), h); ctx.stroke();
-      if (Math.abs(e % 1) < 1e-9) ctx.fillText(`E ${e >= 0 ? "+" : ""}${e.toFixed(0)} m`, m.X(e) + 3, 14);
+      if (isMajor(e)) ctx.fillText(`E ${lab(e)} m`, m.X(e) + 3, 14);
     }
     for (let n = Math.ceil(m.n0 / step) * step; n <= m.n1; n += step) {
-      ctx.strokeStyle = Math.abs(n % 1) < 1e-9 ? "#1d3a50" : "#16303f";
+      ctx.strokeStyle = isMajor(n) ? "#1d3a50" : "#16303f";
       ctx.beginPath(); ctx.moveTo(0, m.Y(n)); ctx.lineTo(w, m.Y(n)); ctx.stroke();
-      if (Math.abs(n % 1) < 1e-9) ctx.fillText(`N ${n >= 0 ? "+" : ""}${n.toFixed(0)} m`, 4, m.Y(n) - 3);
+      if (isMajor(n)) ctx.fillText(`N ${lab(n)} m`, 4, m.Y(n) - 3);
     }
   }
   ctx.strokeStyle = "#9fb3c6"; ctx.lineWidth = detailed ? 4 : 2; /* the walls */
@@ -267,7 +269,7 @@ function drawGoals(ctx, m, leg, small) {
   });
   goals.forEach((g, k) => {
     const [gx, gy, gp] = g.eta, X = m.X(gy), Y = m.Y(gx);
-    const active = k === leg, past = isFinite(leg) && k < leg;
+    const gl = g.leg == null ? k : g.leg, active = gl === leg, past = isFinite(leg) && gl < leg;
     const col = active ? "#ffb547" : past ? "#8a7650" : "#d0a060";
     ctx.strokeStyle = col; ctx.lineWidth = active ? 2.5 : 1.5;
     const r = Math.max(small ? 2 : 4, g.pos_tol_m * m.s);
@@ -326,7 +328,7 @@ function drawVessel(ctx, m, i) {
   ctx.strokeStyle = "#ffffff"; ctx.lineWidth = 1.5; ctx.stroke();
   const bow = body(x, y, psi, ves.L * 0.5 + 0.15, 0); /* heading line */
   ctx.strokeStyle = "#ffffff"; ctx.lineWidth = 1.5; ctx.beginPath(); ctx.moveTo(m.X(y), m.Y(x)); ctx.lineTo(m.X(bow[1]), m.Y(bow[0])); ctx.stroke();
-  const full = Math.max(1.0 * ves.L, 80 / m.s); /* metres of arrow at full thrust */
+  const full = Math.max(1.0 * ves.L, 40 / m.s); /* metres of arrow at full thrust */
   for (const th of ves.thrusters) {
     const p = body(x, y, psi, th.x, th.y), X = m.X(p[1]), Y = m.Y(p[0]);
     for (const kind of ["cmd", "act"]) {
@@ -396,7 +398,8 @@ function drawPlots(i) {
   const k0 = Math.max(0, indexAt(t0));
   const ths = S.scene.vessel.thrusters;
   const strips = [
-    { title: "position error", unit: "m", series: [{ f: (k) => v(k, "e_pos"), c: COLORS[0] }], min: 0.05, zero: true },
+    { title: `position error (to ${isFinite(v(i, "x_goal")) ? "goal" : "reference"})`, unit: "m",
+      series: [{ f: (k) => v(k, "e_pos"), c: COLORS[0] }], min: 0.05, zero: true },
     { title: "yaw error", unit: "deg", series: [{ f: (k) => v(k, "e_yaw"), c: COLORS[2] }], min: 2, sym: true },
     { title: "thrust", unit: "N", min: 0.2, zero: true, series: ths.flatMap((th, j) => [
       { f: (k) => Math.hypot(v(k, `${th.name}.fx_cmd`), v(k, `${th.name}.fy_cmd`)), c: COLORS[(j + 1) % COLORS.length], label: th.name },
@@ -462,7 +465,7 @@ function readouts(i) {
   $("live").className = S.follow ? "on" : "";
   if (i < 0) return;
   $("time").textContent = tAt(i).toFixed(2);
-  const leg = v(i, "leg"), n = S.scene.goals.length;
+  const leg = v(i, "leg"), n = S.scene.n_legs || S.scene.goals.length;
   $("leg").textContent = isFinite(leg) ? (n ? (leg >= n ? "done" : `${leg + 1} / ${n}`) : String(leg + 1)) : "–";
   const ep = v(i, "e_pos"), ey = v(i, "e_yaw");
   $("epos").textContent = isFinite(ep) ? ep.toFixed(3) : "–";
