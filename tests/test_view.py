@@ -259,3 +259,22 @@ def test_without_websockets_the_view_names_its_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "websockets", None)  # as on a vessel install
     with pytest.raises(DependencyError, match=r"pip install 'basin-gnc\[view\]'"):
         ViewServer(port=0).start()
+
+
+def test_a_mission_scene_has_its_path_and_its_dp_goal_at_the_right_leg():
+    from pathlib import Path
+
+    from gnc.rt import configfile
+    from gnc.sim.scenario import Scenario
+    from gnc.view.scene import scenario_marks
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "path_lap.toml"
+    raw = configfile.read_toml(path, what="scenario file")  # the file itself is the oracle
+    marks = scenario_marks(Scenario.from_toml(path).to_dict())
+    kinds = [leg["kind"] for leg in raw["legs"]]
+    assert marks["n_legs"] == len(kinds)
+    assert [g.leg for g in marks["goals"]] == [k for k, kind in enumerate(kinds) if kind == "dp"]
+    dp = [leg for leg in raw["legs"] if leg["kind"] == "dp"]
+    assert [g.eta for g in marks["goals"]] == [tuple(float(v) for v in leg["eta"]) for leg in dp]
+    wps = [leg["waypoints"] for leg in raw["legs"] if leg["kind"] == "path"]
+    assert [[list(p) for p in poly] for poly in marks["paths"]] == wps
