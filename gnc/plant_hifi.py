@@ -4,7 +4,7 @@ The basin plant (`gnc.plant`) integrates the actuators and a parametric hull und
 allocated thrust and the scenario's loads. This tier adds what a sea does to the hull, in the
 Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
 
-    (M_RB + A_inf) nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D_visc(nu_r) nu_r + mu + g(eta)
+    (M_RB + A_inf) nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + mu + g(eta)
         + C_c eta = tau_thr + tau_env + tau_wave(t, eta)
     mu = C_r x_r,   x_r_dot = A_r x_r + B_r nu          (fluid memory, `gnc.hydro.fluid_memory`)
 
@@ -31,17 +31,21 @@ controllers' model of the fleet vessel:
   On CSAD: 60 states, every pair (couplings heave-pitch, sway-roll-yaw included) within 2 %
   of ``A(w)``, ``B(w)``, passive at every frequency. (The lab file's ``MA`` as ``A_inf`` left
   heave 5 % off and the model not passive; its heave-pitch couplings had to be dropped.)
-- ``M_RB`` and the linear viscous damping ``D`` are the database's (``HydroDatabase.M_RB``,
-  ``D_visc``) when it has them: for CSAD the lab file's ``MRB`` (127.5 kg, the draft of the
-  VERES data, T = 0.133 m) and ``Bv`` (surge 16.4 kg/s, sway 128.8 kg/s, roll 1.53, yaw
-  50.5 kg m^2/s; zero in heave and pitch, whose damping is the memory's), the hull the lab's
-  ``CSAD_DP_Seakeeping`` integrates. The fleet's ``drillship`` (92.7 kg, the controllers'
-  model) is thus 27 % lighter than the plant: the hifi run is a real model mismatch, as a
-  basin run is. ``Bv`` is the lab's total low-frequency damping; the potential damping of the
-  memory vanishes as ``w -> 0`` (``B(0) = 0``), so nothing is counted twice at DP speeds.
-- ``D_quad``, the thrusters, actuators and sensors are the scenario's basin plant's. A
-  database without a loading condition (a Capytaine build) keeps the fleet vessel's ``M_RB``
-  and ``D``.
+- ``M_RB`` is the database's (``HydroDatabase.M_RB``) when it has one: for CSAD the lab
+  file's ``MRB``, 127.5 kg, the loading condition (draft T = 0.133 m) of the VERES data. The
+  fleet's ``drillship`` (92.7 kg, the controllers' model) is 27 % lighter: the hifi run is a
+  real model mismatch, as a basin run is. A database without one (a Capytaine build) keeps
+  the fleet vessel's ``M_RB``.
+- The viscous damping ``D`` and ``D_quad`` are the scenario's basin plant's (the fleet file's
+  shoebox damping, scaled as the basin preset scales it), not the lab file's ``Bv``
+  (``HydroDatabase.D_visc``). ``Bv`` is a linearisation for the lab's seakeeping simulator:
+  its sway term, 128.8 kg/s, is a cross-flow drag ``0.5 rho C_d L T |v|`` (17.6 kg/s at
+  0.1 m/s with ``C_d = 1``) linearised at about 0.7 m/s, far above DP speeds; on the 4-corner
+  reference (0.1 m/s) it asks 13 N of sway force of six 1 N thrusters, and the run fails on
+  saturation (position RMSE 0.54 m against the reference, 0.02 m with the fleet damping,
+  120 s of the test, calm water). The potential damping is the memory's and vanishes as
+  ``w -> 0`` (``B(0) = 0``), so nothing is counted twice at low frequency.
+- The thrusters, actuators and sensors are the scenario's basin plant's.
 
 Why an input and not constants (measured on CSAD, N = 500, one control period with the passive
 tick and two plant steps, gcc -O3, one core): tables as C constants and the loads unrolled:
@@ -421,8 +425,8 @@ def hifi_functions(
         Plant step [s].
     db : HydroDatabase
         The hull's database (`gnc.hydro.database`): its headings (a full circle), drift DOFs,
-        hydrostatic stiffness (off-diagonal part folded in as ``C_coupling``), loading
-        condition (``M_RB``, ``D_visc``) and, without ``memory``, its ``A_inf``.
+        hydrostatic stiffness (off-diagonal part folded in as ``C_coupling``), rigid body
+        ``M_RB`` and, without ``memory``, its ``A_inf``.
     n_waves : int
         Most wave components a sea may have (a smaller sea is padded).
     memory : FluidMemory or None
@@ -467,7 +471,6 @@ def hifi_functions(
         A_inf=np.asarray(db.A_inf if a_inf is None else a_inf, dtype=float),
         C=C,
         M_RB=getattr(db, "M_RB", None),
-        D_visc=getattr(db, "D_visc", None),
         a_inf_source="database" if a_inf is None else str(memory.a_inf_source),
         database=f"{db.vessel}: {db.source}",
         database_sha256=database_digest(db),

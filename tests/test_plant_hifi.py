@@ -135,7 +135,7 @@ def csad_sea():
     record = HifiRecord(
         step="", n_r=0, n_waves=120, heading=tuple(model.heading), drift_dofs=dd,
         interpolation=model.interpolation, A_inf=db.A_inf, C=db.C, M_RB=db.M_RB,
-        D_visc=db.D_visc, a_inf_source="database", database=db.source,
+        a_inf_source="database", database=db.source,
         database_sha256=database_digest(db),
     )  # fmt: skip
     return db, model, record

@@ -44,7 +44,7 @@ def small_runtime():
 
 def test_the_plant_is_the_database_hull_with_the_fitted_a_inf(small_runtime):
     """The record and p_plant carry the fit's A_inf (not the lab file's MA) and the database's
-    127.5 kg loading condition (not the fleet's 92.7 kg drillship)."""
+    127.5 kg rigid body (not the fleet's 92.7 kg drillship)."""
     from gnc.hydro.csad import load_csad
     from gnc.hydro.fluid_memory import fit_fluid_memory
     from gnc.models import fleet
@@ -65,6 +65,13 @@ def test_the_plant_is_the_database_hull_with_the_fitted_a_inf(small_runtime):
     M_RB = p[off["M_RB"] : off["M_RB"] + 36].reshape(6, 6, order="F")
     M_inv = p[off["M_inv"] : off["M_inv"] + 36].reshape(6, 6, order="F")
     assert M_RB[0, 0] == pytest.approx(127.51, abs=0.01) and fleet.load("drillship").m < 93.0
+    # the viscous damping stays the basin plant's (the lab's Bv is not used: gnc.plant_hifi)
+    from gnc.sim.plant import plant_vector
+
+    basin = plant_vector(fleet.load("drillship"), apply_preset(base, "basin").plant, base.plant_dt)
+    d = slice(off["D"], off["D"] + 36)
+    np.testing.assert_array_equal(p[d], basin[d])
+    assert not np.allclose(p[d].reshape(6, 6, order="F"), db.D_visc)
     np.testing.assert_allclose(M_inv @ (db.M_RB + rec.A_inf), np.eye(6), atol=1e-9)
 
 

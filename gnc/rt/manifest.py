@@ -415,8 +415,6 @@ class HifiRecord:
         Hydrostatic stiffness (its diagonal goes into ``p_hull``, the rest is in the library).
     M_RB : numpy.ndarray or None, shape (6, 6)
         Rigid-body mass of the database's loading condition (None: the fleet vessel's).
-    D_visc : numpy.ndarray or None, shape (6, 6)
-        Linear viscous damping of the database (None: the fleet vessel's).
     a_inf_source : {"estimated", "database"}
         Where ``A_inf`` came from (`gnc.hydro.fluid_memory`).
     database : str
@@ -434,7 +432,6 @@ class HifiRecord:
     A_inf: np.ndarray
     C: np.ndarray
     M_RB: np.ndarray | None
-    D_visc: np.ndarray | None
     a_inf_source: Literal["estimated", "database"]
     database: str
     database_sha256: str
@@ -442,7 +439,7 @@ class HifiRecord:
     def __post_init__(self) -> None:
         object.__setattr__(self, "heading", tuple(float(v) for v in self.heading))
         object.__setattr__(self, "drift_dofs", tuple(int(v) for v in self.drift_dofs))
-        for name in ("A_inf", "C", "M_RB", "D_visc"):
+        for name in ("A_inf", "C", "M_RB"):
             v = getattr(self, name)
             if v is None and name in ("A_inf", "C"):
                 raise ArgumentError(f"hifi {name} must be a (6, 6) array")
@@ -477,9 +474,8 @@ class HifiRecord:
             "database": self.database,
             "database_sha256": self.database_sha256,
         }
-        for name in ("M_RB", "D_visc"):
-            if getattr(self, name) is not None:
-                out[name] = getattr(self, name).tolist()
+        if self.M_RB is not None:
+            out["M_RB"] = self.M_RB.tolist()
         return out
 
     def __eq__(self, other: object) -> bool:
@@ -715,7 +711,7 @@ def _entry_json(t: ThrusterEntry) -> dict:
 
 
 def _hifi(d: Mapping[str, Any]) -> HifiRecord:
-    return HifiRecord(**{"M_RB": None, "D_visc": None, **d})
+    return HifiRecord(**{"M_RB": None, **d})
 
 
 def _layout(d: Mapping[str, Any]) -> ThrusterLayout:
@@ -824,7 +820,6 @@ _HIFI = cf.Table(
         "A_inf": _M6,
         "C": _M6,
         "M_RB": _M6,
-        "D_visc": _M6,
         "a_inf_source": cf.Str(choices=("estimated", "database")),
         "database": cf.Str(max_len=2000),
         "database_sha256": cf.Str(max_len=64),

@@ -15,8 +15,8 @@ first + 2 pi).
 
 ``p_plant`` has the basin plant's layout (`gnc.plant.plant_parameter_layout`); for this tier
 the hull is the database's (`hifi_plant_vector`): added mass ``A_inf`` of the fluid-memory
-fit, the restoring diagonal, and the rigid body and viscous damping of its loading condition
-when it has one; quadratic damping, thrusters and actuators as the scenario's basin plant
+fit, the restoring diagonal, and the rigid body of its loading condition when it has one;
+viscous damping, thrusters and actuators as the scenario's basin plant
 (`gnc.sim.plant.plant_vector`).
 """
 
@@ -116,9 +116,9 @@ def hifi_plant_vector(
     """``p_plant`` of the hifi plant: the basin plant's, with the hull of the database.
 
     ``M_A = A_inf`` of the fluid-memory fit, the restoring diagonal of the database, and, where
-    the database holds its loading condition, its rigid-body mass ``M_RB`` and linear viscous
-    damping ``D`` (`gnc.plant_hifi`, "Hull"); the rest (quadratic damping, thrusters,
-    actuators) as the scenario's basin plant (`gnc.sim.plant.plant_vector`).
+    the database holds its loading condition, its rigid-body mass ``M_RB`` (`gnc.plant_hifi`,
+    "Hull"); the rest (viscous damping, thrusters, actuators) as the scenario's basin plant
+    (`gnc.sim.plant.plant_vector`).
     """
     from dataclasses import replace
 
@@ -132,8 +132,6 @@ def hifi_plant_vector(
     p[parts["G_diag"]] = np.diag(record.C)
     if record.M_RB is not None:
         p[parts["M_RB"]] = record.M_RB.reshape(-1, order="F")
-    if record.D_visc is not None:
-        p[parts["D"]] = record.D_visc.reshape(-1, order="F")
     M = p[parts["M_RB"]].reshape(6, 6, order="F") + record.A_inf
     try:
         M_inv = np.linalg.inv(M)
