@@ -22,19 +22,25 @@ from gnc.bundles import vessel_bundle
 from gnc.codegen import build, casadi_runtime
 from gnc.models import fleet
 from gnc.rt import runtime
-from gnc.sim.loop import run
+from gnc.sim import loop as sim_loop
 from gnc.sim.presets import apply_preset
 from gnc.sim.scenario import four_corner, velocity_profile
 
 
-def real_time_factor(scenario, rt, repeat: int = 3) -> tuple[float, float]:
-    """Best real-time factor over ``repeat`` runs, and the simulated duration [s]."""
+def real_time_factor(
+    scenario, rt, repeat: int = 3, clock=time.perf_counter
+) -> tuple[float, float]:
+    """Best real-time factor over ``repeat`` runs, and the simulated duration [s].
+
+    ``clock``: wall clock (default) or ``time.process_time`` (CPU time of this process, the
+    figure that other processes on a shared machine do not inflate).
+    """
     best = 0.0
     sim_s = 0.0
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        res = run(scenario, rt)
-        wall = time.perf_counter() - t0
+        t0 = clock()
+        res = sim_loop.run(scenario, rt)
+        wall = clock() - t0
         sim_s = float(res.log["t"][-1])
         best = max(best, sim_s / wall)
     return best, sim_s
@@ -52,12 +58,14 @@ def main() -> None:
     rtf_s, sim_s = real_time_factor(short, crt, repeat=1)
     rtf_v, sim_v = real_time_factor(velocity_profile("voyager"), rt)
     rtf_b, sim_b = real_time_factor(apply_preset(full, "basin"), rt)
+    cpu_b, _ = real_time_factor(apply_preset(full, "basin"), rt, clock=time.process_time)
     print("closed loop, C/S Voyager 4-corner DP test, plant 100 Hz, control 50 Hz, one core")
     print(f"  compiled runtime : {rtf_c:9.1f}x real time ({sim_c:.1f} s simulated, best of 3)")
     print(f"  CasADi Functions : {rtf_s:9.1f}x real time ({sim_s:.1f} s simulated)")
     print(f"  ratio            : {rtf_c / rtf_s:9.1f}x")
     print(f"  velocity profile : {rtf_v:9.1f}x real time ({sim_v:.1f} s simulated, runtime)")
     print(f"  basin plant      : {rtf_b:9.1f}x real time ({sim_b:.1f} s simulated, runtime)")
+    print(f"  basin plant, CPU : {cpu_b:9.1f}x simulated s per CPU s of this process")
     target("closed loop 4-corner, runtime, real-time factor", rtf_c, ">=", 1000.0, "x")
     target("closed loop 4-corner, basin plant, real-time factor", rtf_b, ">=", 1000.0, "x")
 

@@ -24,6 +24,9 @@ import numpy as np
 __all__ = ["wrap_angle"]
 
 _TWO_PI = 2.0 * math.pi
+#: Scalar types of the float path (a tuple: a union built per call costs ~1 us, the hot path
+#: of the simulation loop and the sequencer calls this twice per tick).
+_SCALARS = (float, int, np.floating, np.integer)
 
 
 def _wrap_float(a: float, upper: bool) -> float:
@@ -52,7 +55,7 @@ def wrap_angle(a: Any, *, upper: bool = False) -> Any:
         A Python float for a scalar ``a`` (float, int or NumPy scalar), else a float array of
         the shape of ``a``. The scalar and the array path give bit-identical values.
     """
-    if isinstance(a, float | int | np.floating | np.integer) and not isinstance(a, bool):
+    if isinstance(a, _SCALARS) and not isinstance(a, bool):
         return _wrap_float(float(a), upper)
     w = np.mod(np.asarray(a, dtype=float) + np.pi, _TWO_PI) - np.pi
     if upper:

@@ -84,11 +84,8 @@ def first_order_recursion(u: np.ndarray, phi: float) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     y = np.empty_like(u)
     for j, column in enumerate(u.T.tolist()):
-        prev, out = 0.0, []
-        for value in column:
-            prev = value + phi * prev
-            out.append(prev)
-        y[:, j] = out
+        prev = 0.0
+        y[:, j] = [prev := value + phi * prev for value in column]
     return y
 
 
@@ -158,13 +155,13 @@ _UNITS = {
     "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
     "psi_d": "rad (LOS heading reference; 0 off path mode)",
     "mode": "- (multiplexer mode code set this tick, gnc.rt.modes.Mode)",
+    "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
+    "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
+    "U_d": "m/s (path surge speed reference; NaN off path legs)",
     "mpc_status": "- (MPC: 0 converged, 1 iteration cap, 2 non-finite/infeasible; gnc.tick_mpc)",
     "mpc_fallback": "1 where the MPC mode ran the DP PID's command instead (gnc.tick_mpc)",
     "mpc_cost": "- (MPC objective of the tick's solve)",
     "mpc_iters": "- (MPC solver iterations of the tick)",
-    "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
-    "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
-    "U_d": "m/s (path surge speed reference; NaN off path legs)",
 }
 
 #: Log channel of a period-row output whose name differs.
@@ -282,10 +279,10 @@ def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
 
 def run(
     scenario: Scenario,
-    controller: str | None = None,
     rt: Any,
     *,
     progress: bool = False,
+    controller: str | None = None,
     on_tick: Callable[..., None] | None = None,
 ) -> RunResult:
     """Run one scenario on a runtime of the vessel bundle.
@@ -301,24 +298,24 @@ def run(
     on_tick : callable, optional
         Called after every tick as ``on_tick(t=, row=, act=, goal=, leg=)``: time [s], the
         period's ``row`` (`gnc.rt.manifest.TickLayout.row` order), the basin plant's ``act``
+        (None on the ideal plant), the DP goal (NaN off DP legs) and the leg index, as views of
+        the run's own arrays (written once, never copied); it must not block (the live view,
+        `gnc.view.feed.SimTap`, only queues them).
     controller : {'pid', 'mpc'}, optional
         The DP controller of DP goals and legs: ``mpc`` runs them in mode ``mpc`` (the MPC
         tick of an MPC bundle, `gnc.tick_mpc`), ``pid`` in mode ``dp``; default ``mpc`` on an
         MPC bundle, else ``pid``.
-        (None on the ideal plant), the DP goal (NaN off DP legs) and the leg index, as views of
-        the run's own arrays (written once, never copied); it must not block (the live view,
-        `gnc.view.feed.SimTap`, only queues them).
 
     Returns
     -------
+    RunResult
+    """
+    manifest = rt.manifest.require_vessel("a simulation run")
     controller = controller or ("mpc" if manifest.mpc is not None else "pid")
     if controller not in ("pid", "mpc"):
         raise ArgumentError(f"controller must be 'pid' or 'mpc', got {controller!r}")
     # the mode DP goals run in (an MPC tick without MPC is refused by the stack)
     dp_mode = Mode.MPC if controller == "mpc" else Mode.DP
-    RunResult
-    """
-    manifest = rt.manifest.require_vessel("a simulation run")
     if manifest.vessel != scenario.vessel:
         raise ArgumentError(
             f"the runtime is for {manifest.vessel!r}, the scenario for {scenario.vessel!r}"
@@ -422,15 +419,27 @@ def run(
     legs = np.full(n_ticks, np.nan)
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
-        codes["dp"] = float(dp_mode)
     ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
     if mission is not None:
         codes = {m.label: float(m) for m in Mode}
+        codes["dp"] = float(dp_mode)
         y_int = _state_slice(stack, "y_int")  # the ILOS integral inside the packed state
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0
     sample_step, noise = feed.step, feed.noise
-    w8 = 8 * k
+    # per-tick hot path: the output buffers (the same arrays after every call) and the
+    # per-tick rows of the inputs bound once, no dict lookup or slice arithmetic per tick
+    out = period.outputs
+    o_row, o_poses, o_x, o_s = out["row"], out["poses"], out["x_next"], out["s_next"]
+    o_a, o_act = (out["a_next"], out["act"]) if acts is not None else (None, None)
+    x_hat_out = o_row[6:12]  # the estimate of the last call, as rows[n, 6:12]
+    env_rows = env.reshape(n_ticks, 8 * k)
+    poses3 = poses.reshape(-1, 3)
+    poses_after = poses[3:].reshape(n_ticks, 3 * k)  # row n: the poses of period n's steps
+    leg_set = -1  # the leg whose goal eta_r holds
+    valid_set = -1.0  # the value pose_valid holds
+    evaluate = period.evaluate
+    plant_dt = scenario.plant_dt
     bar = None
     if progress:
         from tqdm import tqdm
@@ -438,40 +447,45 @@ def run(
         bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
     n = 0
     for n in range(n_ticks):
+        t_n = n * k * plant_dt
         if mission is not None:
-            _mission_tick(mission, n * k * scenario.plant_dt, x_hat, part, codes, mission_log[n])
+            _mission_tick(mission, t_n, x_hat, part, codes, mission_log[n])
             if mission.reset_integral:
                 s[y_int] = 0.0
         elif seq is not None:
-            goal = seq.update(n * k * scenario.plant_dt, x_hat)
-            eta_r[:] = goal
+            goal = seq.update(t_n, x_hat)
+            seq_done = seq.done
+            leg_n = n_goals if seq_done else seq.leg
+            if leg_n != leg_set:  # a goal changes only with its leg
+                eta_r[:] = goal
+                leg_set = leg_n
             goals[n] = goal
-            legs[n] = n_goals if seq.done else seq.leg
+            legs[n] = leg_n
         else:
             nu_d[:] = ref_series[n, 0:3]
             nu_d_dot[:] = ref_series[n, 3:6]
         st = sample_step[n]
         if st >= 0:
-            pose[:] = poses[3 * st : 3 * st + 3]
-            pose += noise[n]
+            np.add(poses3[st], noise[n], pose)
             pose[2] = wrap_angle(float(pose[2]))
-            pose_valid[0] = 1.0
-        else:
-            pose_valid[0] = 0.0
-        env_in[:] = env[n * w8 : (n + 1) * w8]
+            if valid_set != 1.0:
+                pose_valid[0] = valid_set = 1.0
+        elif valid_set != 0.0:
+            pose_valid[0] = valid_set = 0.0
+        env_in[:] = env_rows[n]
         if t_in is not None:
-            t_in[0] = n * k * scenario.plant_dt
+            t_in[0] = t_n
         if n in changes:
             mask[:] = health[n]
-        r = period.evaluate()
-        rows[n] = r["row"]
-        poses[3 * (n * k + 1) : 3 * ((n + 1) * k + 1)] = r["poses"]
-        x[:] = r["x_next"]
-        s[:] = r["s_next"]
-        if acts is not None:
-            a[:] = r["a_next"]
-            acts[n] = r["act"]
-        x_hat = rows[n, 6:12]
+        evaluate()
+        rows[n] = o_row
+        poses_after[n] = o_poses
+        x[:] = o_x
+        s[:] = o_s
+        if o_a is not None:
+            a[:] = o_a
+            acts[n] = o_act
+        x_hat = x_hat_out
         if on_tick is not None:  # e.g. the live view (gnc.view.feed.SimTap)
             on_tick(
                 t=n * k * scenario.plant_dt, row=rows[n], act=None if acts is None else acts[n],
@@ -480,7 +494,7 @@ def run(
             )
         if bar is not None:
             bar.update(1)
-        if (seq is not None and seq.done) or (mission is not None and mission.done):
+        if (seq is not None and seq_done) or (mission is not None and mission.done):
             break
         if n % _CHECK_EVERY == 0 and not math.isfinite(float(x.sum())):
             raise ArgumentError(
@@ -529,7 +543,10 @@ def run(
         "pose_gated": gated if scenario.observer == "ekf" else 0,
         "pose_invalid": 0,
         "mocap_dropped": feed.n_dropped(n_used),
+        "controller": controller,
     }
+    if "mpc_fallback" in arrays:
+        meta_out["mpc_fallbacks"] = int(np.sum(arrays["mpc_fallback"] > 0.5))
     if mission is not None:
         meta_out["mission_legs"] = [
             {
@@ -543,10 +560,7 @@ def run(
         ]
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
     metrics = scenario_metrics(log, scenario_dict)
-        "controller": controller,
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
-    if "mpc_fallback" in arrays:
-        meta_out["mpc_fallbacks"] = int(np.sum(arrays["mpc_fallback"] > 0.5))
     return RunResult(log=log, metrics=metrics)
 
 
