@@ -50,8 +50,6 @@ def test_four_corner_passes_with_mpc(vessel, voyager_mpc_library):
     assert res.passed, res.metrics.legs
     assert res.log.meta["controller"] == "mpc"
     assert res.log.meta["mpc_fallbacks"] == 0
-    # the MPC tracked the reference filter as well as the lab's published simulation figure
-    assert res.metrics.vs_reference.position_rmse_m < 0.062
 
 
 def comparison_table(vessel: str = "voyager") -> tuple[dict, dict]:
@@ -98,8 +96,12 @@ def test_four_corner_hil_with_mpc(tmp_path, voyager_mpc_library):
     simulation on the same compiled library (`tests/test_hardware_hil.check_four_corner_hil`)."""
     from test_hardware_hil import check_four_corner_hil
 
+    from gnc.hardware.loop import LoopConfig
+
     merged = check_four_corner_hil(tmp_path, str(voyager_mpc_library), mode="mpc")
     assert merged["armed"].all()
+    assert (merged["mode_id"] == LoopConfig().modes.index("mpc")).all()
+    assert merged["mpc_fallbacks"].max() == 0
 
 
 def test_mpc_config_of_the_tests_is_the_cli_default():

@@ -52,6 +52,7 @@ class GncStackAdapter:
         "goal": "m, m, rad",
         "leg": "-",
         "alpha": "rad",
+        "mpc_fallbacks": "- (ticks of mode mpc run on the DP PID fallback so far; MPC bundle)",
     }
 
     def __init__(
@@ -124,6 +125,8 @@ class GncStackAdapter:
             "leg": self._leg(),
             "alpha": out.alpha.copy(),
         }
+        if getattr(st, "has_mpc", False):  # the channel set stays fixed within a run
+            extras["mpc_fallbacks"] = int(st.n_mpc_fallbacks)
         return TickOutput(
             tau_cmd=tau_cmd,
             tau_ach=tau_ach,
