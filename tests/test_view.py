@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import socket
-import subprocess
 import sys
 import time
 import urllib.error
@@ -244,13 +243,16 @@ def test_server_refuses_a_port_in_use():
         s.close()
 
 
-def test_gnc_view_command_errors_are_one_line(tmp_path):
-    gnc = [sys.executable, "-m", "gnc", "view"]
-    p = subprocess.run([*gnc, str(tmp_path / "none.npz")], capture_output=True, text=True,
-                       cwd=tmp_path, timeout=60, check=False)  # fmt: skip
-    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "gnc: error:" in p.stderr
-    p = subprocess.run(gnc, capture_output=True, text=True, cwd=tmp_path, timeout=60, check=False)
-    assert p.returncode == 2 and "runs/" in p.stderr
+def test_gnc_view_command_errors_are_one_line(tmp_path, monkeypatch, capsys):
+    from gnc.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["view", str(tmp_path / "none.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gnc: error:") and "not a run log" in err
+    assert main(["view"]) == 2  # no LOG and no runs/ folder
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "runs/" in err
 
 
 def test_without_websockets_the_view_names_its_extra(monkeypatch):

@@ -149,10 +149,21 @@ class ViewServer:
 
     # -- inside the loop --------------------------------------------------------------------
     def _call(self, fn: Any, *args: Any) -> None:
-        if self._loop is None:
-            fn(*args)  # not started yet: set the state directly
-        else:
-            self._loop.call_soon_threadsafe(fn, *args)
+        """Run ``fn(*args)`` in the server's loop and wait for it (a page that asks right after
+        `show` returns gets the new state)."""
+        if self._loop is None or not self._loop.is_running():
+            fn(*args)  # not started (or stopped): set the state directly
+            return
+        done = threading.Event()
+
+        def run() -> None:
+            try:
+                fn(*args)
+            finally:
+                done.set()
+
+        self._loop.call_soon_threadsafe(run)
+        done.wait(10.0)
 
     def _set_scene(self, scene: dict[str, Any]) -> None:
         self._scene = scene
