@@ -233,3 +233,35 @@ def test_spearman_against_ranks_by_hand() -> None:
     for o, v in (("metric.y", y), ("metric.z", z)):
         want = np.corrcoef(ranks(x), ranks(v))[0, 1]
         assert got["param.x", o] == pytest.approx(want, abs=1e-12)
+
+
+def test_all_logs_on_request(campaign_file: Path, voyager_library: Path, tmp_path: Path) -> None:
+    import dataclasses
+
+    from gnc.rt.runlog import RunLog
+
+    spec = dataclasses.replace(CampaignSpec.from_toml(campaign_file), samples=2)
+    run_campaign(spec, tmp_path, jobs=1, logs="all", library=voyager_library)
+    for row in CampaignStore(tmp_path).rows():
+        log = RunLog.load(CampaignStore(tmp_path).log_path(row["run_id"]))
+        assert float(log["t"][-1]) == row["sim_s"]
+        assert log.meta["scenario"]["seed"] == row["seed"]
+
+
+@pytest.mark.slow
+def test_whole_run_executor_gives_the_harness_rows(
+    campaign_file: Path, pool_run: Path, voyager_library: Path, tmp_path: Path
+) -> None:
+    """The compiled whole run (gnc.sim.batch), selected by the campaign's executor, gives the
+    rows of the Python harness (builds the whole-run library: slow)."""
+    import dataclasses
+
+    spec = dataclasses.replace(CampaignSpec.from_toml(campaign_file), executor="whole")
+    run_campaign(spec, tmp_path, jobs=1, library=voyager_library)
+    whole = {r["run_id"]: r for r in CampaignStore(tmp_path).rows()}
+    for r in CampaignStore(pool_run).rows():
+        w = whole[r["run_id"]]
+        assert (w["executor"], r["executor"]) == ("whole", "harness")
+        for key, v in r.items():
+            if key.startswith(("metric.", "rob.", "pass.")):
+                assert w[key] == pytest.approx(v, rel=1e-9, abs=1e-12), key
