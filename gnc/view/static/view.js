@@ -361,8 +361,8 @@ function drawScene(i) {
   drawVessel(ctx, m, i);
   /* scale bar and north arrow */
   const bar = m.s >= 60 ? 1 : 5;
-  ctx.fillStyle = "#c7d3df"; ctx.fillRect(w - 30 - bar * m.s, h - 40, bar * m.s, 4);
-  ctx.font = "12px DejaVu Sans, sans-serif"; ctx.fillText(`${bar} m`, w - 30 - bar * m.s, h - 46);
+  ctx.fillStyle = "#c7d3df"; ctx.fillRect(w - 30 - bar * m.s, h - 24, bar * m.s, 4);
+  ctx.font = "12px DejaVu Sans, sans-serif"; ctx.fillText(`${bar} m`, w - 30 - bar * m.s, h - 30);
   arrow(ctx, w - 34, 64, w - 34, 22, "#c7d3df", 2, true);
   ctx.fillText("N", w - 38, 80);
 }
