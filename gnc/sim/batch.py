@@ -52,15 +52,14 @@ from gnc.rt.stack import ControlStack
 from gnc.sim.loop import (
     _UNITS,
     RunResult,
+    _draw_inputs,
     _goal_sequencer,
     _log_arrays,
     _MocapFeed,
-    disturbance_series,
 )
 from gnc.sim.metrics import scenario_metrics
 from gnc.sim.plant import plant_vector
 from gnc.sim.scenario import Scenario
-from gnc.sim.sensors import Mocap
 
 __all__ = [
     "WholeRunLibrary",
@@ -247,23 +246,7 @@ def prepare(scenario: Scenario, lib: WholeRunLibrary) -> _Prepared:
             f"{scenario.name}: needs {n_ticks} periods of {k} steps, the library runs "
             f"{lib.n_ticks} of {rec['steps']}"
         )
-    seeds = np.random.SeedSequence(scenario.seed).spawn(2)
-    env = disturbance_series(
-        scenario.disturbance, np.random.default_rng(seeds[0]), n_ticks * k, scenario.plant_dt
-    )
-    mc = scenario.mocap
-    feed = _MocapFeed(
-        Mocap(
-            [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
-            rng=np.random.default_rng(seeds[1]),
-            rate_hz=mc.rate_hz,
-            latency_s=mc.latency_s,
-            dropout_rate=mc.dropout_prob,
-        ),
-        n_ticks,
-        k,
-        scenario.plant_dt,
-    )
+    env, feed = _draw_inputs(scenario, n_ticks)
     stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])

@@ -198,6 +198,26 @@ class _MocapFeed:
         return int(np.sum(self._dropped_step <= (n_ticks - 1) * self._k))
 
 
+def _draw_inputs(scenario: Scenario, n_ticks: int) -> tuple[np.ndarray, _MocapFeed]:
+    """Everything random of a run, drawn before it: the disturbance series (n_ticks k, 8)
+    from the seed's first child stream and the motion-capture feed from the second (the
+    harness and the whole runs of `gnc.sim.batch` draw them here alike)."""
+    k = scenario.steps_per_control
+    seeds = np.random.SeedSequence(scenario.seed).spawn(2)
+    env = disturbance_series(
+        scenario.disturbance, np.random.default_rng(seeds[0]), n_ticks * k, scenario.plant_dt
+    )
+    mc = scenario.mocap
+    mocap = Mocap(
+        [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
+        rng=np.random.default_rng(seeds[1]),
+        rate_hz=mc.rate_hz,
+        latency_s=mc.latency_s,
+        dropout_rate=mc.dropout_prob,
+    )
+    return env, _MocapFeed(mocap, n_ticks, k, scenario.plant_dt)
+
+
 def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
     goals, mc = scenario.goals, scenario.mocap
     return GoalSequencer(
@@ -326,23 +346,8 @@ def run(
             raise ArgumentError(f"bundle {key} = {have} s but the scenario needs {want} s")
     k = scenario.steps_per_control
     n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
-    seeds = np.random.SeedSequence(scenario.seed).spawn(2)
-    env = disturbance_series(
-        scenario.disturbance, np.random.default_rng(seeds[0]), n_ticks * k, scenario.plant_dt
-    ).reshape(-1)
-    mc = scenario.mocap
-    feed = _MocapFeed(
-        Mocap(
-            [mc.pos_std_m, mc.pos_std_m, mc.yaw_std_rad],
-            rng=np.random.default_rng(seeds[1]),
-            rate_hz=mc.rate_hz,
-            latency_s=mc.latency_s,
-            dropout_rate=mc.dropout_prob,
-        ),
-        n_ticks,
-        k,
-        scenario.plant_dt,
-    )
+    env, feed = _draw_inputs(scenario, n_ticks)
+    env = env.reshape(-1)
     mode0 = dp_mode.label if scenario.mode == "dp" else scenario.mode
     stack = ControlStack(rt, observer=scenario.observer, mode=mode0)
     x0 = np.asarray(scenario.x0, dtype=float)
