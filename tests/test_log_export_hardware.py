@@ -1,9 +1,12 @@
-"""The hardware loop writes MCAP directly (``gnc hardware run ... --mcap FILE``), from its own
-thread behind a queue the tick never waits on."""
+"""The hardware loop writes MCAP directly (``gnc hardware run ... --mcap FILE``): a writer
+process fed through a non-blocking pipe (or, for samples too large for one atomic pipe write, a
+thread behind a bounded queue); the tick never waits on either."""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import threading
 import time
 
@@ -21,6 +24,7 @@ from gnc.hardware.interfaces import Command, thrust_matrix_3dof
 from gnc.hardware.loop import HardwareLoop, LoopConfig
 from gnc.models import fleet
 from gnc.rt.log_mcap import STREAM_RECORD, McapStream, read_mcap, write_mcap
+from gnc.rt.log_mcap_proc import McapProcessStream, open_stream
 from gnc.rt.runlog import RunLog
 
 DT = 0.02
@@ -46,6 +50,7 @@ def test_the_loop_s_mcap_equals_its_run_log(tmp_path):
     after = time.time_ns()
     log = RunLog.load(tmp_path / "log")
     mc = read_mcap(tmp_path / "run.mcap")
+    assert isinstance(loop.mcap, McapProcessStream)
     assert len(log) == len(mc) == 60 and loop.mcap.n_dropped == 0
     assert mc.channels == log.channels and dict(mc.meta) == dict(log.meta)
     for n in log.channels:
@@ -69,7 +74,43 @@ def test_the_loop_s_mcap_equals_its_run_log(tmp_path):
     assert again == stamps
 
 
-def test_a_stalled_writer_never_blocks_append_and_drops_are_counted(tmp_path):
+def test_a_stopped_writer_process_never_blocks_append_and_drops_are_counted(tmp_path):
+    chans = {"t": ((), "s"), "x": ((6,), "m"), "ok": ((), "1", "bool"), "k": ((), "1", "int64")}
+    chosen = open_stream(tmp_path / "o.mcap", chans, meta={})
+    chosen.close()
+    assert isinstance(chosen, McapProcessStream)
+    s = McapProcessStream(tmp_path / "p.mcap", chans, meta={"run": 1}, pipe_bytes=4096)
+    os.kill(s._proc.pid, signal.SIGSTOP)  # the writer hangs (a stuck SD card)
+    try:
+        worst = 0.0
+        for k in range(3000):  # ~200 kB of rows: more than the pipe holds
+            t0 = time.perf_counter()
+            s.append(t=0.01 * k, x=np.full(6, 0.5 * k), ok=k % 2 == 0, k=2**60 + k)
+            worst = max(worst, time.perf_counter() - t0)
+    finally:
+        os.kill(s._proc.pid, signal.SIGCONT)
+    assert s.n_dropped > 0 and s.n_sent + s.n_dropped == 3000
+    assert worst < 0.05  # never waited on the stopped writer
+    s.close()
+    back = read_mcap(tmp_path / "p.mcap")
+    sent = np.arange(s.n_sent)  # the first rows went through, the rest were dropped
+    np.testing.assert_array_equal(back["x"][:, 0], 0.5 * sent)
+    np.testing.assert_array_equal(back["k"], 2**60 + sent)  # int64 beyond 2^53, exact
+    assert back["ok"].dtype == bool and dict(back.meta) == {"run": 1}
+    with open(tmp_path / "p.mcap", "rb") as f:
+        meta = {r.name: r.metadata for r in make_reader(f).iter_metadata()}
+    assert meta[STREAM_RECORD] == {"n_written": str(s.n_sent), "n_dropped": str(s.n_dropped)}
+
+
+def test_samples_too_large_for_the_pipe_go_through_the_thread_stream(tmp_path):
+    s = open_stream(tmp_path / "big.mcap", {"t": ((), "s"), "y": ((600,), "m")}, meta={})
+    assert isinstance(s, McapStream)
+    s.append(t=0.0, y=np.arange(600.0))
+    s.close()
+    np.testing.assert_array_equal(read_mcap(tmp_path / "big.mcap")["y"][0], np.arange(600.0))
+
+
+def test_a_stalled_writer_thread_never_blocks_append_and_drops_are_counted(tmp_path):
     gate = threading.Event()
     s = McapStream(tmp_path / "s.mcap", {"t": ((), "s"), "x": ((6,), "m")}, meta={},
                    queue_size=3)  # fmt: skip

@@ -415,7 +415,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--nu-ref", default=None, help="initial body velocity u,v,r [m/s, rad/s]")
     r.add_argument("--dds-loopback", action="store_true", help="Cyclone DDS on lo only")
     r.add_argument("--mcap", default=None, metavar="FILE",
-                   help="also write the log as MCAP (Foxglove), from its own thread")  # fmt: skip
+                   help="also write the log as MCAP (Foxglove), from a writer process")  # fmt: skip
     r.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority 1-99 for the loop (needs CAP_SYS_NICE)")  # fmt: skip
     add_view_arguments(r)

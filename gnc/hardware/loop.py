@@ -237,9 +237,9 @@ class HardwareLoop:
     log_path : path, optional
         Run-log directory (`gnc.rt.runlog` format); no log if None.
     mcap_path : path, optional
-        Also write the log's samples to this MCAP file (`gnc.rt.log_mcap.McapStream`: from
-        its own thread behind a bounded queue the tick never waits on; log time = the loop's
-        start in Unix ns + ``t``); no MCAP file if None.
+        Also write the log's samples to this MCAP file (`gnc.rt.log_mcap_proc.open_stream`: a
+        writer process fed through a non-blocking pipe, drops counted, so the tick never waits
+        on it; log time = the loop's start in Unix ns + ``t``); no MCAP file if None.
     meta : mapping, optional
         Extra run-log metadata (vessel, bundle hash, config file, ...).
     initial_command : Command, optional
@@ -280,7 +280,7 @@ class HardwareLoop:
         self.clock = clock or MonotonicClock()
         self.log_path = None if log_path is None else Path(log_path)
         self.mcap_path = None if mcap_path is None else Path(mcap_path)
-        self.mcap: Any = None  # gnc.rt.log_mcap.McapStream once the first tick answered
+        self.mcap: Any = None  # the MCAP stream (open_stream) once the first tick answered
         self._epoch_ns = time.time_ns()
         self._shapes: tuple[int, int] | None = None
         self.meta = dict(meta or {})
@@ -534,9 +534,9 @@ class HardwareLoop:
                     self.log_path, chans, meta=meta, flush_every=self.config.flush_every
                 )
             if self.mcap_path is not None:
-                from gnc.rt.log_mcap import McapStream  # mcap only where it is asked for
+                from gnc.rt.log_mcap_proc import open_stream  # mcap only where asked for
 
-                self.mcap = McapStream(self.mcap_path, chans, meta=meta, epoch_ns=self._epoch_ns)
+                self.mcap = open_stream(self.mcap_path, chans, meta=meta, epoch_ns=self._epoch_ns)
             self._shapes = (out.f.size, out.x_hat.size)
             self._extras = {
                 n: np.full(np.shape(v), np.nan)
