@@ -65,9 +65,11 @@ def pool_run(campaign_file: Path, voyager_library: Path, tmp_path_factory) -> Pa
 
 
 def test_example_campaign_files_read() -> None:
-    for path in sorted((ROOT / "examples" / "campaigns").glob("four_corner_*.toml")):
+    paths = sorted((ROOT / "examples" / "campaigns").glob("*.toml"))
+    for path in (p for p in paths if p.name != "one_side_basin.toml"):  # that one: a scenario
         spec = CampaignSpec.from_toml(path)
         assert spec.parameters and spec.requirements, path
+        assert len(spec.plan()) == (spec.samples or 1) * spec.replicates or spec.method == "grid"
 
 
 def test_parameter_names_and_overrides() -> None:

@@ -55,7 +55,7 @@ __all__ = ["CampaignSpec", "RunPlan", "apply_parameters", "parameter_names"]
 _FIXED_FIELDS = frozenset(
     {"name", "vessel", "plant_dt", "control_rate_hz", "plant_dof", "plant.kind", "plant.hydro"}
 )
-#: Sub-trees that are not parameters (the basin outline and the legs' kinds).
+#: One step of a parameter path: a name, an index ``[i]`` or a dot.
 _TOKEN = re.compile(r"([A-Za-z_]\w*)|\[(\d+)\]|\.")
 
 
