@@ -42,6 +42,14 @@ class LiveFeed:
     `offer` never blocks and allocates nothing but the deque slot. ``n_offered`` is written
     by the producer only, ``n_drained`` by the consumer only, so ``n_dropped`` (offered, not
     drained, not queued) is exact once both are quiet.
+
+    Examples
+    --------
+    >>> feed = LiveFeed(2)
+    >>> for tick in range(3):
+    ...     feed.offer(tick)
+    >>> feed.drain(), feed.n_dropped
+    ([1, 2], 1)
     """
 
     def __init__(self, maxlen: int = 4096) -> None:
