@@ -18,8 +18,11 @@ bit-identical); NaN is ``null`` and +-inf ``1e999`` / ``-1e999`` (which JSON par
 browser's included, read as infinities), since JSON has no NaN.
 
 `McapLogWriter` writes in the calling thread; `McapStream` writes from its own thread behind a
-bounded queue that `append` never waits on (a full queue drops the sample and counts it), which
-is how `gnc.hardware.loop.HardwareLoop` writes ``--mcap FILE``. Only NumPy and ``mcap`` are
+bounded queue that `append` never waits on (a full queue drops the sample and counts it).
+`gnc.hardware.loop.HardwareLoop` writes ``--mcap FILE`` through `gnc.rt.log_mcap_proc` (a
+writer process, so the encoding never holds the loop's interpreter lock), falling back to
+`McapStream` for samples too large for one pipe write. With ``--to mcap --ros2`` the export
+adds ROS 2 topics (`gnc.logexport.ros2`). Only NumPy and ``mcap`` are
 used (vessel side). An MCAP file is finished (summary, index) on close; a killed writer leaves
 the chunks written so far, which ``mcap recover`` restores; the crash-safe record of a run
 remains the run-log directory.
