@@ -12,7 +12,12 @@ The 4-corner DP test on C/S Voyager (ideal 6 DOF plant, EKF, noisy motion captur
   second beside it;
 - the same batch with CasADi's "thread" map on every core of the machine, per core.
 
-Also printed: the generated C size and the gcc time of the whole-run library.
+Also printed: the generated C size and the gcc time of the whole-run library, CPU-time
+figures beside the wall-clock ones (the machine may be shared), and the peak memory.
+
+What bounds the targets: the whole run leaves no Python in the loop, so what is left is the
+compiled period itself (C/S Voyager, EKF: ~17 us of CPU per period, most of it the dynamic
+allocator's steps); 5,000x real time needs <= 4 us a period, 2 M vessel-steps/s 0.5 us.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_whole_run.py``.
 """
@@ -99,7 +104,9 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, set(cores))
     mapped_t = lib_t.rt[lib_t.record["batch_function"]]
-    wall_t, _ = _best(lambda: mapped_t(X0=X0, series=series), repeat=2)
+    ref_out = np.array(mapped(X0=X0, series=series)["out"])
+    wall_t, out_t = _best(lambda: mapped_t(X0=X0, series=series), repeat=2)
+    assert np.array_equal(np.array(out_t["out"]), ref_out), "thread map differs from serial"
 
     c_size, t_gcc = _c_size_and_gcc(lib)
     rtf_h, rtf_w, rtf_c = sim_s / wall_h, sim_s / wall_w, sim_s / wall_c
