@@ -64,15 +64,15 @@ def test_contract_ports_match_the_allocator_layout(vessel: str, variant: str) ->
 
 def test_tau_box_corners_are_attainable_and_the_box_is_maximal() -> None:
     """Every corner of the inner box has an allocation within the exact limits (cvxpy with the
-    azimuth discs, not the LP's polygons), and 1 % more on every axis does not."""
+    azimuth discs, not the LP's polygons), and 1 % more on every axis does not; the outer box
+    is the per-axis reach."""
     for vessel in ("voyager", "enterprise", "saucer", "drillship"):
         p = fleet.load(vessel)
         box = tau_box(p)
         B = configuration_matrix(p, 3)
 
-        def feasible(tau: np.ndarray, B: np.ndarray = B, p: object = p) -> bool:
-            f = cp.Variable(B.shape[1])
-            cons = [B @ f == tau]
+        def limits(f: cp.Variable, p: object = p) -> list:
+            cons = []
             for t, sl in zip(p.thrusters, force_slices(p), strict=True):
                 if t.kind == "fixed":
                     cons += [f[sl] >= t.force_min_N, f[sl] <= t.force_max_N]
@@ -80,13 +80,27 @@ def test_tau_box_corners_are_attainable_and_the_box_is_maximal() -> None:
                     cons += [cp.abs(f[sl]) <= t.force_max_N]
                 else:
                     cons += [cp.norm(f[sl], 2) <= t.force_max_N]
-            prob = cp.Problem(cp.Minimize(0), cons)
+            return cons
+
+        def feasible(tau: np.ndarray, B: np.ndarray = B) -> bool:
+            f = cp.Variable(B.shape[1])
+            prob = cp.Problem(cp.Minimize(0), [B @ f == tau, *limits(f)])
             prob.solve(solver=cp.CLARABEL)
             return prob.status == cp.OPTIMAL
+
+        def reach(i: int, B: np.ndarray = B) -> float:
+            f = cp.Variable(B.shape[1])
+            prob = cp.Problem(cp.Maximize(B[i] @ f), limits(f))
+            prob.solve(solver=cp.CLARABEL)
+            return float(prob.value)
 
         corners = [np.where(np.array(bits, bool), box.hi, box.lo) for bits in np.ndindex(2, 2, 2)]
         assert all(feasible(c) for c in corners), vessel
         assert not all(feasible(1.01 * c) for c in corners), vessel
+        # the outer box: each axis's largest value over the attainable set (others free)
+        outer = tau_box(p, inner=False)
+        np.testing.assert_allclose(box.hi, box.scale * outer.hi, rtol=1e-12)
+        np.testing.assert_allclose(outer.hi, [reach(i) for i in range(3)], rtol=1e-6)
 
 
 def test_thruster_limits_are_the_plants() -> None:

@@ -25,6 +25,7 @@ nearest valid key)::
     speed_l1 = 10.0               # L1 / L2 weights of the relative speed excess
     speed_l2 = 100.0
     default_rate_limit_N_s = 2.0  # force rate of thrusters whose fleet file gives none [N/s]
+    tau_box = "inner"             # variant tau: "inner" (attainable box) or "outer" (extremes)
     qp_max_iter = 30              # interior-point iterations of each QP at most
     qp_tol = 1e-6                 # QP stops at mean complementarity and residual below it
 
@@ -133,6 +134,9 @@ class MpcConfig:
     default_rate_limit_N_s : float
         Force rate [N/s] of a thruster whose fleet file states none (the bundle allocator's
         default, `gnc.bundles.DEFAULT_DYNAMIC_ALLOCATOR`).
+    tau_box : {"inner", "outer"}
+        Variant ``tau``'s force box (`gnc.mpc.limits.tau_box`): the largest box every point of
+        which the thrusters attain, or the per-axis extremes.
     qp_max_iter : int
         Iteration cap of the QP solver (`gnc.mpc.ipm`; ``sqpmethod``'s qrqp: its own default).
     qp_tol : float
@@ -159,6 +163,7 @@ class MpcConfig:
     speed_l1: float = 10.0
     speed_l2: float = 100.0
     default_rate_limit_N_s: float = 2.0
+    tau_box: Literal["inner", "outer"] = "inner"
     qp_max_iter: int = 30
     qp_tol: float = 1e-6
     source: str = field(default="", compare=False)
@@ -173,6 +178,8 @@ class MpcConfig:
             raise ArgumentError(f"N must be >= 2, got {self.N}")
         if self.variant not in VARIANTS:
             raise ArgumentError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.tau_box not in ("inner", "outer"):
+            raise ArgumentError(f"tau_box must be 'inner' or 'outer', got {self.tau_box!r}")
         if self.solver not in SOLVERS:
             raise ArgumentError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         for name in ("dt", "tol", "qp_tol", "R_alpha_rate", "default_rate_limit_N_s"):
@@ -242,6 +249,7 @@ SCHEMA = cf.Table(
         "speed_l1": _NONNEG,
         "speed_l2": _NONNEG,
         "default_rate_limit_N_s": _POS,
+        "tau_box": cf.Str(choices=("inner", "outer")),
         "qp_max_iter": cf.Int(min=1),
         "qp_tol": _POS,
     }

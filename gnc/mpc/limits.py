@@ -113,7 +113,7 @@ def _set_rows(t: object, n: int) -> tuple[np.ndarray, np.ndarray, list[tuple[flo
     return A, np.full(_POLYGON, F * math.cos(np.pi / _POLYGON)), [(-F, F), (-F, F)]
 
 
-def tau_box(params: object, default_rate_limit_N_s: float = 2.0) -> TauBox:
+def tau_box(params: object, default_rate_limit_N_s: float = 2.0, *, inner: bool = True) -> TauBox:
     """Attainable tau box and tau rate box of the vessel (module docstring).
 
     Parameters
@@ -121,6 +121,9 @@ def tau_box(params: object, default_rate_limit_N_s: float = 2.0) -> TauBox:
     params : VesselParams
     default_rate_limit_N_s : float
         Rate of thrusters with none in the fleet file [N/s].
+    inner : bool
+        ``True``: the inner box (every tau in it attainable); ``False``: the per-axis extremes
+        (each axis alone attainable; the allocator meets what it can of a corner).
 
     Returns
     -------
@@ -136,6 +139,8 @@ def tau_box(params: object, default_rate_limit_N_s: float = 2.0) -> TauBox:
         lo[i], hi[i] = _thruster_extremes(t, B[:, sl])
         rate += np.abs(B[:, sl]).sum(axis=1) * force_rate(t, default_rate_limit_N_s)
     L, H = lo.sum(axis=0), hi.sum(axis=0)
+    if not inner:
+        return TauBox(lo_share=lo, hi_share=hi, scale=1.0, rate=rate)
     corners = [np.where(np.array(bits), H, L) for bits in itertools.product((0, 1), repeat=3)]
     nf = B.shape[1]
     # variables: [f_corner_0 (nf), ..., f_corner_7 (nf), c]; maximise c

@@ -276,7 +276,7 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     n_az = len(az)
 
     if config.variant == "tau":
-        box = tau_box(params, config.default_rate_limit_N_s)
+        box = tau_box(params, config.default_rate_limit_N_s, inner=config.tau_box == "inner")
         m, nu_prev = 3, 3
         is_angle = np.zeros(3, bool)
         rate, owner, wrap = box.rate, None, np.zeros(3, bool)

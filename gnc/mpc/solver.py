@@ -4,9 +4,10 @@ Solvers (`MpcConfig.solver`; every one generates self-contained C, no plugin at 
 
 ``rti`` (default, deployed)
     Real-time iteration: one Gauss-Newton SQP step per control tick from the previous
-    solution shifted by one stage (``w_next``). The QP of the step (``qrqp``, CasADi's
-    sparse active-set solver, which code-generates) has the OCP's exact cost Hessian (the
-    cost is quadratic, `gnc.mpc.ocp`) and the dynamics linearised at the iterate.
+    solution shifted by one stage (``w_next``). The QP of the step, solved by the stage-wise
+    Riccati interior point `gnc.mpc.ipm` (warm-started from the last QP's slacks and
+    multipliers), has the OCP's exact cost Hessian (the cost is quadratic, `gnc.mpc.ocp`) and
+    the dynamics linearised at the iterate.
 ``sqp``
     The same Gauss-Newton step repeated until the step's infinity norm is below ``tol`` or
     ``max_iter`` steps; the iterations after convergence are skipped in the compiled code
@@ -14,21 +15,40 @@ Solvers (`MpcConfig.solver`; every one generates self-contained C, no plugin at 
     a KKT point of the OCP (Gauss-Newton changes only the Hessian): the mode the tests compare
     with ipopt.
 ``sqpmethod``
-    CasADi's ``sqpmethod`` (exact Lagrangian Hessian, line search) with ``qrqp``.
+    CasADi's ``sqpmethod`` (exact Lagrangian Hessian, line search) with ``qrqp`` on
+    `MpcOcp.nlp` (a measured alternative; ``iters`` reads -1).
 
-Why ``rti``: measured by ``benchmarks/bench_mpc.py`` (N = 20, C/S Voyager, 50 Hz, compiled
-``-O3``, one core), see the module's `SOLVER_CHOICE` note: the RTI step is one QP, a fixed cost
-per tick that the 1 ms / 3 ms budgets allow, while ``sqpmethod`` needs several QPs plus line
-search per tick and its iteration count is not known at run time; fatrop (present in this
-CasADi, ``casadi.has_nlpsol("fatrop")``) is an interior-point plugin whose generated code calls
-the fatrop library, so it is not self-contained C for the Pi and is measured in the benchmark
-only (Python side). ipopt on the same OCP is the reference in the tests, never deployed.
+Why ``rti`` on `gnc.mpc.ipm`, by measurement (``benchmarks/bench_mpc.py``; C/S Voyager, N = 20,
+50 Hz, walls and speed limits on, compiled ``-O3``, one core of this 2-core machine shared with
+other jobs):
+
+- the first version ran the same Gauss-Newton step on ``qrqp`` (CasADi's code-generatable
+  sparse active-set QP): 147 active-set iterations, each a sparse QR of the 623-row KKT matrix,
+  117 ms per RTI step compiled, and a 1 MB C file taking 2 min to compile;
+- CasADi's ``ipqp`` (self-contained interior point, sparse QR) needed 12 ms for that QP; ``osqp``,
+  ``daqp`` and ``hpipm`` generate code that calls their libraries (not self-contained);
+- ``sqpmethod`` + ``qrqp`` (exact Hessian, line search; several QPs per solve) took 157 ms per
+  converged solve in-process, ipopt 85-120 ms, do-mpc (ipopt) 84 ms per warm ``make_step``;
+- ``fatrop`` is in this CasADi but its structure detection refuses the OCP (the rate rows couple
+  ``u_{k-1}`` and ``u_k``) and its generated code calls the fatrop library;
+- the stage-wise Riccati interior point (`gnc.mpc.ipm`) with the slacks eliminated per stage:
+  0.8 ms (tau) / 1.6 ms (thruster) median per warm RTI step along a closed loop (8.6 / 10.8
+  interior-point iterations), about 1 ms / 1.8 ms from a cold start; 20-25 s to compile.
+
+So one QP per tick (RTI) on the structure-exploiting solver: a fixed, small cost per tick that
+fits the 1 ms / 3 ms budgets, C that runs on the Pi without any library. The converged ``sqp``
+mode is for the tests (equal to ipopt's optimum); for the ``thruster`` variant, whose
+``T (cos alpha, sin alpha)`` is not convex, its full Gauss-Newton steps can cycle without
+converging in some states (no globalisation), one more reason to deploy RTI.
 
 Ports of ``<prefix>_mpc_<variant>`` (the MPC contract; all dense column vectors)::
 
     inputs  x0 (6), eta_ref (3 (N+1)), nu_ref (3 (N+1)), u_prev (3 | nf + n_az), w (nw),
             mask (n_thr)
     outputs tau (3), f (nf), alpha (n_az), w_next (nw), status (1), cost (1), iters (1)
+
+``w`` is ``[w_ocp (the OCP's decision vector, `gnc.mpc.ocp`); t; lam]`` with ``t, lam`` the
+QP's constraint slacks and multipliers (``nc (N + 1)`` each, `warm_start_size`).
 
 ``status``: 0 converged (step below ``tol``), 1 iteration cap (the normal state of ``rti``
 away from a fixed point), 2 non-finite input or result (outputs ``tau = f = 0``, ``alpha`` the
@@ -55,10 +75,11 @@ __all__ = [
     "warm_start_size",
 ]
 
-#: The measured reason for the default solver (filled by the benchmark's numbers).
+#: The measured reason for the default solver (module docstring).
 SOLVER_CHOICE = (
-    "rti: one qrqp QP per tick, fixed cost; sqpmethod: several QPs and a line search per tick; "
-    "fatrop: not self-contained C (plugin library)"
+    "rti on gnc.mpc.ipm: one structure-exploiting QP per tick, 0.8 ms (tau) / 1.6 ms (thruster); "
+    "qrqp 117 ms per step; sqpmethod+qrqp 157 ms per solve; fatrop refuses the OCP's structure "
+    "and is not self-contained C"
 )
 
 
