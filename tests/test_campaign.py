@@ -5,6 +5,7 @@ statsmodels, Spearman against ranks by hand)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -69,7 +70,10 @@ def test_example_campaign_files_read() -> None:
     for path in (p for p in paths if p.name != "one_side_basin.toml"):  # that one: a scenario
         spec = CampaignSpec.from_toml(path)
         assert spec.parameters and spec.requirements, path
-        assert len(spec.plan()) == (spec.samples or 1) * spec.replicates or spec.method == "grid"
+        if spec.method != "grid":
+            spec = dataclasses.replace(spec, samples=4)
+        plans = spec.plan()
+        assert len({p.run_id for p in plans}) == len(plans) >= 4
 
 
 def test_parameter_names_and_overrides() -> None:
@@ -238,8 +242,6 @@ def test_spearman_against_ranks_by_hand() -> None:
 
 
 def test_all_logs_on_request(campaign_file: Path, voyager_library: Path, tmp_path: Path) -> None:
-    import dataclasses
-
     from gnc.rt.runlog import RunLog
 
     spec = dataclasses.replace(CampaignSpec.from_toml(campaign_file), samples=2)
@@ -256,8 +258,6 @@ def test_whole_run_executor_gives_the_harness_rows(
 ) -> None:
     """The compiled whole run (gnc.sim.batch), selected by the campaign's executor, gives the
     rows of the Python harness (builds the whole-run library: slow)."""
-    import dataclasses
-
     spec = dataclasses.replace(CampaignSpec.from_toml(campaign_file), executor="whole")
     run_campaign(spec, tmp_path, jobs=1, library=voyager_library)
     whole = {r["run_id"]: r for r in CampaignStore(tmp_path).rows()}

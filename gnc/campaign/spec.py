@@ -130,15 +130,18 @@ def _unknown(name: str, valid: tuple[str, ...]) -> ArgumentError:
     return ArgumentError(f"unknown campaign parameter {name!r}{hint}; valid: {', '.join(valid)}")
 
 
-def apply_parameters(scenario: Scenario, values: dict[str, object]) -> Scenario:
-    """``scenario`` with the named parameters set (module docstring for the names).
+def apply_parameters(
+    scenario: Scenario, values: dict[str, object], *, valid: tuple[str, ...] | None = None
+) -> Scenario:
+    """``scenario`` with the named parameters set (module docstring for the names);
+    ``valid``: `parameter_names` of ``scenario`` if already known.
 
     Raises
     ------
     gnc.errors.ArgumentError
         An unknown name (the message lists the valid ones), or a value the scenario refuses.
     """
-    valid = parameter_names(scenario)
+    valid = parameter_names(scenario) if valid is None else valid
     d = _listed(scenario.to_dict())
     failures = [list(f) for f in d["thruster_failures"]]
     for name, value in values.items():
@@ -353,6 +356,7 @@ class CampaignSpec:
         seed (scenario and sea) is `run_seed` of it unless ``seed`` is a parameter."""
         points = design(self.parameters, method=self.method, samples=self.samples, seed=self.seed)  # type: ignore[arg-type]
         runs = []
+        valid = parameter_names(self.scenario)
         for i, values in enumerate(points):
             for r in range(self.replicates):
                 rid = i * self.replicates + r
@@ -360,6 +364,6 @@ class CampaignSpec:
                 full = {"seed": seed, **values}
                 if self.scenario.sea is not None and "sea.seed" not in values:
                     full["sea.seed"] = seed
-                sc = apply_parameters(self.scenario, full)
+                sc = apply_parameters(self.scenario, full, valid=valid)
                 runs.append(RunPlan(rid, i, r, int(full["seed"]), dict(values), sc))
         return runs
