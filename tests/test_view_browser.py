@@ -14,7 +14,6 @@ import math
 import shutil
 
 import numpy as np
-import pytest
 from PIL import Image
 from playwright.sync_api import sync_playwright
 
@@ -90,8 +89,9 @@ def _moved(a: bytes, b: bytes) -> tuple[np.ndarray, np.ndarray]:
     return cents[0], cents[1]
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="needs chromium (apt-get install chromium)")
 def test_replay_moves_the_vessel_north_up_east_right_and_shows_the_metrics(tmp_path):
+    # A missing browser is a failed set-up (.ci/run installs the Debian package), never a skip.
+    assert CHROMIUM is not None, "needs chromium: apt-get install chromium (.ci/run does)"
     path = tmp_path / "run.npz"
     scenario = _log(path)
     scene, rows = replay_of(path)
