@@ -263,6 +263,7 @@ REGISTRY: Mapping[str, ChannelEntry] = MappingProxyType(
         "mpc_fallback": _e("1: the MPC mode ran the DP PID's command instead", each=_COUNT),
         "mpc_cost": _e("MPC objective of the tick's solve (weighted, dimensionless)", each=_COUNT),
         "mpc_iters": _e("MPC solver iterations of the tick", each=_COUNT),
+        "mpc_fallbacks": _e("ticks of mode mpc run on the DP PID fallback so far", each=_COUNT),
         # references
         "eta_d": _e("reference-filter pose", layouts={3: _ETA3}),
         "nu_d": _e("velocity reference (reference filter or segment)", layouts={3: _NU3}),
