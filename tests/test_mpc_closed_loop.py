@@ -118,3 +118,14 @@ def test_mpc_config_of_the_tests_is_the_cli_default():
         MpcConfig(variant="thruster"), walls=(b.x_min, b.x_max, b.y_min, b.y_max)
     )
     assert _mpc_config(args, sc) == want
+
+
+def test_mpc_options_need_the_mpc_controller(capsys):
+    """``--mpc-config`` / ``--mpc-variant`` without ``--controller mpc``: a one-line error,
+    before any build."""
+    from gnc.cli import main
+
+    rc = main(["verify", "four-corner", "--mpc-variant", "thruster"])
+    err = capsys.readouterr().err
+    assert rc != 0 and "--mpc-variant needs --controller mpc" in err
+    assert len(err.strip().splitlines()) == 1
