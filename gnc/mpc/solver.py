@@ -28,7 +28,9 @@ other jobs):
 - CasADi's ``ipqp`` (self-contained interior point, sparse QR) needed 12 ms for that QP; ``osqp``,
   ``daqp`` and ``hpipm`` generate code that calls their libraries (not self-contained);
 - ``sqpmethod`` + ``qrqp`` (exact Hessian, line search; several QPs per solve) took 157 ms per
-  converged solve in-process, ipopt 85-120 ms, do-mpc (ipopt) 84 ms per warm ``make_step``;
+  solve in-process (and on a state where the Gauss-Newton SQP converges in 8 steps it stopped
+  at its 30-iteration cap 0.3 % above the optimum), ipopt 85-120 ms, do-mpc (ipopt) 84 ms per
+  warm ``make_step``;
 - ``fatrop`` is in this CasADi but its structure detection refuses the OCP (the rate rows couple
   ``u_{k-1}`` and ``u_k``) and its generated code calls the fatrop library;
 - the stage-wise Riccati interior point (`gnc.mpc.ipm`) with the slacks eliminated per stage:
@@ -305,6 +307,7 @@ def _sqpmethod(ocp: MpcOcp, w0: ca.MX, P: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
             "print_header": False,
             "print_iteration": False,
             "print_status": False,
+            "print_time": False,
             "error_on_fail": False,
             "convexify_strategy": "regularize",
         },
@@ -312,8 +315,8 @@ def _sqpmethod(ocp: MpcOcp, w0: ca.MX, P: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
     lbx, ubx, lbg, ubg = bounds(P)
     sol = solver(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     w = sol["x"]
-    grad = ca.Function("grad", [nlp["x"], nlp["p"]], [ca.gradient(nlp["f"], nlp["x"])])(w, P)
-    jac = ca.Function("jac", [nlp["x"], nlp["p"]], [ca.jacobian(nlp["g"], nlp["x"])])(w, P)
+    grad = ca.Function("mpc_grad_f", [nlp["x"], nlp["p"]], [ca.gradient(nlp["f"], nlp["x"])])(w, P)
+    jac = ca.Function("mpc_jac_g", [nlp["x"], nlp["p"]], [ca.jacobian(nlp["g"], nlp["x"])])(w, P)
     g = sol["g"]
     stat = ca.norm_inf(grad + ca.mtimes(jac.T, sol["lam_g"]) + sol["lam_x"])
     prim = ca.norm_inf(ca.fmax(ca.fmax(lbg - g, g - ubg), 0))
