@@ -164,3 +164,43 @@ def test_cli_hardware_run_writes_mcap(tmp_path, capsys):
     props = json.loads(summary.schemas[chans["/gnc/pose"].schema_id].data)["properties"]
     assert props["down"]["unit"] == "m" and props["theta"]["frame"] == "NED"
     np.testing.assert_array_equal(read_mcap(mcap)["pulses_us"], log["pulses_us"])
+
+
+def test_a_killed_loop_leaves_a_finished_mcap_file(tmp_path):
+    """SIGKILL of the loop process: its writer process reads to the end of the pipe and
+    finishes the file (summary and index), so the run up to the kill opens in Foxglove."""
+    import subprocess
+    import sys
+
+    mcap = tmp_path / "run.mcap"
+    argv = [sys.executable, "-m", "gnc", "hardware", "run", "--vessel", "voyager", "--stack",
+            "fake", "--set", 'actuators.sink="udp"', "--set", "loop.flush_every=25",
+            "--duration", "60", "--log",
+            str(tmp_path / "log"), "--mcap", str(mcap)]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # until a chunk of the run log is on disk
+            if any((tmp_path / "log").glob("chunk_*.npz")):
+                break
+            time.sleep(0.1)
+        else:
+            raise AssertionError("the loop did not start logging")
+    finally:
+        proc.kill()
+        proc.communicate(timeout=30)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            back = read_mcap(mcap)
+            break
+        except Exception:
+            time.sleep(0.2)
+    else:
+        raise AssertionError("the MCAP file was not finished after the kill")
+    log = RunLog.load(tmp_path / "log")  # crashed: its flushed chunks
+    assert not log.complete and len(back) >= len(log) > 0
+    np.testing.assert_array_equal(back["pulses_us"][: len(log)], log["pulses_us"])
+    with open(mcap, "rb") as f:
+        meta = {r.name: r.metadata for r in make_reader(f).iter_metadata()}
+    assert meta[STREAM_RECORD]["n_dropped"].startswith("unknown")
