@@ -6,8 +6,11 @@ speed limits on):
 
 - the warm RTI step of ``voyager_3dof_mpc_tau`` and ``_thruster`` compiled (`gnc.codegen`), ms
   per call through `gnc.rt.runtime` along a closed loop on the OCP's own RK4 model (a 1 m /
-  0.5 m / 0.5 rad step: the warm starts the tick feeds), median and 95th percentile, and the
-  interior-point iterations per step; the C driver loop's best on one of those inputs;
+  0.5 m / 0.5 rad step: the warm starts the tick feeds), median and 95th percentile (the tail
+  is the process waiting for a core on a loaded machine), the CPU time per call on the same
+  inputs, and the interior-point iterations per step; the C driver loop's best on one of those
+  inputs (wall clock over chunks of calls, so on a loaded machine it counts the waits: at a
+  load of 9 on 2 cores ``perf stat`` gave 0.85 ms task-clock per call against 3.4 ms wall);
 - the cold start: a call with the zero warm start (median of fresh starts) and the first call
   after loading the library;
 - do-mpc (ipopt, do-mpc's solver) on the same OCP without the soft constraints (do-mpc's slack
@@ -91,6 +94,10 @@ def _rti(variant: str, goal_ms: float) -> dict:
         t = time.perf_counter()
         G(**kw)
         cold.append((time.perf_counter() - t) * 1e3)
+    cpu0 = time.process_time()
+    for kw in inputs:  # the same calls again: CPU time, blind to waiting for a core
+        G(**kw)
+    cpu_ms = (time.process_time() - cpu0) / len(inputs) * 1e3
     try:
         drv = bench_with_driver(lib.directory, F.name(), inputs[STEPS // 2], n=400).best * 1e3
     except Exception as exc:  # the driver loop is an extra figure, never the target
@@ -99,7 +106,8 @@ def _rti(variant: str, goal_ms: float) -> dict:
     print(
         f"{F.name()}: warm RTI step median {np.median(warm):.3f} ms, p95 "
         f"{np.percentile(warm, 95):.3f} ms, max {warm.max():.3f} ms; QP iterations mean "
-        f"{np.nanmean(iters):.1f} max {np.nanmax(iters):.0f}; C driver loop best {drv:.3f} ms; "
+        f"{np.nanmean(iters):.1f} max {np.nanmax(iters):.0f}; CPU time per call {cpu_ms:.3f} ms; "
+        f"C driver loop best {drv:.3f} ms (wall clock of 40-call chunks: waits for a core count); "
         f"cold start (w = 0) median {np.median(cold):.3f} ms; first call after load "
         f"{first_ms:.3f} ms (load {load_ms:.1f} ms); build {build_s:.1f} s"
     )
