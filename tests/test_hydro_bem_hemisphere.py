@@ -20,6 +20,7 @@ from __future__ import annotations
 import capytaine  # noqa: F401  (test extra: missing means a failed set-up, not a skip)
 import numpy as np
 import pytest
+from test_hydro_database_bem import _write_stl
 
 from gnc.hydro.bem_capytaine import BoxSettings, box_database
 
@@ -51,16 +52,8 @@ def _hemisphere_stl(path, a: float, n_theta: int = 12, n_phi: int = 48) -> None:
     out = []
     for t in tris:  # outward: the normal points away from the axis
         n = np.cross(t[1] - t[0], t[2] - t[0])
-        c = t.mean(axis=0)
-        if np.dot(n, c) < 0.0:
-            t = t[[0, 2, 1]]
-        out.append(t)
-    lines = ["solid hemisphere"]
-    for t in out:
-        lines += [" facet normal 0 0 0", "  outer loop"]
-        lines += [f"   vertex {x:.17g} {y:.17g} {z:.17g}" for x, y, z in t]
-        lines += ["  endloop", " endfacet"]
-    path.write_text("\n".join([*lines, "endsolid hemisphere"]) + "\n")
+        out.append(t if np.dot(n, t.mean(axis=0)) >= 0.0 else t[[0, 2, 1]])
+    _write_stl(path, out, binary=False)
 
 
 @pytest.mark.slow
