@@ -16,8 +16,9 @@ Also printed: the generated C size and the gcc time of the whole-run library, CP
 figures beside the wall-clock ones (the machine may be shared), and the peak memory.
 
 What bounds the targets: the whole run leaves no Python in the loop, so what is left is the
-compiled period itself (C/S Voyager, EKF: ~17 us of CPU per period, most of it the dynamic
-allocator's steps); 5,000x real time needs <= 4 us a period, 2 M vessel-steps/s 0.5 us.
+compiled period itself (C/S Voyager, EKF: ~18 us of CPU a period; of its ~35,000 scalar
+operations, counted with both branches of each switch, ~28,000 are the dynamic allocator's);
+5,000x real time needs <= 4 us a period, 2 M vessel-steps/s 0.5 us.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_whole_run.py``.
 """
