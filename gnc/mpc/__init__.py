@@ -3,8 +3,9 @@
 ``gnc.mpc.mpc_functions(vessel, config)`` returns ``{"<vessel>_3dof_mpc_<variant>": Function}``
 with the ports of the MPC contract (`gnc.mpc.solver`); `MpcConfig` holds the options and reads
 the ``[mpc]`` TOML table (`gnc.mpc.config`); the OCP itself is `gnc.mpc.ocp`, the actuator
-limits of both variants `gnc.mpc.limits`. Design side (CasADi, SciPy); the configuration
-module alone imports with NumPy only.
+limits of both variants `gnc.mpc.limits`, the stage-wise interior-point QP `gnc.mpc.ipm`, the
+same OCP in do-mpc (the tests' peer) `gnc.mpc.dompc`. Design side (CasADi, SciPy); the
+configuration module alone imports with NumPy only.
 """
 
 from gnc._lazy import lazy_names
@@ -32,6 +33,7 @@ __all__ = [
     "tau_box",
     "terminal_weight",
     "thruster_decisions",
+    "warm_start_size",
 ]
 
 _LAZY = {
@@ -41,6 +43,7 @@ _LAZY = {
     "mpc_function": "gnc.mpc.solver",
     "mpc_functions": "gnc.mpc.solver",
     "reference_solver": "gnc.mpc.solver",
+    "warm_start_size": "gnc.mpc.solver",
     "tau_box": "gnc.mpc.limits",
     "thruster_decisions": "gnc.mpc.limits",
 }
