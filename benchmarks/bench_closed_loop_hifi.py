@@ -1,8 +1,9 @@
 """Real-time factor of the closed loop on the high-fidelity plant, 500 wave components, one core.
 
 The 4-corner DP test on the fleet's drillship (C/S Inocean Cat I Drillship) with the hifi plant
-(`gnc.plant_hifi`: basin actuators, Cummins hull with A_inf and fluid memory, first-order loads,
-mean and Newman slowly varying drift of the lab's CSAD database) in a short-crested JONSWAP sea
+(`gnc.plant_hifi`: basin actuators, the CSAD database's 127.5 kg hull in Cummins form with the
+fluid-memory fit's own A_inf and its 60 memory states, first-order loads, mean and Newman slowly
+varying drift of the lab's CSAD database) in a short-crested JONSWAP sea
 (Hs 3 cm, Tp 1 s, cos-2s s = 4, 500 components): plant 100 Hz, control 50 Hz, one compiled call
 per control period. The run includes its set-up (sea realisation and wave tables, noise and
 disturbance draws), the log and the metrics; the library is built (or found in the cache) before.
