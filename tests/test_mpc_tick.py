@@ -222,3 +222,41 @@ def test_mpc_outputs_are_logged():
     from gnc.tick import _ROW_OUTPUTS
 
     assert set(MPC_OUTPUTS) <= set(_ROW_OUTPUTS)
+
+
+def test_thruster_variant_applies_and_hands_over_its_forces(parts):
+    """Variant 'thruster': the tick applies the MPC's forces and servo angles, writes them into
+    the allocator state (the next u_prev, and where the allocator resumes), sets the
+    multiplexer's memory to their load; the switch back to the PID then moves every force by
+    no more than the allocator's rate limit."""
+    params = parts["params"]
+    cfg = dataclasses.replace(parts["cfg"], variant="thruster")
+    fns = dict(parts["by"], **mpc_functions(params, cfg))
+    noise = load_ekf_noise(params, dof=3, dt=DT, bias=False)
+    tick = mpc_tick_function(
+        fns, PREFIX, params, observer="truth", Q=noise.Q, R_pose=noise.R_pose, gate=np.inf,
+        horizon=N, fallback_on_cap=False,
+    )  # fmt: skip
+    args = _inputs(tick, np.random.default_rng(3), Mode.MPC)
+    lay = tick_layout_state(tick)
+    for _ in range(25):  # the vessel held still: the MPC's forces grow at their rate limits
+        out = _call(tick, args)
+        assert out["mpc_fallback"][0] == 0
+        args.update({p: out[src] for p, _k, src in lay})
+    nf, n_az = out["f"].size, out["alpha"].size
+    z = out["z_alloc_next"]
+    np.testing.assert_array_equal(z[:nf], out["f"])
+    np.testing.assert_array_equal(z[z.size - n_az :], out["alpha"])
+    B = np.asarray(allocation.configuration_matrix(params, 3))
+    np.testing.assert_allclose(out["tau_ach"], B @ out["f"], atol=1e-12)
+    np.testing.assert_allclose(out["m_mux_next"], [Mode.MPC, 0, 0, 0, *out["tau_ach"]], atol=1e-12)
+    rates = np.concatenate(
+        [[t.rate_limit_N_s or 2.0] * (1 if t.kind == "fixed" else 2) for t in params.thrusters]
+    )
+    # far from zero: an allocator restarting from its own (zero) forces could not reach them
+    assert np.max(np.abs(out["f"]) - 2 * rates * DT) > 0
+    # next tick on the PID (mode dp): the allocator starts from the MPC's forces
+    nxt = dict(args, mode=np.array([float(Mode.DP)]))
+    out2 = _call(tick, nxt)
+    assert out2["mpc_fallback"][0] == 0
+    assert np.all(np.abs(out2["f"] - out["f"]) <= rates * DT + 1e-9)
