@@ -18,7 +18,8 @@ controllers (DP: reference filter and PID; velocity: PI-RFF; manual load) -> mul
 
 Path following (mode 3): the bundle's ILOS ``<prefix>_los`` runs on the estimate with the
 straight segment ``wp_from -> wp_to`` (NED [m]), the surge speed ``U_d`` [m/s] and its
-integral state ``y_int`` [m s], and its ``nu_d = [U_d, 0, r_d]`` (with ``nu_d_dot = 0``) is
+state ``y_int`` (the integral [m s] and the last rate-limited ``r_d`` [rad/s],
+`gnc.control.los`), and its ``nu_d = [U_d, 0, r_d]`` (with ``nu_d_dot = 0``) is
 the PI-RFF reference; the multiplexer passes the PI-RFF load as in mode 1. ``e_y`` [m]
 (cross-track error, positive to starboard of the path) and ``psi_d`` [rad] (LOS heading) are
 the LOS outputs in mode 3 and zero otherwise.

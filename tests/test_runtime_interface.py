@@ -60,9 +60,10 @@ def test_stateful_wrapper_gives_one_shape_rule(pair, backend: str) -> None:
     bundle, rt, crt = pair
     name = "voyager_3dof_los"
     fn = {"compiled": rt[name], "casadi": crt[name], "function": bundle[name]}[backend]
-    los = Stateful(fn, "y_int", [0.0])
-    ref = Stateful(rt[name], "y_int", [0.0])
     info = rt.functions[name]
+    y0 = np.zeros(info.inputs["y_int"])  # [integral, last r_d] (gnc.control.los)
+    los = Stateful(fn, "y_int", y0)
+    ref = Stateful(rt[name], "y_int", y0)
     rng = np.random.default_rng(5)
     for _ in range(5):
         ins = {k: v for k, v in _inputs(info, rng).items() if k != "y_int"}
@@ -73,7 +74,7 @@ def test_stateful_wrapper_gives_one_shape_rule(pair, backend: str) -> None:
             assert out[k].shape == info.outputs[k]
             np.testing.assert_allclose(out[k], want[k], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(los.state, ref.state, rtol=1e-12, atol=1e-12)
-    assert out["e_y"].shape == (1,) and los.state.shape == (1,)
+    assert out["e_y"].shape == (1,) and los.state.shape == info.inputs["y_int"]
 
 
 def test_a_bare_function_and_its_runtime_entry_answer_alike() -> None:

@@ -22,6 +22,7 @@ from gnc.control.los import Los, los_function
 from gnc.control.mux import Mux, mux_function
 from gnc.control.pi_rff import PiRff, pi_rff_function
 from gnc.control.ref_filter import RefFilter, ref_filter_function, ref_filter_matrices
+from gnc.design.capacity import load_capacity
 from gnc.design.gains import ControllerGains, default_gains
 from gnc.errors import ArgumentError, check_positive
 from gnc.models.params import VesselParams
@@ -86,6 +87,7 @@ def bundle_functions(
             prefix, gains.dp, dt, M=M, D=D, feedforward=feedforward, anti_windup=anti_windup
         ),
         pi_rff_function(prefix, gains.velocity, M, D, dt, anti_windup=anti_windup),
-        los_function(prefix, gains.los, dt),
+        # r_d rate limited at the yaw acceleration half the yaw capacity gives (gnc.control.los)
+        los_function(prefix, gains.los, dt, r_dot_max=0.5 * load_capacity(params)[2] / M[2, 2]),
         mux_function(prefix, dt),
     ]

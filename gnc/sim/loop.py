@@ -428,7 +428,8 @@ def run(
     if mission is not None:
         codes = {m.label: float(m) for m in Mode}
         codes["dp"] = float(dp_mode)
-        y_int = _state_slice(stack, "y_int")  # the ILOS integral inside the packed state
+        # the LOS state inside the packed state: [ILOS integral, last r_d] (gnc.control.los)
+        y_int = _state_slice(stack, "y_int")
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0
     sample_step, noise = feed.step, feed.noise
@@ -456,7 +457,9 @@ def run(
         if mission is not None:
             _mission_tick(mission, t_n, x_hat, part, codes, mission_log[n])
             if mission.reset_integral:
-                s[y_int] = 0.0
+                # a new segment restarts the integral; a path leg's first tick also the r_d
+                # memory of the rate limit (the vessel comes out of another mode at rest)
+                s[y_int if mission.segment == 0 else y_int.start] = 0.0
         elif seq is not None:
             goal = seq.update(t_n, x_hat)
             seq_done = seq.done
