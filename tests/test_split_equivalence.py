@@ -10,7 +10,8 @@ passive observer took the model's full dynamics (a deliberate change of its numb
 `gnc.observers.passive`). The commit before it, 99a41e4 (the split complete), was checked
 equal to ``PRE_SPLIT`` on all five runs (0 difference); so every run is covered from the
 split to today. Since ``PASSIVE_CALM`` (the wave model follows the scenario's sea, none in
-calm water: another deliberate change of the passive numbers) that run is held against it.
+calm water: another deliberate change of the passive numbers) that run is held against it,
+and the path lap against ``LOS_RATE_LIMIT`` (the LOS yaw-rate reference rate limited).
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PRE_SPLIT = "0672846"  # last commit with top-level sim/ and hardware/ packages
 PASSIVE_MODEL = "f61ec72"  # the passive observer on the model's dynamics (new numbers)
 PASSIVE_CALM = "1e03333"  # its wave model off in calm water (omega_wave = 0; new numbers)
+LOS_RATE_LIMIT = "540d64d"  # the LOS r_d rate limited (new numbers of the path lap)
 #: reference commit per run of the script (the others: PRE_SPLIT)
-REFERENCE = {"four_corner_passive": PASSIVE_CALM}
+REFERENCE = {"four_corner_passive": PASSIVE_CALM, "path_lap": LOS_RATE_LIMIT}
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
 
 
