@@ -11,6 +11,9 @@ speed limits on):
   inputs, and the interior-point iterations per step; the C driver loop's best on one of those
   inputs (wall clock over chunks of calls, so on a loaded machine it counts the waits: at a
   load of 9 on 2 cores ``perf stat`` gave 0.85 ms task-clock per call against 3.4 ms wall);
+- the same for C/S Drillship's variant ``thruster`` (six azimuths, the largest layout; no
+  target: the Riccati factor grows with the cube of the stage size, 6 + 12 states and 12
+  decisions);
 - the cold start: a call with the zero warm start (median of fresh starts) and the first call
   after loading the library;
 - do-mpc (ipopt, do-mpc's solver) on the same OCP without the soft constraints (do-mpc's slack
@@ -43,17 +46,19 @@ GOAL = np.array([1.0, 0.5, 0.5])
 STEPS = 400
 
 
-def _compiled(cfg: MpcConfig, tag: str, *, diagnostics: bool = False):
-    F = mpc_function(VESSEL, cfg, diagnostics=diagnostics)
+def _compiled(cfg: MpcConfig, tag: str, *, diagnostics: bool = False, vessel: str = VESSEL):
+    F = mpc_function(vessel, cfg, diagnostics=diagnostics)
     t0 = time.perf_counter()
-    lib = build(Bundle(f"bench_mpc_{tag}", [F]))
+    lib = build(Bundle(f"bench_mpc_{vessel}_{tag}", [F]))
     build_s = time.perf_counter() - t0
     return F, lib, build_s
 
 
-def _loop(G, F, cfg: MpcConfig, steps: int) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+def _loop(
+    G, F, cfg: MpcConfig, steps: int, vessel: str = VESSEL
+) -> tuple[np.ndarray, np.ndarray, list[dict]]:
     """Closed loop on the OCP's RK4 model: ms per call, QP iterations, the inputs."""
-    step = rk4(VesselModel(fleet.load(VESSEL), dof=3), cfg.dt)
+    step = rk4(VesselModel(fleet.load(vessel), dof=3), cfg.dt)
     N = cfg.N
     x = np.zeros(6)
     w = np.zeros(F.size1_in("w"))
@@ -76,17 +81,17 @@ def _loop(G, F, cfg: MpcConfig, steps: int) -> tuple[np.ndarray, np.ndarray, lis
     return np.array(times) * 1e3, np.array(iters), inputs
 
 
-def _rti(variant: str, goal_ms: float) -> dict:
+def _rti(variant: str, goal_ms: float | None, vessel: str = VESSEL) -> dict:
     cfg = MpcConfig(variant=variant, walls=WALLS, speed_max=SPEED)
-    F, lib, build_s = _compiled(cfg, f"{variant}_diag", diagnostics=True)
+    F, lib, build_s = _compiled(cfg, f"{variant}_diag", diagnostics=True, vessel=vessel)
     t0 = time.perf_counter()
     G = runtime.load(lib.path)[F.name()]
-    kw0 = _loop(G, F, cfg, 1)[2][0]
+    kw0 = _loop(G, F, cfg, 1, vessel)[2][0]
     first = time.perf_counter()
     G(**kw0)
     first_ms = (time.perf_counter() - first) * 1e3
     load_ms = (first - t0) * 1e3
-    ms, iters, inputs = _loop(G, F, cfg, STEPS)
+    ms, iters, inputs = _loop(G, F, cfg, STEPS, vessel)
     warm = ms[1:]
     cold = []
     for kw in inputs[:: STEPS // 20]:
@@ -111,8 +116,9 @@ def _rti(variant: str, goal_ms: float) -> dict:
         f"cold start (w = 0) median {np.median(cold):.3f} ms; first call after load "
         f"{first_ms:.3f} ms (load {load_ms:.1f} ms); build {build_s:.1f} s"
     )
-    target(f"MPC {variant} warm RTI step N=20 compiled (median)", float(np.median(warm)), "<=",
-           goal_ms, "ms")  # fmt: skip
+    if goal_ms is not None:
+        target(f"MPC {variant} warm RTI step N=20 compiled (median)", float(np.median(warm)),
+               "<=", goal_ms, "ms")  # fmt: skip
     return {"warm_ms": float(np.median(warm)), "cold_ms": float(np.median(cold))}
 
 
@@ -196,6 +202,8 @@ def main() -> None:
     a = _rti("tau", 1.0)
     b = _rti("thruster", 3.0)
     print(f"cold start: tau {a['cold_ms']:.3f} ms, thruster {b['cold_ms']:.3f} ms (w = 0)")
+    # the largest layout of the fleet (six azimuths: 12 decisions per stage), no target
+    _rti("thruster", None, vessel="drillship")
     _peer("tau")
     _peer("thruster")
     _alternatives()
