@@ -129,3 +129,13 @@ def test_mpc_options_need_the_mpc_controller(capsys):
     err = capsys.readouterr().err
     assert rc != 0 and "--mpc-variant needs --controller mpc" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_hardware_mode_mpc_needs_an_mpc_bundle(capsys):
+    """``gnc hardware run --mode mpc`` without an MPC bundle: a one-line error at start."""
+    from gnc.cli import main
+
+    rc = main(["hardware", "run", "--vessel", "voyager", "--stack", "fake", "--mode", "mpc",
+               "--duration", "0.1"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "--mode mpc needs an MPC bundle" in err

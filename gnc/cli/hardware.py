@@ -206,6 +206,10 @@ def _run(args: argparse.Namespace) -> int:
     nu_ref = _reference("--nu-ref", args.nu_ref, "nu_d", cfg.envelope)
     if args.mode not in lc.modes:
         raise ArgumentError(f"--mode must be one of {', '.join(lc.modes)}, got {args.mode!r}")
+    if args.mode == "mpc" and (rt is None or rt.manifest.mpc is None):
+        raise ArgumentError(
+            "--mode mpc needs an MPC bundle (--bundle of gnc.bundles.vessel_bundle(mpc=...))"
+        )
     initial = Command(mode=args.mode, eta_ref=eta_ref, nu_ref=nu_ref)
     _check_exposure(cfg)
     with contextlib.ExitStack() as opened:  # closes what was opened if a later part fails
