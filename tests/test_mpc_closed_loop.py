@@ -76,7 +76,8 @@ def comparison_table(vessel: str = "voyager") -> tuple[dict, dict]:
 def test_thruster_mpc_against_pid_on_the_basin_plant():
     """Variant (b), the allocation inside the OCP with the actuator rates of the fleet file,
     passes the basin 4-corner test and beats PID + dynamic allocation on the position RMSE
-    (to the goal) or on the thrust impulse (the issue's check)."""
+    (against the reference trajectory, the published metric) or on the thrust impulse (the
+    issue's check)."""
     runs, rows = comparison_table("voyager")
     for label, row in rows.items():
         print(label, {k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})
@@ -84,7 +85,7 @@ def test_thruster_mpc_against_pid_on_the_basin_plant():
     assert pid["passed"] and mpc["passed"]
     assert runs["mpc"].log.meta["mpc_fallbacks"] == 0
     assert (
-        mpc["pos_rmse_goal_m"] < pid["pos_rmse_goal_m"]
+        mpc["pos_rmse_ref_m"] < pid["pos_rmse_ref_m"]
         or mpc["thrust_impulse_N_s"] < pid["thrust_impulse_N_s"]
     )
 
