@@ -158,11 +158,11 @@ def test_cli_four_corner_hifi_and_the_passive_wave_filter(tmp_path, capsys):
     for i in range(3):  # x, y, psi: the first-order motion is in the true pose, not in the estimate
         true = _band_power(t, x[:, i], 0.7 * w0, 1.4 * w0)
         est = _band_power(t, x_hat[:, i], 0.7 * w0, 1.4 * w0)
-        assert est < (0.3 if i == 1 else 0.1) * true, (i, est, true)  # measured 0.03, 0.20, 0.009
+        assert est < (0.3 if i == 1 else 0.1) * true, (i, est, true)  # measured 0.039, 0.21, 0.010
         # while the low-frequency motion (below 0.2 w0: the manoeuvres, the slow drift) is kept
         true_lf = _band_power(t, x[:, i], 0.0, 0.2 * w0)
         est_lf = _band_power(t, x_hat[:, i], 0.0, 0.2 * w0)
-        assert 0.8 < est_lf / true_lf < 1.25, (i, est_lf, true_lf)  # measured 0.997, 0.994, 0.94
+        assert 0.8 < est_lf / true_lf < 1.25, (i, est_lf, true_lf)  # measured 1.006, 1.004, 0.946
     # the EKF (no wave model) on the same sea passes the wave motion on: the check can fail
     code = main([*argv, "--tp", "1.0", "--observer", "ekf", "--out", str(out)])
     capsys.readouterr()
