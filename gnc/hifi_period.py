@@ -9,7 +9,8 @@ loads depend on it) and the fluid-memory state inside the plant state::
 ``x = [eta (6); nu (6); x_r (n_r)]`` (`gnc.plant_hifi`), ``t`` [s] the time of the tick; plant
 step ``k`` of the period starts at ``t + k plant_dt``; ``wave`` the sea
 (`gnc.sim.hifi_inputs.wave_vector`), its tables interpolated at the heading of the tick
-(`gnc.plant_hifi.wave_coefficient_function`) and held over the period. The other ports are the
+(`gnc.plant_hifi.wave_coefficient_function`) and held over the period; its last
+``WIND_SIZE`` entries are the wind (`gnc.hydro.wind`). The other ports are the
 basin period's: the harness (`gnc.sim.loop`) runs this tier as the basin tier, adding ``t`` and
 ``wave``.
 """
@@ -21,6 +22,7 @@ from typing import Any
 import casadi as ca
 
 from gnc.errors import ArgumentError, check_positive
+from gnc.hydro.wind import WIND_SIZE
 from gnc.models.params import STATE3_INDEX
 from gnc.tick import _actuated_steps, _tick_in_period
 
@@ -52,7 +54,7 @@ def hifi_period_function(
         The step's ``h`` [s] (the times of the steps within the period).
     coefficients : casadi.Function or None
         ``(psi, wave) -> wave_c`` (`gnc.plant_hifi.wave_coefficient_function`) of the step's
-        waves; ``None`` for a step without waves (``wave`` is then empty).
+        waves; ``None`` for a step without waves (``wave`` then holds only the wind).
 
     Returns
     -------
@@ -74,12 +76,14 @@ def hifi_period_function(
     n_w = int(step.numel_in("wave_w"))
     if (coefficients is None) != (n_w == 0):
         raise ArgumentError("a hifi step with waves needs its coefficient function, and only it")
-    wave = ca.MX.sym("wave", 0 if coefficients is None else int(coefficients.numel_in("wave")))
+    n = WIND_SIZE if coefficients is None else int(coefficients.numel_in("wave"))
+    wave = ca.MX.sym("wave", n)  # components, tables, the wind last
     w = wave[0:n_w]
     c = ca.MX(0, 1) if coefficients is None else coefficients(x[5], wave)
+    wind = wave[n - WIND_SIZE :]
     xk, ak, poses, act = _actuated_steps(
         tick, step, params, r, x, a, env, p_plant, steps,
-        extra=lambda k: {"t": t + k * plant_dt, "wave_w": w, "wave_c": c},
+        extra=lambda k: {"t": t + k * plant_dt, "wave_w": w, "wave_c": c, "wind": wind},
     )  # fmt: skip
     names = ["x", "a", "t", *ports, "env", "p_plant", "wave"]
     return ca.Function(

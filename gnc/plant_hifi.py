@@ -5,7 +5,7 @@ allocated thrust and the scenario's loads. This tier adds what a sea does to the
 Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
 
     (M_RB + A_inf) nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + mu + g(eta)
-        + C_c eta = tau_thr + tau_env + tau_wave(t, eta)
+        + C_c eta = tau_thr + tau_env + tau_wave(t, eta) + tau_wind(eta, nu)
     mu = C_r x_r,   x_r_dot = A_r x_r + B_r nu          (fluid memory, `gnc.hydro.fluid_memory`)
 
 - the hull terms are the parametric hull's (`gnc.models.parametric`, the same function as the
@@ -20,7 +20,10 @@ Cummins form of the 6 DOF equations (Fossen 2021, sec. 5.4 and 10.2)::
   library serves every sea state; the tables are interpolated in relative heading once per
   control period (`wave_coefficient_function`, heading held over the period) and the loads
   evaluated at every RK4 stage (`wave_load_expr`, blocks of components looped in the C);
-- ``A_r, B_r, C_r`` are folded in as constants (``None``: no fluid memory, ``n_r = 0``).
+- ``A_r, B_r, C_r`` are folded in as constants (``None``: no fluid memory, ``n_r = 0``);
+- ``tau_wind`` [N, N, N m in surge, sway, yaw]: a steady wind with constant coefficients
+  (`gnc.hydro.wind.wind_load`, relative to the hull's velocity, at every RK4 stage), from the
+  input ``wind = [V_w, beta_w, k_x, k_y, k_n]`` (zero: no wind).
 
 Hull: the hydrodynamics belong to one loading condition, so the plant is that hull, not the
 controllers' model of the fleet vessel:
@@ -56,7 +59,7 @@ tick dominates), 0.49 ms (40x real time at 50 Hz).
 The step (`hifi_step_function`) has the basin step's ports, the fluid-memory state appended to
 the hull state, the time ``t`` [s] of the step start and the period's wave ports::
 
-    <vessel>_plant_hifi_step(x, a, t, wave_w, wave_c, f_cmd, alpha_cmd, alpha_given, env,
+    <vessel>_plant_hifi_step(x, a, t, wave_w, wave_c, wind, f_cmd, alpha_cmd, alpha_given, env,
                              p_plant) -> (x_next, a_next, f_act, alpha_used)
 
 ``x = [eta (6); nu (6); x_r (n_r)]``. Per step: the basin plant's actuator step, then one
@@ -75,6 +78,7 @@ import casadi as ca
 import numpy as np
 
 from gnc.errors import ArgumentError, DimensionError, check_positive
+from gnc.hydro.wind import WIND_SIZE, wind_load
 from gnc.models.actuators import ACTUATOR_LAYOUT
 from gnc.models.hull_params import hull_parameter_size
 from gnc.models.integrators import rk4_stage
@@ -174,9 +178,10 @@ def wave_coefficient_function(
     nd = len(drift_dofs)
     m = 12 + nd
     psi = ca.MX.sym("psi")
-    wave = ca.MX.sym("wave", 5 * n_waves + m * n_waves * h.size)
+    n_tab = 5 * n_waves + m * n_waves * h.size
+    wave = ca.MX.sym("wave", n_tab + WIND_SIZE)  # the period's wave input, the wind last
     chi = wave[3 * n_waves : 4 * n_waves]
-    V = wave[5 * n_waves :]
+    V = wave[5 * n_waves : n_tab]
     lut = ca.interpolant(
         f"{name}_wave_tables",
         "linear",
@@ -287,7 +292,7 @@ def hifi_dynamics_function(
     memory: Any | None = None,
     C_coupling: object | None = None,
 ) -> ca.Function:
-    """``<name>_plant_hifi_dynamics(x, tau, nu_c, p_hull, wave_w, wave_c) -> x_dot``.
+    """``<name>_plant_hifi_dynamics(x, tau, nu_c, p_hull, wave_w, wave_c, wind) -> x_dot``.
 
     Parameters
     ----------
@@ -323,8 +328,11 @@ def hifi_dynamics_function(
     nu_c = ca.MX.sym("nu_c", 3)
     p = ca.MX.sym("p_hull", hull_parameter_size())
     w, c = _wave_symbols(n_waves, 12 + len(drift_dofs), ca.MX)
+    wind = ca.MX.sym("wind", WIND_SIZE)
     eta, nu, xr, t = x[0:6], x[6:12], x[12 : 12 + nr], x[12 + nr]
-    load = tau
+    X_w, Y_w, N_w = wind_load(wind, eta[5], nu[0], nu[1])
+    z = ca.MX(0.0)
+    load = tau + ca.vertcat(X_w, Y_w, z, z, z, N_w)
     if nr:
         load = load - ca.DM(mem.Cr) @ xr
     if np.any(Cc != 0.0):
@@ -337,9 +345,9 @@ def hifi_dynamics_function(
     parts.append(ca.MX(1.0))
     return ca.Function(
         f"{name}_plant_hifi_dynamics",
-        [x, tau, nu_c, p, w, c],
+        [x, tau, nu_c, p, w, c, wind],
         [ca.vertcat(*parts)],
-        ["x", "tau", "nu_c", "p_hull", "wave_w", "wave_c"],
+        ["x", "tau", "nu_c", "p_hull", "wave_w", "wave_c", "wind"],
         ["x_dot"],
         {"never_inline": True},
     )
@@ -368,10 +376,11 @@ def hifi_step_function(
     Returns
     -------
     casadi.Function
-        ``(x, a, t, wave_w, wave_c, f_cmd, alpha_cmd, alpha_given, env, p_plant) -> (x_next,
-        a_next, f_act, alpha_used)``; ``x`` has ``12 + n_r`` entries, ``t`` is the time of the
-        step start [s], ``wave_w`` / ``wave_c`` the components and the coefficients of the
-        period (`wave_coefficient_function`), the other ports are the basin step's.
+        ``(x, a, t, wave_w, wave_c, wind, f_cmd, alpha_cmd, alpha_given, env, p_plant) ->
+        (x_next, a_next, f_act, alpha_used)``; ``x`` has ``12 + n_r`` entries, ``t`` is the
+        time of the step start [s], ``wave_w`` / ``wave_c`` the components and the coefficients
+        of the period (`wave_coefficient_function`), ``wind`` `gnc.hydro.wind`'s vector, the
+        other ports are the basin step's.
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     f = hifi_dynamics_function(
@@ -386,6 +395,7 @@ def hifi_step_function(
     a = ca.SX.sym("a", actuator_state_size(params))
     t = ca.SX.sym("t", 1)
     w, c = _wave_symbols(n_waves, 12 + len(drift_dofs))
+    wind = ca.SX.sym("wind", WIND_SIZE)
     f_cmd = ca.SX.sym("f_cmd", nf)
     alpha_cmd = ca.SX.sym("alpha_cmd", n_az)
     alpha_given = ca.SX.sym("alpha_given", 1)
@@ -396,12 +406,14 @@ def hifi_step_function(
         params, a, f_cmd, alpha_cmd, alpha_given, p[nh + 6 * nf :]
     )
     load, nu_c = external_load(env, x[5], 6)
-    xt_next = rk4_stage(f, ca.vertcat(x, t), (B6 @ f_act + load, nu_c, p[0:nh], w, c), plant_dt)
+    xt_next = rk4_stage(f, ca.vertcat(x, t), (B6 @ f_act + load, nu_c, p[0:nh], w, c, wind),
+                         plant_dt)
     return ca.Function(
         f"{params.name}_plant_hifi_step",
-        [x, a, t, w, c, f_cmd, alpha_cmd, alpha_given, env, p],
+        [x, a, t, w, c, wind, f_cmd, alpha_cmd, alpha_given, env, p],
         [xt_next[0 : 12 + nr], a_next, f_act, alpha_used],
-        ["x", "a", "t", "wave_w", "wave_c", "f_cmd", "alpha_cmd", "alpha_given", "env", "p_plant"],
+        ["x", "a", "t", "wave_w", "wave_c", "wind", "f_cmd", "alpha_cmd", "alpha_given", "env",
+         "p_plant"],
         ["x_next", "a_next", "f_act", "alpha_used"],
     )
 

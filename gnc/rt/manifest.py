@@ -456,8 +456,9 @@ class HifiRecord:
 
     @property
     def wave_size(self) -> int:
-        """Length of the ``wave`` input."""
-        return 5 * self.n_waves + self.rows * self.n_waves * len(self.heading)
+        """Length of the ``wave`` input: components, tables, and the 5 entries of the wind
+        (`gnc.hydro.wind.WIND_SIZE`)."""
+        return 5 * self.n_waves + self.rows * self.n_waves * len(self.heading) + 5
 
     def to_json(self) -> dict:
         """The JSON form."""

@@ -5,7 +5,7 @@ up to ``n_waves`` components: the sea enters as the input vector ``wave`` of its
 packed here from the tables of `gnc.hydro.loads.WaveLoadModel` (the database interpolated in
 frequency onto the components)::
 
-    wave = [a (n); omega (n); phi (n); chi (n); k (n); vec(V)]
+    wave = [a (n); omega (n); phi (n); chi (n); k (n); vec(V); wind (5)]
 
 ``n = n_waves`` (a smaller sea is padded with components of zero amplitude), ``V`` of shape
 ``(m, n, nh + 1)`` flattened column-major (``m`` fastest, then the component, then the
@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError
+from gnc.hydro.wind import WIND_SIZE
 from gnc.models.hull_params import HULL_LAYOUT
 from gnc.models.params import VesselParams
 from gnc.rt.manifest import HifiRecord
@@ -59,7 +60,7 @@ def database_digest(db: Any) -> str:
     return h.hexdigest()
 
 
-def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
+def wave_vector(model: Any, record: HifiRecord, wind: Any | None = None) -> np.ndarray:
     """The ``wave`` input of a hifi period for a sea (module docstring).
 
     Parameters
@@ -69,6 +70,8 @@ def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
         (``None``: calm water, every amplitude zero).
     record : HifiRecord
         The library's hifi record.
+    wind : WindState, optional
+        The wind (`gnc.hydro.wind`); ``None``: none.
 
     Returns
     -------
@@ -76,6 +79,8 @@ def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
     """
     n, h, m = record.n_waves, np.asarray(record.heading), record.rows
     out = np.zeros(record.wave_size)
+    if wind is not None:
+        out[-WIND_SIZE:] = wind.vector()
     if model is None:
         out[n : 2 * n] = 1.0  # padding: unit frequency, zero amplitude
         return out
@@ -106,7 +111,7 @@ def wave_vector(model: Any, record: HifiRecord) -> np.ndarray:
     V[0:6, :nk] = np.moveaxis(np.asarray(model.rao_a, dtype=float), 2, 0)
     V[6:12, :nk] = np.moveaxis(np.asarray(model.rao_b, dtype=float), 2, 0)
     V[12:, :nk] = np.moveaxis(np.asarray(model.drift, dtype=float)[:, :, dd], 2, 0)
-    out[5 * n :] = V.reshape(-1, order="F")
+    out[5 * n : -WIND_SIZE] = V.reshape(-1, order="F")
     return out
 
 
@@ -177,18 +182,22 @@ def load_hydro(vessel: str, hydro: str = "") -> Any:
     return HydroDatabase.load(name)
 
 
-def sea_wave_vector(sea: Any | None, db: Any, record: HifiRecord) -> np.ndarray:
+def sea_wave_vector(
+    sea: Any | None, db: Any, record: HifiRecord, wind: Any | None = None
+) -> np.ndarray:
     """The ``wave`` input for a scenario's sea (`gnc.hydro.seastate.SeaState`; ``None``: calm
-    water) on the library's database, checked against the library's record."""
+    water) and wind (`gnc.hydro.wind.WindState`; ``None``: none) on the library's database,
+    checked against the library's record."""
     if database_digest(db) != record.database_sha256:
         raise ArgumentError(
             f"the library's hifi plant was built on {record.database!r}, not on "
             f"{db.vessel!r} ({db.source}) as it is now: rebuild it"
         )
     if sea is None:
-        return wave_vector(None, record)
+        return wave_vector(None, record, wind)
     from gnc.hydro.loads import wave_load_model
     from gnc.hydro.seastate import realise_sea
 
     comps = realise_sea(sea, g=db.g)
-    return wave_vector(wave_load_model(db, comps, interpolation=record.interpolation), record)
+    model = wave_load_model(db, comps, interpolation=record.interpolation)
+    return wave_vector(model, record, wind)

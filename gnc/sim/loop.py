@@ -384,7 +384,7 @@ def run(
                 fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt, record
             )
             db = load_hydro(scenario.vessel, scenario.plant.hydro)
-            ins["wave"][:] = sea_wave_vector(scenario.sea, db, record)
+            ins["wave"][:] = sea_wave_vector(scenario.sea, db, record, scenario.wind)
             t_in = ins["t"]
         else:
             p_plant = plant_vector(fleet.load(scenario.vessel), scenario.plant, scenario.plant_dt)

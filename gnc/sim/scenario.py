@@ -24,6 +24,7 @@ import numpy as np
 
 from gnc.errors import ArgumentError
 from gnc.hydro.seastate import SeaState
+from gnc.hydro.wind import WindState
 from gnc.models import fleet
 from gnc.rt import configfile
 from gnc.rt.configfile import Spec
@@ -301,6 +302,10 @@ class Scenario:
         The irregular sea of a ``hifi`` plant (`gnc.hydro.seastate`, a ``[sea]`` table: ``Hs``,
         ``Tp``, ``gamma``, ``spectrum``, ``direction`` [rad, NED propagation], ``spreading``,
         ``n_components``, ``seed``, ...); ``None``: calm water.
+    wind : WindState or None
+        A steady wind on a ``hifi`` plant (`gnc.hydro.wind`, a ``[wind]`` table: ``speed``,
+        ``direction`` [rad, NED, blowing towards], ``A_F``, ``A_L``, ``L_oa``, ``c_x``, ``c_y``,
+        ``c_n``); ``None``: none.
     """
 
     name: str
@@ -321,6 +326,7 @@ class Scenario:
     max_duration_s: float | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
     sea: SeaState | None = None
+    wind: WindState | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.plant, dict):
@@ -335,6 +341,12 @@ class Scenario:
             raise ArgumentError(f"sea must be a SeaState, got {self.sea!r}")
         if self.sea is not None and self.plant.kind != "hifi":
             raise ArgumentError("a sea state needs the wave loads of plant.kind = 'hifi'")
+        if isinstance(self.wind, dict):
+            object.__setattr__(self, "wind", WindState(**self.wind))
+        if self.wind is not None and not isinstance(self.wind, WindState):
+            raise ArgumentError(f"wind must be a WindState, got {self.wind!r}")
+        if self.wind is not None and self.plant.kind != "hifi":
+            raise ArgumentError("a wind needs the wind loads of plant.kind = 'hifi'")
         if self.vessel not in fleet.names():
             raise ArgumentError(
                 f"unknown vessel {self.vessel!r}; the fleet has: {', '.join(fleet.names())}"
