@@ -10,10 +10,11 @@ worst, compaction) on a warm bundle cache (the one-off C build is not a campaign
    under 5 minutes wall clock on this machine.
 2. ``--ratio-runs`` (default 200) runs in the pool and the same runs on a Dask LocalCluster
    (one worker process per core, one thread each, started here), back to back: the Dask
-   path's wall clock within 20 % of the pool's. The cluster stands as a lab's would: its
-   workers have imported gnc before the campaign (the pool's workers are forked from a
-   parent that has; the warm-up is timed and printed apart); each loads the bundle within
-   the campaign, as the pool's workers do.
+   path's wall clock within 20 % of the pool's (pool, Dask, pool again: the Dask time against
+   the mean of the two pool times, so a drift of the machine's load cancels). The cluster
+   stands as a lab's would: its workers have imported gnc before the campaign (the pool's
+   workers are forked from a parent that has; the warm-up is timed and printed apart); each
+   loads the bundle within the campaign, as the pool's workers do.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_campaign.py [--runs N]``.
 """
@@ -77,7 +78,7 @@ def main() -> None:
     from distributed import Client, LocalCluster
 
     small = dataclasses.replace(base, samples=args.ratio_runs)
-    pool_wall, _ = timed(small, library, jobs=cores)
+    pool_first, _ = timed(small, library, jobs=cores)
     with LocalCluster(
         n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
@@ -86,9 +87,12 @@ def main() -> None:
             client.run(_warm)
         warm = time.perf_counter() - t0
         dask_wall, _ = timed(small, library, scheduler=cluster.scheduler_address)
+    pool_again, _ = timed(small, library, jobs=cores)
+    pool_wall = 0.5 * (pool_first + pool_again)
     print(
-        f"  {args.ratio_runs} runs: process pool {pool_wall:6.1f} s, Dask {dask_wall:6.1f} s "
-        f"(+ {warm:.1f} s warm-up: the workers' imports, before the campaign)"
+        f"  {args.ratio_runs} runs: process pool {pool_first:6.1f} s, Dask {dask_wall:6.1f} s "
+        f"(+ {warm:.1f} s warm-up: the workers' imports, before the campaign), process pool "
+        f"again {pool_again:6.1f} s"
     )
     target("Dask wall clock / process pool", dask_wall / pool_wall, "<=", 1.2)
 
