@@ -160,6 +160,7 @@ def wave_coefficient_function(
     heading: object,
     drift_dofs: tuple[int, ...],
     interpolation: str = "polar",
+    qtf: str = "newman",
 ) -> ca.Function:
     """``<name>_wave_coefficients(psi, wave) -> c``: the tables at the relative headings.
 
@@ -167,11 +168,14 @@ def wave_coefficient_function(
     tables of ``wave`` (`gnc.sim.hifi_inputs.wave_vector`) interpolated linearly in heading
     (as `gnc.hydro.loads.WaveLoadModel`), the force RAO as real and imaginary parts, and
     ``cos chi_k``, ``sin chi_k``: ``c = vec([Re X (6); Im X (6); D (nd); cos chi; sin chi])``
-    ``((14 + nd) x n``, column-major). Called once per control period (the heading held over
-    it: at 0.1 rad/s yaw rate the tables move by 0.002 rad in 20 ms).
+    ``((14 + nd) x n``, column-major). With ``qtf="geometric"`` (Standing's QTF,
+    `gnc.hydro.loads`) ``D`` is replaced by ``sqrt(max(D, 0))`` and ``sqrt(max(-D, 0))``
+    (``2 nd`` rows) of the heading-interpolated drift. Called once per control period (the
+    heading held over it: at 0.1 rad/s yaw rate the tables move by 0.002 rad in 20 ms).
     """
     if interpolation not in ("polar", "complex"):
         raise ArgumentError(f"interpolation must be 'polar' or 'complex', got {interpolation!r}")
+    _check_qtf(qtf)
     if n_waves < 2:
         raise ArgumentError(f"n_waves must be at least 2, got {n_waves}")
     h = np.asarray(heading, dtype=float)
@@ -197,10 +201,13 @@ def wave_coefficient_function(
     o, ch = ca.SX.sym("o", m), ca.SX.sym("chi")
     ra, rb = o[0:6], o[6:12]
     re, im = (ra * ca.cos(rb), ra * ca.sin(rb)) if interpolation == "polar" else (ra, rb)
+    D = o[12:m]
+    if qtf == "geometric":
+        D = ca.vertcat(ca.sqrt(ca.fmax(D, 0.0)), ca.sqrt(ca.fmax(-D, 0.0)))
     conv = ca.Function(
-        f"{name}_wave_coefficient_{interpolation}",
+        f"{name}_wave_coefficient_{interpolation}" + ("_geometric" if qtf == "geometric" else ""),
         [o, ch],
-        [ca.vertcat(re, im, o[12:m], ca.cos(ch), ca.sin(ch))],
+        [ca.vertcat(re, im, D, ca.cos(ch), ca.sin(ch))],
     )
     c = conv.map(n_waves)(out, chi.T)
     return ca.Function(
@@ -214,45 +221,68 @@ def wave_coefficient_function(
 _BLOCK = 50
 
 
+def _check_qtf(qtf: str) -> None:
+    if qtf not in ("newman", "geometric"):
+        raise ArgumentError(f"qtf must be 'newman' or 'geometric', got {qtf!r}")
+
+
+def _drift_rows(nd: int, qtf: str) -> int:
+    """Drift rows of the coefficients per component: ``D`` or ``sqrt(D+), sqrt(D-)``."""
+    return 2 * nd if qtf == "geometric" else nd
+
+
 def _block_size(n: int) -> int:
     return max(b for b in range(1, min(n, _BLOCK) + 1) if n % b == 0)
 
 
-def _block_function(nd: int, nb: int) -> ca.Function:
+def _block_function(nd: int, nb: int, qtf: str = "newman") -> ca.Function:
     """Sums over a block of ``nb`` components at ``(t, x, y)``: ``[tau_wf (6); sum D A (nd);
-    sum D B (nd); sum A; sum B]``, ``A = a cos theta``, ``B = a sin theta``."""
+    sum D B (nd); sum A; sum B]``, ``A = a cos theta``, ``B = a sin theta``; geometric QTF:
+    ``[tau_wf; sum P A; sum P B; sum M A; sum M B]`` (``P = sqrt(D+)``, ``M = sqrt(D-)``)."""
+    nq = _drift_rows(nd, qtf)
     t, x, y = ca.SX.sym("t"), ca.SX.sym("x"), ca.SX.sym("y")
     W = ca.SX.sym("w", 5, nb)  # rows a, omega, phi, chi (unused: cos, sin are in c), k
-    C = ca.SX.sym("c", 14 + nd, nb)
-    th = W[1, :] * t - W[4, :] * (x * C[12 + nd, :] + y * C[13 + nd, :]) + W[2, :]
+    C = ca.SX.sym("c", 14 + nq, nb)
+    th = W[1, :] * t - W[4, :] * (x * C[12 + nq, :] + y * C[13 + nq, :]) + W[2, :]
     A, B = (W[0, :] * ca.cos(th)).T, (W[0, :] * ca.sin(th)).T
+    tau_wf = C[0:6, :] @ A - C[6:12, :] @ B
+    if qtf == "geometric":
+        P, M = C[12 : 12 + nd, :], C[12 + nd : 12 + nq, :]
+        out = ca.vertcat(tau_wf, P @ A, P @ B, M @ A, M @ B)
+        return ca.Function(f"hifi_wave_block_geometric_{nd}_{nb}", [t, x, y, W, C], [out])
     D = C[12 : 12 + nd, :]
-    out = ca.vertcat(C[0:6, :] @ A - C[6:12, :] @ B, D @ A, D @ B, ca.sum1(A), ca.sum1(B))
+    out = ca.vertcat(tau_wf, D @ A, D @ B, ca.sum1(A), ca.sum1(B))
     return ca.Function(f"hifi_wave_block_{nd}_{nb}", [t, x, y, W, C], [out])
 
 
 def wave_load_expr(
-    t: ca.SX, eta: ca.SX, w: ca.SX, c: ca.SX, n_waves: int, drift_dofs: tuple[int, ...]
+    t: ca.SX, eta: ca.SX, w: ca.SX, c: ca.SX, n_waves: int, drift_dofs: tuple[int, ...],
+    qtf: str = "newman",
 ) -> tuple[ca.SX, ca.SX, ca.SX]:
     """``(tau_wave, tau_wf, tau_2)`` (6 each, body [N, N m]) at ``t`` and pose ``eta``.
 
     First order ``tau_wf = sum_k a_k (Re X_k cos theta_k - Im X_k sin theta_k)``; second order
     (mean plus Newman slow drift) ``tau_2 = (sum D A) (sum A) + (sum D B) (sum B)`` with
-    ``A_k = a_k cos theta_k``, ``B_k = a_k sin theta_k`` (`gnc.hydro.loads`), ``theta_k =
+    ``A_k = a_k cos theta_k``, ``B_k = a_k sin theta_k`` (`gnc.hydro.loads`; geometric QTF:
+    ``(sum P A)^2 + (sum P B)^2 - (sum M A)^2 - (sum M B)^2``), ``theta_k =
     omega_k t - k_k (x cos chi_k + y sin chi_k) + phi_k``; ``w``, ``c`` as
     `wave_coefficient_function`. The per-component terms are one small Function mapped over
     the components (a loop in the generated C, not ``n`` unrolled copies), summed by the map.
     """
     n, nd = n_waves, len(drift_dofs)
     W = ca.reshape(w, n, 5).T
-    C = ca.reshape(c, 14 + nd, n)
+    C = ca.reshape(c, 14 + _drift_rows(nd, qtf), n)
     nb = _block_size(n)
-    total = _block_function(nd, nb).map(n // nb, [True, True, True, False, False], [True])
+    total = _block_function(nd, nb, qtf).map(n // nb, [True, True, True, False, False], [True])
     s = total(t, eta[0], eta[1], W, C)
     tau_wf = s[0:6]
     rows = [ca.MX(0.0)] * 6 if isinstance(s, ca.MX) else [ca.SX(0.0)] * 6
     for r, i in enumerate(drift_dofs):
-        rows[int(i)] = s[6 + r] * s[6 + 2 * nd] + s[6 + nd + r] * s[7 + 2 * nd]
+        if qtf == "geometric":
+            pa, pb, ma, mb = (s[6 + q * nd + r] for q in range(4))
+            rows[int(i)] = pa * pa + pb * pb - ma * ma - mb * mb
+        else:
+            rows[int(i)] = s[6 + r] * s[6 + 2 * nd] + s[6 + nd + r] * s[7 + 2 * nd]
     tau_2 = ca.vertcat(*rows)
     return tau_wf + tau_2, tau_wf, tau_2
 
@@ -264,17 +294,19 @@ def hifi_wave_load_function(
     heading: object,
     drift_dofs: tuple[int, ...],
     interpolation: str = "polar",
+    qtf: str = "newman",
 ) -> ca.Function:
     """``<name>_hifi_wave_load(t, eta, wave) -> (tau_wave, tau_wf, tau_2)``: the plant's wave
     load at one instant (coefficients at ``eta[5]``), for logs and tests."""
     coef = wave_coefficient_function(
-        name, n_waves=n_waves, heading=heading, drift_dofs=drift_dofs, interpolation=interpolation
-    )
+        name, n_waves=n_waves, heading=heading, drift_dofs=drift_dofs,
+        interpolation=interpolation, qtf=qtf,
+    )  # fmt: skip
     t = ca.MX.sym("t")
     eta = ca.MX.sym("eta", 6)
     wave = ca.MX.sym("wave", int(coef.numel_in("wave")))
     c = coef(eta[5], wave)
-    outs = wave_load_expr(t, eta, wave[0 : 5 * n_waves], c, n_waves, drift_dofs)
+    outs = wave_load_expr(t, eta, wave[0 : 5 * n_waves], c, n_waves, drift_dofs, qtf)
     return ca.Function(
         f"{name}_hifi_wave_load",
         [t, eta, wave],
@@ -291,6 +323,7 @@ def hifi_dynamics_function(
     drift_dofs: tuple[int, ...] = (),
     memory: Any | None = None,
     C_coupling: object | None = None,
+    qtf: str = "newman",
 ) -> ca.Function:
     """``<name>_plant_hifi_dynamics(x, tau, nu_c, p_hull, wave_w, wave_c, wind) -> x_dot``.
 
@@ -327,7 +360,8 @@ def hifi_dynamics_function(
     tau = ca.MX.sym("tau", 6)
     nu_c = ca.MX.sym("nu_c", 3)
     p = ca.MX.sym("p_hull", hull_parameter_size())
-    w, c = _wave_symbols(n_waves, 12 + len(drift_dofs), ca.MX)
+    _check_qtf(qtf)
+    w, c = _wave_symbols(n_waves, 12 + _drift_rows(len(drift_dofs), qtf), ca.MX)
     wind = ca.MX.sym("wind", WIND_SIZE)
     eta, nu, xr, t = x[0:6], x[6:12], x[12 : 12 + nr], x[12 + nr]
     X_w, Y_w, N_w = wind_load(wind, eta[5], nu[0], nu[1])
@@ -338,7 +372,7 @@ def hifi_dynamics_function(
     if np.any(Cc != 0.0):
         load = load - ca.DM(Cc) @ eta
     if n_waves:
-        load = load + wave_load_expr(t, eta, w, c, n_waves, drift_dofs)[0]
+        load = load + wave_load_expr(t, eta, w, c, n_waves, drift_dofs, qtf)[0]
     parts = [base(x[0:12], load, nu_c, p)]
     if nr:
         parts.append(ca.DM(mem.Ar) @ xr + ca.DM(mem.Br) @ nu)
@@ -361,6 +395,7 @@ def hifi_step_function(
     drift_dofs: tuple[int, ...] = (),
     memory: Any | None = None,
     C_coupling: object | None = None,
+    qtf: str = "newman",
 ) -> ca.Function:
     """``<vessel>_plant_hifi_step``: actuators, then one RK4 step of the hifi hull.
 
@@ -370,8 +405,9 @@ def hifi_step_function(
         The vessel (its thruster layout orders ``a`` and ``f_cmd``).
     plant_dt : float
         Step ``h`` [s].
-    n_waves, drift_dofs, memory, C_coupling
-        As `hifi_dynamics_function`.
+    n_waves, drift_dofs, memory, C_coupling, qtf
+        As `hifi_dynamics_function` (``qtf``: ``"newman"`` or ``"geometric"``, the
+        off-diagonal QTF of the slowly varying drift, `gnc.hydro.loads`).
 
     Returns
     -------
@@ -384,8 +420,9 @@ def hifi_step_function(
     """
     plant_dt = check_positive("plant_dt", plant_dt)
     f = hifi_dynamics_function(
-        params.name, n_waves=n_waves, drift_dofs=drift_dofs, memory=memory, C_coupling=C_coupling
-    )
+        params.name, n_waves=n_waves, drift_dofs=drift_dofs, memory=memory, C_coupling=C_coupling,
+        qtf=qtf,
+    )  # fmt: skip
     nr = int(f.numel_in(0)) - 13
     nf = sum(t.n_forces for t in params.thrusters)
     n_az = sum(t.kind == "azimuth" for t in params.thrusters)
@@ -394,7 +431,7 @@ def hifi_step_function(
     x = ca.SX.sym("x", 12 + nr)
     a = ca.SX.sym("a", actuator_state_size(params))
     t = ca.SX.sym("t", 1)
-    w, c = _wave_symbols(n_waves, 12 + len(drift_dofs))
+    w, c = _wave_symbols(n_waves, 12 + _drift_rows(len(drift_dofs), qtf))
     wind = ca.SX.sym("wind", WIND_SIZE)
     f_cmd = ca.SX.sym("f_cmd", nf)
     alpha_cmd = ca.SX.sym("alpha_cmd", n_az)
@@ -426,6 +463,7 @@ def hifi_functions(
     n_waves: int = 500,
     memory: Any | None = None,
     interpolation: str = "polar",
+    qtf: str = "newman",
 ) -> tuple[ca.Function, ca.Function, ca.Function, Any]:
     """The hifi tier of a vessel bundle for one hydrodynamic database (module docstring).
 
@@ -446,6 +484,8 @@ def hifi_functions(
         ``A_inf`` is the plant's added mass.
     interpolation : {"polar", "complex"}
         Heading interpolation of the force RAO (`gnc.hydro.loads`).
+    qtf : {"newman", "geometric"}
+        Off-diagonal QTF of the slowly varying drift (`gnc.hydro.loads`).
 
     Returns
     -------
@@ -467,9 +507,10 @@ def hifi_functions(
     Cc = C - np.diag(np.diag(C))
     mem = memory_matrices(memory)
     step = hifi_step_function(
-        params, plant_dt, n_waves=n_waves, drift_dofs=drift_dofs, memory=mem, C_coupling=Cc
-    )
-    kw = {"n_waves": n_waves, "heading": heading, "drift_dofs": drift_dofs}
+        params, plant_dt, n_waves=n_waves, drift_dofs=drift_dofs, memory=mem, C_coupling=Cc,
+        qtf=qtf,
+    )  # fmt: skip
+    kw = {"n_waves": n_waves, "heading": heading, "drift_dofs": drift_dofs, "qtf": qtf}
     coef = wave_coefficient_function(params.name, interpolation=interpolation, **kw)
     load = hifi_wave_load_function(params.name, interpolation=interpolation, **kw)
     a_inf = getattr(memory, "A_inf", None)
@@ -486,6 +527,7 @@ def hifi_functions(
         a_inf_source="database" if a_inf is None else str(memory.a_inf_source),
         database=f"{db.vessel}: {db.source}",
         database_sha256=database_digest(db),
+        qtf=qtf,
     )
     return step, coef, load, record
 

@@ -141,10 +141,16 @@ def csad_sea():
     return db, model, record
 
 
-def test_wave_load_equals_the_numpy_loads(csad_sea):
+@pytest.mark.parametrize("qtf", ["newman", "geometric"])
+def test_wave_load_equals_the_numpy_loads(csad_sea, qtf):
+    """The compiled plant's loads against `gnc.hydro.loads.WaveLoadModel` (the NumPy oracle),
+    both off-diagonal QTFs (the geometric one: square roots of the interpolated drift)."""
+    import dataclasses
+
     _db, model, rec = csad_sea
+    model = dataclasses.replace(model, qtf=qtf)
     fn = hifi_wave_load_function(
-        "csad", n_waves=rec.n_waves, heading=rec.heading, drift_dofs=rec.drift_dofs
+        "csad", n_waves=rec.n_waves, heading=rec.heading, drift_dofs=rec.drift_dofs, qtf=qtf
     )
     wave = wave_vector(model, rec)  # 100 components padded to 120
     rng = np.random.default_rng(4)
@@ -246,3 +252,24 @@ def test_bad_inputs_are_one_line_errors():
         hifi_step_function(p, DT, C_coupling=np.eye(6))
     with pytest.raises(ArgumentError, match="Ar, Br, Cr"):
         hifi_step_function(p, DT, memory=object())
+
+
+def test_hifi_record_round_trips_through_the_manifest(csad_sea):
+    """Manifest.hifi is typed and schema-checked: the record survives its JSON form, the
+    default QTF is not written (default builds keep their hash), a bad QTF is refused."""
+    import dataclasses
+
+    from gnc.errors import ConfigError
+    from gnc.rt.manifest import Manifest
+
+    _db, _model, rec = csad_sea
+    for r in (rec, dataclasses.replace(rec, qtf="geometric")):
+        m = Manifest(hifi=r)
+        back = Manifest.from_json(m.to_json())
+        assert back.hifi == r and back.hifi.qtf == r.qtf
+        np.testing.assert_array_equal(back.hifi.M_RB, rec.M_RB)
+    assert "qtf" not in rec.to_json()
+    bad = Manifest(hifi=rec).to_json()
+    bad["hifi"]["qtf"] = "full"
+    with pytest.raises(ConfigError, match="qtf"):
+        Manifest.from_json(bad)

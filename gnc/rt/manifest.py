@@ -421,6 +421,9 @@ class HifiRecord:
         The database's vessel and provenance.
     database_sha256 : str
         SHA-256 of the database's arrays (`gnc.sim.hifi_inputs.database_digest`).
+    qtf : {"newman", "geometric"}
+        Off-diagonal QTF of the slowly varying drift (`gnc.hydro.loads`; written when not
+        ``"newman"``).
     """
 
     step: str
@@ -435,6 +438,7 @@ class HifiRecord:
     a_inf_source: Literal["estimated", "database"]
     database: str
     database_sha256: str
+    qtf: Literal["newman", "geometric"] = "newman"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "heading", tuple(float(v) for v in self.heading))
@@ -477,6 +481,8 @@ class HifiRecord:
         }
         if self.M_RB is not None:
             out["M_RB"] = self.M_RB.tolist()
+        if self.qtf != "newman":
+            out["qtf"] = self.qtf
         return out
 
     def __eq__(self, other: object) -> bool:
@@ -824,6 +830,7 @@ _HIFI = cf.Table(
         "a_inf_source": cf.Str(choices=("estimated", "database")),
         "database": cf.Str(max_len=2000),
         "database_sha256": cf.Str(max_len=64),
+        "qtf": cf.Str(choices=("newman", "geometric")),
     },
     required=(
         "step", "n_r", "n_waves", "heading", "drift_dofs", "interpolation", "A_inf", "C",
