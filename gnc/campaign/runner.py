@@ -84,10 +84,6 @@ class Job:
     executor: str = "harness"
 
 
-def _hydro(scenario: Scenario) -> str | None:
-    return scenario.plant.hydro if scenario.plant.kind == "hifi" else None
-
-
 _LOCAL = threading.local()
 
 
@@ -368,7 +364,7 @@ def run_campaign(
     done = store.done()
     todo = [p for p in plans if p.run_id not in done]
     s0 = spec.scenario
-    from gnc.sim.verify import build_vessel_library
+    from gnc.sim.verify import _hydro, build_vessel_library
 
     if library is None:
         library = build_vessel_library(
