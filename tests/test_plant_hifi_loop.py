@@ -60,6 +60,10 @@ def test_the_plant_is_the_database_hull_with_the_fitted_a_inf(small_runtime):
     np.testing.assert_array_equal(rec.M_RB, db.M_RB)
     base = four_corner("drillship")
     p = hifi_plant_vector(fleet.load("drillship"), _hifi(base, None).plant, base.plant_dt, rec)
+    named = dataclasses.replace(_hifi(base, None).plant, hydro="csad")  # a file's plant.hydro
+    np.testing.assert_array_equal(
+        hifi_plant_vector(fleet.load("drillship"), named, base.plant_dt, rec), p
+    )
     sizes = dict(HULL_LAYOUT)
     off = {n: sum(sizes[m] for m, _ in HULL_LAYOUT[:k]) for k, (n, _) in enumerate(HULL_LAYOUT)}
     M_RB = p[off["M_RB"] : off["M_RB"] + 36].reshape(6, 6, order="F")

@@ -127,7 +127,7 @@ def hifi_plant_vector(
     """
     from dataclasses import replace
 
-    basin = replace(config, kind="basin")
+    basin = replace(config, kind="basin", hydro="")  # the basin plant of the same settings
     p = plant_vector(nominal, basin, plant_dt).copy()
     off, parts = 0, {}
     for name, size in HULL_LAYOUT:
