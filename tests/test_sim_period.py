@@ -16,6 +16,7 @@ import pytest
 
 from gnc.allocation.outputs import CommandMapper, azimuth_angle_series
 from gnc.rt import runtime
+from gnc.rt.reference_guard import attainable_load_box
 from gnc.rt.sequencer import GoalSequencer
 from gnc.rt.stack import ControlStack
 from gnc.sim.loop import run
@@ -185,6 +186,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
     p = "voyager_3dof"
     e = rt.manifest.ekf
     code = rt.manifest.modes[mode]
+    lo, hi = attainable_load_box(rt.manifest.layout)  # what the stack's envelope accepts
     for _ in range(5):
         _random_state(rng, stack)
         stack.state_part("m_mux")[0] = rng.integers(0, 4)  # sometimes a mode change
@@ -194,7 +196,7 @@ def test_fused_tick_equals_its_sub_functions(rt, mode: str) -> None:
             "eta_r": rng.standard_normal(3),
             "nu_d": 0.1 * rng.standard_normal(3),
             "nu_d_dot": 0.05 * rng.standard_normal(3),
-            "tau_manual": 0.4 * rng.standard_normal(3),  # inside the attainable load box
+            "tau_manual": rng.uniform(0.1, 0.9) * rng.uniform(lo, hi),  # inside the load box
             "wp_from": rng.uniform(-3.0, 3.0, 2),  # inside the basin
             "wp_to": rng.uniform(-3.0, 3.0, 2),
             "U_d": 0.2 * rng.random(1),
