@@ -325,10 +325,12 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         return ca.vertcat(*vs), ca.diagcat(*Js)
 
     # dual Newton on the tracking multiplier (nt unknowns); every iterate is feasible.
-    # Pre-processing, each Newton iteration and the final projection are separate SX
-    # Functions; an MX driver evaluates an iteration only while the previous one still moved
-    # the multiplier (short-circuit switch), and the trial steps of the line search only when
-    # the full Newton step does not increase the dual value.
+    # Pre-processing, the dual at a point, each Newton iteration and the final servo update
+    # are separate SX Functions. An MX driver carries the current point's primal ``v``, dual
+    # value, gradient and curvature from one iteration to the next (each point is evaluated
+    # once: the full step's point is the next iteration's start), evaluates an iteration only
+    # while the previous one still moved the multiplier (short-circuit switch), and the trial
+    # steps of the line search only when the full Newton step does not increase the dual value.
     Winv = ca.DM(1.0 / lay.w_f)
     Qinv_c = ca.DM(np.diag(1.0 / (cfg.tracking_weight * prio)))
 
@@ -378,10 +380,17 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     ctx = [vn_s, xi_s, m_s, tau_s]
     if coned:  # only then: the graph of a layout without cones is unchanged
         ctx.append(ca.SX.sym("cone", n_cone))
-    _, val, grad, curv = primal(l_s, *ctx)
-    d = ca.solve(curv, grad)
-    _, val1, _, _ = primal(l_s + d, *ctx)
-    newton = ca.Function("dyn_newton", [l_s, *ctx], [val1 >= val, l_s + d, d, val], {"cse": True})
+    at_l = primal(l_s, *ctx)
+    point = ca.Function("dyn_point", [l_s, *ctx], list(at_l), {"cse": True})
+    # a carried point (v, val, grad, curv): symbols with the sparsity of their expressions
+    names = ("v", "val", "grad", "curv")
+    pt_s = [ca.SX.sym(n, e.sparsity()) for n, e in zip(names, at_l, strict=True)]
+    pt1_s = [ca.SX.sym(f"{n}_1", e.sparsity()) for n, e in zip(names, at_l, strict=True)]
+    d = ca.solve(pt_s[3], pt_s[2])
+    at_1 = primal(l_s + d, *ctx)
+    newton = ca.Function(
+        "dyn_newton", [l_s, *pt_s, *ctx], [at_1[1] >= pt_s[1], l_s + d, d, *at_1], {"cse": True}
+    )
     d_s, v0_s = ca.SX.sym("d", nt), ca.SX.sym("val", 1)
     best_l, best_val = l_s, v0_s
     for alpha in NEWTON_STEPS[1:]:
@@ -391,28 +400,36 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         best_l = ca.if_else(take, lt, best_l)
         best_val = ca.if_else(take, vt, best_val)
     l1_s = ca.SX.sym("lambda_1", nt)
-    trials = ca.Function("dyn_trials", [l1_s, l_s, d_s, v0_s, *ctx], [best_l], {"cse": True})
-    take_full = ca.Function("dyn_full", [l1_s, l_s, d_s, v0_s, *ctx], [l1_s])
+    search_in = [l1_s, *pt1_s, l_s, d_s, v0_s, *ctx]
+    trials = ca.Function(
+        "dyn_trials", search_in, [best_l, *primal(best_l, *ctx)], {"cse": True}
+    )
+    take_full = ca.Function("dyn_full", search_in, [l1_s, *pt1_s])
     search = ca.Function.if_else("dyn_search", take_full, trials)
-    v_fin = ca.Function("dyn_final", [l_s, *ctx], [primal(l_s, *ctx)[0]], {"cse": True})
 
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
     vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(*args)
     ctx_m = [vn_m, xi_m, m_m, tau_m, *cone_m]
     li = ca.MX.sym("lambda", nt)
+    pt_i = [ca.MX.sym(f"p{k}", e.sparsity()) for k, e in enumerate(at_l)]
     ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
-    ok, l1, d_i, val_i = newton(li, *ctx_i)
-    iterate = ca.Function("dyn_iter", [li, *ctx_i], [search(ok, l1, li, d_i, val_i, *ctx_i)])
-    keep = ca.Function("dyn_keep", [l_s, *ctx], [l_s])
+    ok, l1, d_i, *pt1_i = newton(li, *pt_i, *ctx_i)
+    iterate = ca.Function(
+        "dyn_iter",
+        [li, *pt_i, *ctx_i],
+        search(ok, l1, *pt1_i, li, d_i, pt_i[1], *ctx_i),
+    )
+    keep = ca.Function("dyn_keep", [l_s, *pt_s, *ctx], [l_s, *pt_s])
     step_fn = ca.Function.if_else("dyn_step", iterate, keep)
     moving = ca.MX(1.0)
+    pt_m = point(lm, *ctx_m)
     for _ in range(cfg.newton_iterations):
-        l_next = step_fn(moving, lm, *ctx_m)
+        l_next, *pt_m = step_fn(moving, lm, *pt_m, *ctx_m)
         step = ca.mmax(ca.fabs(l_next - lm))
         moving = step > 1e-14 * (1.0 + ca.mmax(ca.fabs(lm)))
         lm = l_next
-    xi_next, alpha_next = post(v_fin(lm, *ctx_m), alpha_m, xi_d_m)
+    xi_next, alpha_next = post(pt_m[0], alpha_m, xi_d_m)
     tau_ach = B @ xi_next
     state_next = ca.vertcat(xi_next, zeta_m, tau_m, est_m, 1.0, lm, alpha_next)
     return ca.Function(
