@@ -26,7 +26,8 @@ def _text() -> str:
 def test_mode_codes_in_the_document_are_the_enum():
     from gnc.rt.modes import Mode
 
-    found = dict(re.findall(r"`(dp|velocity|manual|path)` (\d)", _text()))
+    labels = "|".join(Mode.labels())
+    found = dict(re.findall(rf"`({labels})` (\d)", _text()))
     assert found == {m.label: str(int(m)) for m in Mode}
 
 
