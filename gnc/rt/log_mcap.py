@@ -138,6 +138,17 @@ class _Encoder:
         return ("{" + body + "}").encode()
 
 
+def check_sample(path: Any, closed: bool, names: frozenset, values: Mapping[str, Any]) -> None:
+    """Refuse a sample for a closed log or without exactly the log's channels (one line)."""
+    if closed:
+        raise ArgumentError(f"MCAP log {path} is closed")
+    if values.keys() != names:
+        raise ArgumentError(
+            "append needs exactly the channels of the log; unknown "
+            f"{sorted(set(values) - names)}, missing {sorted(names - set(values))}"
+        )
+
+
 class McapLogWriter:
     """Write run-log samples as MCAP messages (module docstring), in the calling thread.
 
@@ -204,13 +215,7 @@ class McapLogWriter:
             Unknown or missing channel, a sample of the wrong shape, a negative or non-finite
             log time, or the writer is closed.
         """
-        if self._closed:
-            raise ArgumentError(f"MCAP log {self.path} is closed")
-        if values.keys() != self._names:
-            raise ArgumentError(
-                "append needs exactly the channels of the log; unknown "
-                f"{sorted(set(values) - self._names)}, missing {sorted(self._names - set(values))}"
-            )
+        check_sample(self.path, self._closed, self._names, values)
         t = float(values["t"])
         if not math.isfinite(t):
             raise ArgumentError(f"log time t must be finite, got {t}")

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from gnc.errors import ArgumentError
-from gnc.rt.log_mcap import STREAM_RECORD, McapLogWriter
+from gnc.rt.log_mcap import STREAM_RECORD, McapLogWriter, check_sample
 from gnc.rt.runlog import ChannelSpec, channel_specs, header_bytes
 
 __all__ = ["McapProcessStream", "open_stream", "record_dtype"]
@@ -130,13 +130,7 @@ class McapProcessStream:
         ArgumentError
             Unknown or missing channel, the writer process ended, or the stream is closed.
         """
-        if self._closed:
-            raise ArgumentError(f"MCAP log {self.path} is closed")
-        if values.keys() != self._names:
-            raise ArgumentError(
-                "append needs exactly the channels of the log; unknown "
-                f"{sorted(set(values) - self._names)}, missing {sorted(self._names - set(values))}"
-            )
+        check_sample(self.path, self._closed, self._names, values)
         row = self._buf[0]
         for name, v in values.items():
             row[name] = v
