@@ -15,6 +15,7 @@ __all__ = [
     "DEMAND_FACTOR",
     "Layout",
     "allowed_pieces",
+    "box_disc_geometry",
     "clamp_limits",
     "clip",
     "masked_pinv",
@@ -98,13 +99,37 @@ def sane_mask(mask):
     return ca.if_else(ok, clip(mask, 0.0, 1.0), 0.0), ca.mmin(ok)
 
 
-def project_box_disc(p, F, r, rad):
-    """Exact projection of ``p`` (2) onto ``{|v - F|_inf <= r} ∩ {|v| <= rad}`` and its
-    generalised Jacobian (2, 2); ``F`` must lie in both sets."""
+def box_disc_geometry(F, r, rad):
+    """The part of `project_box_disc` that does not depend on the projected point: ``[rad,
+    rad^2 (1 + tol), 8 x (edge candidate (2), its feasibility)]`` (26,), for the box
+    ``|v - F|_inf <= r`` and the disc ``|v| <= rad`` (computed once per step, used by every
+    projection of the step)."""
     tol = 1e-12
+    rows = [rad, rad**2 * (1.0 + tol) + 1e-300]
+    for axis in (0, 1):
+        other = 1 - axis
+        for side in (-1.0, 1.0):
+            edge = F[axis] + side * r
+            disc = rad**2 - edge**2
+            root = ca.sqrt(ca.fmax(disc, 0.0))
+            for sgn in (-1.0, 1.0):
+                q = [None, None]
+                q[axis] = edge
+                q[other] = sgn * root
+                ok = ca.logic_and(disc >= 0.0, ca.fabs(q[other] - F[other]) <= r * (1.0 + tol))
+                rows += [q[0], q[1], ok]
+    return ca.vertcat(*rows)
+
+
+def project_box_disc(p, F, r, geometry):
+    """Exact projection of ``p`` (2) onto ``{|v - F|_inf <= r} ∩ {|v| <= rad}`` and its
+    generalised Jacobian (2, 2); ``F`` must lie in both sets. ``geometry``: the sets'
+    `box_disc_geometry` (it holds ``rad``)."""
+    tol = 1e-12
+    rad, rad2_tol = geometry[0], geometry[1]
 
     def in_disc(q):
-        return ca.sumsqr(q) <= rad**2 * (1.0 + tol) + 1e-300
+        return ca.sumsqr(q) <= rad2_tol
 
     def in_box(q):
         return ca.logic_and(
@@ -119,22 +144,13 @@ def project_box_disc(p, F, r, rad):
     p_disc = ca.if_else(n_p > rad, rad * n, p)
     J_disc = ca.if_else(n_p > rad, (rad / (n_p + 1e-300)) * (ca.DM.eye(2) - n @ n.T), ca.DM.eye(2))
     best, best_d = p_box, ca.inf
-    for axis in (0, 1):
-        other = 1 - axis
-        for side in (-1.0, 1.0):
-            edge = F[axis] + side * r
-            disc = rad**2 - edge**2
-            root = ca.sqrt(ca.fmax(disc, 0.0))
-            for sgn in (-1.0, 1.0):
-                q = [None, None]
-                q[axis] = edge
-                q[other] = sgn * root
-                cand = ca.vertcat(q[0], q[1])
-                ok = ca.logic_and(disc >= 0.0, ca.fabs(q[other] - F[other]) <= r * (1.0 + tol))
-                dist = ca.sumsqr(cand - p)
-                take = ca.logic_and(ok, dist < best_d)
-                best = ca.if_else(take, cand, best)
-                best_d = ca.if_else(take, dist, best_d)
+    for k in range(8):
+        g = geometry[2 + 3 * k : 5 + 3 * k]
+        cand, ok = g[0:2], g[2]
+        dist = ca.sumsqr(cand - p)
+        take = ca.logic_and(ok, dist < best_d)
+        best = ca.if_else(take, cand, best)
+        best_d = ca.if_else(take, dist, best_d)
     zero = ca.DM.zeros(2, 2)
     v = ca.if_else(in_disc(p_box), p_box, ca.if_else(in_box(p_disc), p_disc, best))
     J = ca.if_else(in_disc(p_box), J_box, ca.if_else(in_box(p_disc), J_disc, zero))

@@ -55,7 +55,10 @@ line search, warm-started from the multiplier kept in the state. Every iterate i
 projection onto ``C``: the limits and rates hold exactly at every sample whatever the
 iteration count. In the generated code an iteration (and the trial steps of its line search)
 only runs while needed: a short-circuit switch skips it once the multiplier stopped moving,
-and the trials once the full Newton step increases the dual value. The tracking term is a
+and the trials once the full Newton step increases the dual value; each dual point is
+evaluated once (its primal, value, gradient and curvature are carried to the next
+iteration), and what the projections share within a step (disc radius, box-disc corners,
+cone rays) is computed once per step. The tracking term is a
 soft CLF for the manifold; its weights ``Q`` set the priority (e.g. yaw over surge) under
 saturation, where skadipy's per-actuator barrier correction loses yaw moment. At an
 equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at the minimum of
@@ -87,6 +90,7 @@ from gnc.allocation._core import (
     NEWTON_STEPS,
     Layout,
     allowed_pieces,
+    box_disc_geometry,
     clamp_limits,
     clip,
     masked_pinv,
@@ -289,26 +293,45 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     ]
     n_cone = 6 * len(coned) + len(ranged)
 
-    # per-actuator feasible sets of v = xi_next: hard rate box and exact discrete CBF
-    def project(p, xi, m_t, cone=None):
+    # per-actuator feasible sets of v = xi_next: hard rate box and exact discrete CBF. What
+    # does not depend on the projected point (disc radius, box-disc corners, the cone rays'
+    # intervals) is computed once per step (`geometry`) and shared by every projection.
+    def geometry(xi, cone=None):
+        """Point-independent data of each azimuth's set, stacked in layout order."""
+        rows = []
+        for i, (t, sl) in enumerate(zip(lay.thrusters, lay.slices, strict=True)):
+            if t.kind != "azimuth":
+                continue
+            step = U[i] * h
+            F = xi[sl.start : sl.stop]
+            R_k = lam_h * t.force_max_N + (1.0 - lam_h) * ca.sqrt(ca.sumsqr(F))
+            if i in ranged:  # shrink: |v| <= |F| - one rate step
+                sh = cone[6 * len(coned) + ranged.index(i)]
+                R_k = ca.if_else(sh, ca.fmin(R_k, ca.fmax(ca.sqrt(ca.sumsqr(F)) - step, 0.0)), R_k)
+            rows.append(box_disc_geometry(F, step, R_k))
+            if i in coned:
+                c = cone[6 * coned.index(i) : 6 * coned.index(i) + 6]
+                for u in (c[2:4], c[4:6]):
+                    rows += list(ray_interval(u, R_k, F, step))
+        return ca.vertcat(*rows) if rows else ca.SX(0, 1)
+
+    def project(p, xi, m_t, geo, cone=None):
         """Projection of p onto C and the (generalised) Jacobian blocks."""
         vs, Js = [], []
+        at = 0
         for i, (t, sl) in enumerate(zip(lay.thrusters, lay.slices, strict=True)):
             step = U[i] * h
             F = xi[sl.start : sl.stop]
             pi = p[sl.start : sl.stop]
             if t.kind == "azimuth":
-                R_k = lam_h * t.force_max_N + (1.0 - lam_h) * ca.sqrt(ca.sumsqr(F))
-                if i in ranged:  # shrink: |v| <= |F| - one rate step
-                    sh = cone[6 * len(coned) + ranged.index(i)]
-                    R_k = ca.if_else(
-                        sh, ca.fmin(R_k, ca.fmax(ca.sqrt(ca.sumsqr(F)) - step, 0.0)), R_k
-                    )
-                vi, Ji = project_box_disc(pi, F, step, R_k)
+                g = geo[at : at + 26]
+                at += 26
+                vi, Ji = project_box_disc(pi, F, step, g)
                 if i in coned:  # ∩ cone (empty: only v = 0; no cone: active = 0)
                     c = cone[6 * coned.index(i) : 6 * coned.index(i) + 6]
                     u_lo, u_hi = c[2:4], c[4:6]
-                    rays = [ray_interval(u, R_k, F, step) for u in (u_lo, u_hi)]
+                    rays = [(geo[at], geo[at + 1]), (geo[at + 2], geo[at + 3])]
+                    at += 4
                     zero = (ca.DM.zeros(2), ca.DM.zeros(2, 2))
                     vc, Jc = project_cone(pi, vi, Ji, u_lo, u_hi, rays, zero)
                     vi = ca.if_else(c[1], zero[0], ca.if_else(c[0], vc, vi))
@@ -334,8 +357,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     Winv = ca.DM(1.0 / lay.w_f)
     Qinv_c = ca.DM(np.diag(1.0 / (cfg.tracking_weight * prio)))
 
-    def primal(lmb, v_nom, xi, m_t, tau, *cone):
-        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t, *cone)
+    def primal(lmb, v_nom, xi, m_t, tau, geo, *cone):
+        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t, geo, *cone)
         dv = v - v_nom
         val = 0.5 * ca.dot(dv, W @ dv) + ca.dot(lmb, B @ v - tau) - 0.5 * ca.dot(lmb, Qinv_c @ lmb)
         grad = B @ v - tau - Qinv_c @ lmb
@@ -377,9 +400,11 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     post = ca.Function("dyn_post", [v_s, a_s, g_s], [f_fin, ca.vertcat(*a_next)], {"cse": True})
     l_s, vn_s = ca.SX.sym("lambda", nt), ca.SX.sym("v_nom", nf)
     xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
-    ctx = [vn_s, xi_s, m_s, tau_s]
+    n_geo = sum(26 + (4 if i in coned else 0) for i in az_idx)
+    ctx = [vn_s, xi_s, m_s, tau_s, ca.SX.sym("geo", n_geo)]
     if coned:  # only then: the graph of a layout without cones is unchanged
         ctx.append(ca.SX.sym("cone", n_cone))
+    geo_f = ca.Function("dyn_geometry", [xi_s, *ctx[5:]], [geometry(xi_s, *ctx[5:])], {"cse": True})
     at_l = primal(l_s, *ctx)
     point = ca.Function("dyn_point", [l_s, *ctx], list(at_l), {"cse": True})
     # a carried point (v, val, grad, curv): symbols with the sparsity of their expressions
@@ -401,16 +426,14 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         best_val = ca.if_else(take, vt, best_val)
     l1_s = ca.SX.sym("lambda_1", nt)
     search_in = [l1_s, *pt1_s, l_s, d_s, v0_s, *ctx]
-    trials = ca.Function(
-        "dyn_trials", search_in, [best_l, *primal(best_l, *ctx)], {"cse": True}
-    )
+    trials = ca.Function("dyn_trials", search_in, [best_l, *primal(best_l, *ctx)], {"cse": True})
     take_full = ca.Function("dyn_full", search_in, [l1_s, *pt1_s])
     search = ca.Function.if_else("dyn_search", take_full, trials)
 
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
     vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(*args)
-    ctx_m = [vn_m, xi_m, m_m, tau_m, *cone_m]
+    ctx_m = [vn_m, xi_m, m_m, tau_m, geo_f(xi_m, *cone_m), *cone_m]
     li = ca.MX.sym("lambda", nt)
     pt_i = [ca.MX.sym(f"p{k}", e.sparsity()) for k, e in enumerate(at_l)]
     ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]

@@ -1,0 +1,201 @@
+"""Cost of one compiled control period, by part (issue 15, whole runs): operations and time.
+
+For each vessel (default C/S Voyager; ``--vessel NAME`` or ``--all``), on the 4-corner DP
+test (ideal 6 DOF plant, EKF; plant 100 Hz, control 50 Hz):
+
+- the whole period (control tick + its two plant steps + the whole run's glue): the CPU time
+  of one whole-run call (`gnc.sim.batch`) divided by the periods actually simulated;
+- the dynamic allocator (`gnc.allocation.dynamic`) on the demands of the harness's run,
+  closed loop on its own state (the same calls as in the tick): the CPU time per call of a
+  compiled serial ``map`` over those calls, and its operations: the SX instruction count of
+  each sub-Function (``Function.n_instructions``) and how often each one runs (the Newton
+  iterations, the line-search trials), so the operations actually executed per call;
+- one plant step (``<vessel>_rk4_step``), timed the same way;
+- the rest of the period (controllers, observer, glue) as the difference. The parts are
+  timed aside (a map over distinct inputs, its own memory traffic), the period inside the
+  whole run: on a loaded machine the parts can add up to more than the period (a negative
+  rest), so read the parts' times as upper bounds and the instruction counts as the
+  load-independent figure.
+
+The allocator and plant maps are compiled with the bundle's flags (``-O3``), aside, in a
+temporary directory. Times are CPU seconds of this process (the machine may be shared), the
+best of several repetitions.
+
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import casadi as ca
+import numpy as np
+from targets import target
+
+from gnc.models import fleet
+from gnc.rt import runtime
+from gnc.sim.batch import prepare, whole_run_library
+from gnc.sim.loop import run
+from gnc.sim.scenario import four_corner
+from gnc.sim.verify import _vessel_bundle, build_vessel_library
+
+#: the allocator's sub-Functions (`gnc.allocation.dynamic.dynamic_function`)
+PARTS = ("dyn_pre", "dyn_geometry", "dyn_point", "dyn_newton", "dyn_trials", "dyn_post")
+
+
+def _cpu_best(fn, repeat: int) -> float:
+    """Best CPU seconds (this process) of ``repeat`` calls of ``fn``."""
+    best = float("inf")
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - c0)
+    return best
+
+
+def _compiled_map(f: ca.Function, n: int, tmp: Path) -> ca.Function:
+    """``f.map(n)`` (serial) generated to C, compiled with ``-O3`` and loaded."""
+    mapped = f.map(n, "serial")
+    name = f"{f.name()}_map{n}"
+    ins = mapped.mx_in()
+    g = ca.Function(name, ins, mapped.call(ins))
+    c = tmp / f"{name}.c"
+    gen = ca.CodeGenerator(c.name, {"with_header": False})
+    gen.add(g)
+    gen.generate(str(tmp) + os.sep)
+    so = tmp / f"{name}.so"
+    subprocess.run(["gcc", "-O3", "-fPIC", "-shared", "-o", str(so), str(c), "-lm"], check=True)
+    return ca.external(name, str(so))
+
+
+def _per_call(f: ca.Function, cols: list[np.ndarray], tmp: Path, repeat: int) -> float:
+    """CPU seconds per call of ``f`` compiled, on the columns ``cols``: the difference of a
+    map over all columns and one over the first half, per column (the fixed cost of a call,
+    converting the inputs, cancels)."""
+    n = cols[0].shape[1]
+    half = n // 2
+    full = _compiled_map(f, n, tmp)
+    part = _compiled_map(f, half, tmp)
+    cols_h = [c[:, :half] for c in cols]
+    t_full = _cpu_best(lambda: full(*cols), repeat)
+    t_half = _cpu_best(lambda: part(*cols_h), repeat)
+    return (t_full - t_half) / (n - half)
+
+
+def _allocator_inputs(rt, alloc: ca.Function, tau: np.ndarray) -> list[np.ndarray]:
+    """The allocator's inputs of the tick over the demands ``tau`` (n, 3), closed loop on its
+    state (zero tau_dot, internal derivative, all thrusters healthy): columns of each port."""
+    f = rt[alloc.name()]
+    ns, n_thr = alloc.size1_in(0), alloc.size1_in(4)
+    state = np.zeros(ns)
+    states = np.zeros((ns, len(tau)))
+    for k, t in enumerate(tau):
+        states[:, k] = state
+        out = f(state=state, tau_cmd=t, tau_dot=np.zeros(3), use_tau_dot=0.0, mask=np.ones(n_thr))
+        state = np.asarray(out["state_next"], dtype=float).ravel()
+    n = len(tau)
+    return [states, tau.T.copy(), np.zeros((3, n)), np.zeros((1, n)), np.ones((n_thr, n))]
+
+
+def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict]:
+    """Instruction count of each sub-Function and how many times each one runs per call
+    (the MX driver's short-circuit switches replayed on the sub-Functions)."""
+    sub = {p: alloc.find_function(p) for p in PARTS}
+    ops = {p: int(f.n_instructions()) for p, f in sub.items()}
+    runs = dict.fromkeys(PARTS, 0)
+    n = cols[0].shape[1]
+    iterations = 4
+    for k in range(n):
+        vn, mm, lm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*[c[:, k] for c in cols])
+        cone = _rest[2:]
+        ctx = [vn, xi, mm, tt, sub["dyn_geometry"](xi, *cone), *cone]
+        pt = list(sub["dyn_point"](lm, *ctx))
+        runs["dyn_pre"] += 1
+        runs["dyn_geometry"] += 1
+        runs["dyn_point"] += 1
+        runs["dyn_post"] += 1
+        for _ in range(iterations):
+            runs["dyn_newton"] += 1
+            ok, l1, d, *pt1 = sub["dyn_newton"](lm, *pt, *ctx)
+            if float(ok):
+                ln, pt = l1, pt1
+            else:
+                runs["dyn_trials"] += 1
+                ln, *pt = sub["dyn_trials"](l1, *pt1, lm, d, pt[1], *ctx)
+            ln_a, lm_a = np.asarray(ln).ravel(), np.asarray(lm).ravel()
+            lm = ln
+            if np.max(np.abs(ln_a - lm_a)) <= 1e-14 * (1.0 + np.max(np.abs(lm_a))):
+                break
+    return ops, {p: r / n for p, r in runs.items()}
+
+
+def vessel_cost(vessel: str, repeat: int = 5) -> dict[str, float]:
+    """Per-period figures of one vessel (see the module docstring); times in ns."""
+    sc = four_corner(vessel)
+    rt = runtime.load(build_vessel_library(vessel, plant_dt=0.01, control_dt=0.02))
+    ref = run(sc, rt)
+    periods = len(ref.log["t"])
+    lib = whole_run_library(sc, batch=1)
+    p = prepare(sc, lib)
+    whole = lib.rt[lib.record["function"]]
+    t_period = _cpu_best(lambda: whole(X0=p.X0, series=p.series), repeat) / periods
+
+    bundle = _vessel_bundle(vessel, 0.01, 0.02, None)
+    alloc = bundle[f"{vessel}_3dof_alloc_dynamic"]
+    cols = _allocator_inputs(rt, alloc, np.asarray(ref.log["tau_cmd"], dtype=float))
+    ops, runs = _executed(alloc, cols)
+    plant = bundle[f"{vessel}_rk4_step"]
+    x = np.zeros((plant.size1_in(0), periods))
+    x[[0, 1, 5, 6, 7, 11]] = np.asarray(ref.log["x"], dtype=float).T
+    tau6 = np.zeros((plant.size1_in(1), periods))
+    tau6[[0, 1, 5]] = np.asarray(ref.log["tau_ach"], dtype=float).T
+    p_cols = [x, tau6, np.zeros((plant.size1_in(2), periods))]
+    with tempfile.TemporaryDirectory() as tmp:
+        t_alloc = _per_call(alloc, cols, Path(tmp), repeat)
+        t_plant = _per_call(plant, p_cols, Path(tmp), repeat)
+    executed = sum(ops[k] * runs[k] for k in PARTS)
+    return {
+        "periods": periods,
+        "period_ns": t_period * 1e9,
+        "alloc_ns": t_alloc * 1e9,
+        "plant_ns": t_plant * 1e9,
+        "rest_ns": (t_period - t_alloc - 2 * t_plant) * 1e9,
+        "alloc_ops": executed,
+        "plant_ops": float(plant.n_instructions()),
+        **{f"ops_{k}": float(v) for k, v in ops.items()},
+        **{f"runs_{k}": float(v) for k, v in runs.items()},
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vessel", default="voyager")
+    ap.add_argument("--all", action="store_true", help="every fleet vessel")
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    vessels = fleet.names() if args.all else [args.vessel]
+    print("compiled period cost, 4-corner DP test (ideal 6 DOF plant, EKF), one core, CPU time")
+    for v in vessels:
+        r = vessel_cost(v)
+        print(f"  {v} ({r['periods']:.0f} periods):")
+        print(f"    whole period        : {r['period_ns']:9.0f} ns")
+        print(f"    dynamic allocator   : {r['alloc_ns']:9.0f} ns  "
+              f"({r['alloc_ops']:.0f} SX instructions executed per call)")  # fmt: skip
+        print(f"    plant step (x2)     : {r['plant_ns']:9.0f} ns  "
+              f"({r['plant_ops']:.0f} SX instructions)")  # fmt: skip
+        print(f"    rest (tick, glue)   : {r['rest_ns']:9.0f} ns  (period - allocator - 2 steps)")
+        parts = ", ".join(f"{k[4:]} {r['ops_' + k]:.0f} x {r['runs_' + k]:.2f}" for k in PARTS)
+        print(f"    allocator parts (instructions x runs per call): {parts}")
+        target(f"{v}: compiled period for 5,000x real time", r["period_ns"], "<=", 4000.0, "ns")
+
+
+if __name__ == "__main__":
+    main()
