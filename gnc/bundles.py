@@ -255,6 +255,7 @@ def _mpc_ticks(
             params,
             observer=obs,
             horizon=int(config.N),  # type: ignore[attr-defined]
+            dt=control_dt,
             fallback_on_cap=config.solver != "rti",  # type: ignore[attr-defined]
             **observer_noise,
         )

@@ -27,14 +27,23 @@ In mode 4, per tick:
    Otherwise (``mpc_fallback`` 1) the tick runs the DP PID's command through the
    multiplexer as mode 0, which blends from the MPC's last load (bumpless).
 
+Mode ``5`` (`gnc.rt.modes.Mode.MPC_PATH`): path following on the same MPC. The horizon
+reference is the LOS segment ``wp_from -> wp_to`` at the speed ``U_d``
+(`path_horizon_reference`: the estimate's projection on the line advanced ``U_d k dt`` per
+stage, heading the path tangent, body velocity ``[U_d, 0, 0]``), fed through the OCP's own
+ports ``eta_ref`` / ``nu_ref``. ILOS and PI-RFF run as in mode 3 (``y_int``, ``z_pi``,
+``e_y``, ``psi_d`` as there, DP idle, its filter following the estimate), and their load is
+the fallback: on a failed MPC the multiplexer passes it as in mode 3, blending from the MPC's
+last load. The multiplexer's memory holds the code 4 or 5 of the tick the MPC ran.
+
 Switching from PID (or any mode) to MPC is bumpless by the MPC's own rate limits on its input
 relative to ``u_prev``; switching from MPC to any mode goes through the multiplexer's blend.
-In the other modes the MPC is not evaluated (a conditional call), its warm start is held and
+In modes 0-3 the MPC is not evaluated (a conditional call), its warm start is held and
 ``mpc_status`` reads 0.
 
 ``mpc_status``: the MPC's ``status`` (0 converged, 1 iteration cap, 2 non-finite or
 infeasible; 2 also for a non-finite warm start, then the MPC runs from the zero warm start);
-``mpc_fallback``: 1 where mode 4 fell back to the PID; ``mpc_cost`` and ``mpc_iters`` the
+``mpc_fallback``: 1 where mode 4 or 5 fell back to the PID; ``mpc_cost`` and ``mpc_iters`` the
 MPC's.
 """
 
@@ -54,7 +63,13 @@ from gnc.rt.modes import Mode
 from gnc.symbolic import Rz
 from gnc.tick import _guard_states, _named_function, _Observer, _sane
 
-__all__ = ["MPC_OUTPUTS", "horizon_reference", "mpc_tick_function", "mpc_variant"]
+__all__ = [
+    "MPC_OUTPUTS",
+    "horizon_reference",
+    "mpc_tick_function",
+    "mpc_variant",
+    "path_horizon_reference",
+]
 
 #: Outputs of the MPC tick beyond the PID tick's (logged by the harness in this order).
 MPC_OUTPUTS = ("mpc_status", "mpc_fallback", "mpc_cost", "mpc_iters")
@@ -122,6 +137,67 @@ def horizon_reference(
     return ca.vertcat(*etas), ca.vertcat(*nus)
 
 
+def path_horizon_reference(
+    p: ca.MX,
+    wp_from: ca.MX,
+    wp_to: ca.MX,
+    U_d: ca.MX,
+    dt: float,
+    horizon: int,
+    psi0: ca.MX,
+) -> tuple[ca.MX, ca.MX]:
+    """The LOS path's reference over the MPC horizon (mode ``mpc_path``), stage-major.
+
+    Stage ``k``'s pose lies on the straight line through ``wp_from -> wp_to`` at the
+    along-track distance ``s_k = s_0 + U_d k dt``, ``s_0`` that of the projection of ``p``
+    onto the line; its heading is the path tangent ``psi_p = atan2(dE, dN)`` and its body
+    velocity ``[U_d, 0, 0]``. The line continues beyond ``wp_to`` (the mission switches the
+    segment at the waypoint; a stop there would contradict the speed reference).
+
+    The OCP's pose error is taken in the reference's body axes, ``R(psi_ref)^T (p - p_ref)``
+    (`gnc.mpc.ocp`): with the reference on the path and its x axis along the tangent, the
+    lateral entry is the cross-track error of the predicted position and the longitudinal one
+    its lag behind a point moving at ``U_d`` (0 at stage 0 by construction). So the tracking
+    cost penalises cross-track error with ``Q_eta[1]``, along-track lag with ``Q_eta[0]``,
+    heading off the tangent with ``Q_eta[2]`` and speed error with ``Q_nu``, through the OCP's
+    unchanged ports ``eta_ref`` / ``nu_ref``.
+
+    Parameters
+    ----------
+    p : MX (2)
+        Estimated position [m] NED.
+    wp_from, wp_to : MX (2)
+        The segment's waypoints [m] NED (coincident: every stage at ``wp_from``, heading 0).
+    U_d : MX (1)
+        Surge speed along the path [m/s].
+    dt : float
+        Stage spacing [s] (the control period).
+    horizon : int
+        ``N``: stages ``0..N`` are returned.
+    psi0 : MX (1)
+        Heading [rad] the tangent is unwrapped around: ``psi0 + ssa(psi_p - psi0)``.
+
+    Returns
+    -------
+    eta_ref, nu_ref : MX (3 (N + 1))
+        ``[x_k, y_k, psi_k]`` (NED pose) and ``[U_d, 0, 0]`` (body) per stage.
+    """
+    if horizon < 1:
+        raise ArgumentError(f"horizon must be >= 1, got {horizon}")
+    d = wp_to - wp_from
+    length = ca.sqrt(ca.sumsqr(d))
+    t = ca.if_else(length > 1e-9, d / ca.fmax(length, 1e-9), ca.DM.zeros(2))
+    s0 = ca.dot(t, p - wp_from)
+    psi_p = ca.atan2(t[1], t[0])
+    psi_k = psi0 + ssa(psi_p - psi0)
+    etas, nus = [], []
+    for k in range(horizon + 1):
+        pk = wp_from + (s0 + U_d * (k * dt)) * t
+        etas.append(ca.vertcat(pk, psi_k))
+        nus.append(ca.vertcat(U_d, 0.0, 0.0))
+    return ca.vertcat(*etas), ca.vertcat(*nus)
+
+
 def _idle_mpc(mpc: ca.Function) -> ca.Function:
     """The MPC's stand-in outside mode 4: zero outputs, warm start held, status 0."""
     ins = [ca.MX.sym(n, mpc.sparsity_in(n)) for n in _MPC_IN]
@@ -140,6 +216,7 @@ def mpc_tick_function(
     R_pose: np.ndarray,
     gate: float,
     horizon: int,
+    dt: float,
     fallback_on_cap: bool = True,
 ) -> ca.Function:
     """Build ``<prefix>_tick_<observer>_mpc`` from the bundle's Functions (module docstring).
@@ -158,6 +235,8 @@ def mpc_tick_function(
         As `gnc.tick.control_tick_function`.
     horizon : int
         The MPC's horizon ``N`` (its ``eta_ref`` has ``3 (N + 1)`` entries).
+    dt : float
+        The MPC's stage period [s] (the control period): the spacing of the path reference.
     fallback_on_cap : bool
         Fall back to the PID also on ``status`` 1 (iteration cap): right for an iterated SQP
         (``sqp``, ``sqpmethod``: the cap means not converged); ``False`` for the real-time
@@ -211,9 +290,12 @@ def mpc_tick_function(
     def is_mode(m: Mode) -> ca.MX:
         return ca.logic_and(sel > m - 0.5, sel < m + 0.5)
 
-    mpc_on = is_mode(Mode.MPC)
-    dp_on = ca.logic_or(sel < Mode.DP + 0.5, mpc_on)
-    path_on = is_mode(Mode.PATH)
+    mpc_dp = is_mode(Mode.MPC)
+    mpc_path = is_mode(Mode.MPC_PATH)
+    mpc_on = ca.logic_or(mpc_dp, mpc_path)
+    dp_on = ca.logic_or(sel < Mode.DP + 0.5, mpc_dp)
+    # ILOS and PI-RFF also run under the path MPC: its fallback's load, bumpless
+    path_on = ca.logic_or(is_mode(Mode.PATH), mpc_path)
     pi_on = ca.logic_or(is_mode(Mode.VELOCITY), path_on)
     # DP: reference filter and PID (also in mode 4: the MPC's reference and its fallback)
     x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(v["x_d"], v["eta_r"])
@@ -238,7 +320,12 @@ def mpc_tick_function(
         u_prev = v["m_mux"][4:7]  # the load applied last tick
     else:
         u_prev = ca.vertcat(z_alloc[0:nf], z_alloc[ns - n_az : ns])
-    eta_h, nu_h = horizon_reference(ref, x_d_dp, v["eta_r"], horizon, x_hat[2])
+    eta_dp, nu_dp_h = horizon_reference(ref, x_d_dp, v["eta_r"], horizon, x_hat[2])
+    eta_pa, nu_pa = path_horizon_reference(
+        x_hat[0:2], v["wp_from"], v["wp_to"], v["U_d"], dt, horizon, x_hat[2]
+    )
+    eta_h = ca.if_else(mpc_path, eta_pa, eta_dp)
+    nu_h = ca.if_else(mpc_path, nu_pa, nu_dp_h)
     w_ok = _sane(v["w_mpc"])
     solve = ca.Function.if_else(f"{mpc.name()}_switch", mpc, _idle_mpc(mpc))
     m_out = solve(
@@ -249,8 +336,11 @@ def mpc_tick_function(
     healthy = r["status"] < (0.5 if fallback_on_cap else 1.5)
     ok = ca.logic_and(ca.logic_and(healthy, finite), w_ok)
     use = ca.logic_and(mpc_on, ok)
-    # the multiplexer: mode 4 counts as DP (the PID's load, the fallback)
-    mode_mux = ca.if_else(mpc_on, ca.MX(float(Mode.DP)), v["mode"])
+    # the multiplexer: mode 4 counts as DP (the PID's load, the fallback), mode 5 as path
+    # (ILOS + PI-RFF's load, the fallback)
+    mode_mux = ca.if_else(
+        mpc_dp, float(Mode.DP), ca.if_else(mpc_path, float(Mode.PATH), v["mode"])
+    )
     m_mux_mux, tau_mux = mux(v["m_mux"], mode_mux, tau_pid, tau_vel, v["tau_manual"])
     if variant == "tau":
         tau_mpc = ca.if_else(use, r["tau"], 0.0)
@@ -273,7 +363,7 @@ def mpc_tick_function(
         tau_ach = ca.if_else(use, tau_mpc, alloc_out["tau_ach"])
         # the allocator carries the applied forces and servo angles (its next start, u_prev)
         z_alloc_next = ca.if_else(use, ca.vertcat(f_mpc, za[nf : ns - n_az], alpha_mpc), za)
-    m_mux_next = ca.if_else(use, held_memory(ca.MX(float(Mode.MPC)), tau_cmd), m_mux_mux)
+    m_mux_next = ca.if_else(use, held_memory(sel, tau_cmd), m_mux_mux)
     w_next = ca.if_else(_sane(r["w_next"]), r["w_next"], 0.0)
     nu_dp = Rz(eta_d[2]).T @ eta_d_dot
     ins = {

@@ -51,7 +51,7 @@ def parts():
     ):
         fns = dict(by, **mpc_functions(params, c))
         ticks[key] = mpc_tick_function(
-            fns, PREFIX, params, horizon=N, fallback_on_cap=cap, **kw
+            fns, PREFIX, params, horizon=N, dt=DT, fallback_on_cap=cap, **kw
         )
     pid = control_tick_function(by, PREFIX, **kw)
     return {"params": params, "by": by, "pid": pid, "cfg": cfg, **ticks}
@@ -235,7 +235,7 @@ def test_thruster_variant_applies_and_hands_over_its_forces(parts):
     noise = load_ekf_noise(params, dof=3, dt=DT, bias=False)
     tick = mpc_tick_function(
         fns, PREFIX, params, observer="truth", Q=noise.Q, R_pose=noise.R_pose, gate=np.inf,
-        horizon=N, fallback_on_cap=False,
+        horizon=N, dt=DT, fallback_on_cap=False,
     )  # fmt: skip
     args = _inputs(tick, np.random.default_rng(3), Mode.MPC)
     lay = tick_layout_state(tick)

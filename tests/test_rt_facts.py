@@ -64,7 +64,7 @@ def _one_tick(rt, mode: Mode, refs: dict) -> tuple[np.ndarray, float]:
     return out.tau_cmd.copy(), float(stack.state_part("m_mux")[0])
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode", list(FOLLOWS))  # mpc, mpc_path: MPC bundles, test_mpc_*
 def test_each_mode_code_selects_its_controller_in_the_compiled_tick(rt, mode: Mode) -> None:
     tau, remembered = _one_tick(rt, mode, REFS)
     assert remembered == float(int(mode))  # the mux's state holds the code it selected
@@ -81,7 +81,8 @@ def test_bundle_modes_and_observer_kinds_are_the_enums(rt) -> None:
     from gnc.tick import OBSERVER_STATE_SIZE
 
     assert dict(rt.manifest.modes) == Mode.codes()
-    assert Mode.codes() == {"dp": 0, "velocity": 1, "manual": 2, "path": 3, "mpc": 4}
+    codes = {"dp": 0, "velocity": 1, "manual": 2, "path": 3, "mpc": 4, "mpc_path": 5}
+    assert Mode.codes() == codes
     assert set(OBSERVER_STATE_SIZE) == set(ObserverKind)
     for kind in ObserverKind:
         stack = ControlStack(rt, observer=kind.value)
@@ -97,7 +98,10 @@ def test_mode_and_observer_names_are_parsed_with_one_line_errors(rt) -> None:
     assert [Mode.parse(n) for n in Mode.labels()] == list(Mode)
     assert [ObserverKind.parse(n) for n in ObserverKind.labels()] == list(ObserverKind)
     assert f"x_{ObserverKind.PASSIVE}" == "x_passive" == f"x_{ObserverKind.PASSIVE!s}"
-    msg = "mode must be one of 'dp', 'velocity', 'manual', 'path', got 'Velocity'"
+    msg = (
+        "mode must be one of 'dp', 'velocity', 'manual', 'path', 'mpc', 'mpc_path', "
+        "got 'Velocity'"
+    )
     with pytest.raises(ArgumentError, match=f"^{msg}$"):
         Mode.parse("Velocity")
     kinds = "observer must be one of 'ekf', 'passive', 'truth', got 'kalman'"

@@ -11,11 +11,11 @@ Examples
 >>> Mode.parse("velocity"), int(Mode.PATH), Mode.MANUAL.label
 (<Mode.VELOCITY: 1>, 3, 'manual')
 >>> Mode.codes()
-{'dp': 0, 'velocity': 1, 'manual': 2, 'path': 3, 'mpc': 4}
->>> Mode.parse("warp")
+{'dp': 0, 'velocity': 1, 'manual': 2, 'path': 3, 'mpc': 4, 'mpc_path': 5}
+>>> Mode.parse("warp")  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', 'manual', 'path', 'mpc', got 'warp'
+gnc.errors.ArgumentError: mode must be one of 'dp', 'velocity', ..., 'mpc_path', got 'warp'
 >>> ObserverKind.parse("passive") == "passive", str(ObserverKind.EKF)
 (True, 'ekf')
 """
@@ -65,7 +65,9 @@ class Mode(_Named, IntEnum):
     path following, whose velocity reference feeds PI-RFF (the multiplexer passes PI-RFF's
     load as in ``VELOCITY``); ``MPC`` (4): dynamic positioning on the model-predictive
     controller in place of the DP PID (only the MPC tick ``<vessel>_3dof_tick_<observer>_mpc``
-    of an MPC bundle has it, `gnc.tick_mpc`; the DP PID is its fallback). The tick rounds its
+    of an MPC bundle has it, `gnc.tick_mpc`; the DP PID is its fallback); ``MPC_PATH`` (5):
+    path following on the MPC, tracking the LOS segment ``wp_from -> wp_to`` at ``U_d`` (MPC
+    ticks only; ILOS + PI-RFF, mode ``PATH``'s load, is its fallback). The tick rounds its
     input to the nearest integer. `parse` reads a name (``"dp"``, ...), `labels` lists them.
     """
 
@@ -74,6 +76,7 @@ class Mode(_Named, IntEnum):
     MANUAL = 2
     PATH = 3
     MPC = 4
+    MPC_PATH = 5
 
     @property
     def label(self) -> str:  # type: ignore[override]

@@ -96,11 +96,12 @@ class ControlStack:
         A vessel bundle's runtime (compiled or CasADi), ``runtime[name].call(*inputs)``.
     observer : {'ekf', 'passive', 'truth'}
         'truth' feeds the true state given to `tick` (verification of the control laws).
-    mode : {'dp', 'velocity', 'manual', 'path', 'mpc'}
+    mode : {'dp', 'velocity', 'manual', 'path', 'mpc', 'mpc_path'}
         Initial mode: dynamic positioning (reference ``eta_r``), velocity tracking
         (``nu_d``, ``nu_d_dot``) or a manual load (``tau_manual``); see `set_mode`. ``mpc``
         (DP on the MPC, reference ``eta_r``) needs an MPC bundle, whose MPC tick
-        ``<vessel>_3dof_tick_<observer>_mpc`` the stack then calls in every mode.
+        ``<vessel>_3dof_tick_<observer>_mpc`` the stack then calls in every mode; so does
+        ``mpc_path`` (path following on the MPC, references ``wp_from``, ``wp_to``, ``U_d``).
     envelope : gnc.rt.reference_guard.ReferenceEnvelope, optional
         Admissible references; default: the basin and the layout's attainable load
         (`ReferenceEnvelope.for_layout`). A reference outside it is rejected (counted in
@@ -117,8 +118,9 @@ class ControlStack:
     n_gated : int
         Valid pose measurements rejected by the EKF's NIS gate.
     n_mpc_fallbacks : int
-        Ticks of mode ``mpc`` that ran the DP PID's command because the MPC failed (status
-        not 0 or a non-finite output; `gnc.tick_mpc`), each logged (throttled).
+        Ticks of mode ``mpc`` (``mpc_path``) that ran the DP PID's (ILOS + PI-RFF's) command
+        because the MPC failed (status not 0 or a non-finite output; `gnc.tick_mpc`), each
+        logged (throttled).
     n_state_faults : int
         Ticks whose compiled tick found a corrupted (non-finite or absurd) state port and
         reset it to its safe state (`gnc.tick` ``state_fault``).
@@ -240,11 +242,11 @@ class ControlStack:
         return tuple(self._ref)
 
     def _mode(self, mode: ControlMode) -> Mode:
-        """The mode, refused if it is ``mpc`` and the bundle has no MPC."""
+        """The mode, refused if it is ``mpc`` or ``mpc_path`` and the bundle has no MPC."""
         m = Mode.parse(mode)
-        if m is Mode.MPC and not self.has_mpc:
+        if m in (Mode.MPC, Mode.MPC_PATH) and not self.has_mpc:
             raise ArgumentError(
-                "mode 'mpc' needs an MPC bundle (gnc.bundles.vessel_bundle(mpc=...), "
+                f"mode {m.label!r} needs an MPC bundle (gnc.bundles.vessel_bundle(mpc=...), "
                 "gnc verify --controller mpc)"
             )
         return m
@@ -368,7 +370,7 @@ class ControlStack:
         if "mpc_fallback" in r and float(np.asarray(r["mpc_fallback"]).reshape(-1)[0]) > 0.5:
             n = self.n_mpc_fallbacks = self.n_mpc_fallbacks + 1
             if n & (n - 1) == 0:  # 1, 2, 4, ...: logged, not flooded
-                log.warning("%s: MPC status %g, DP PID fallback (%d so far)", self.tick_name,
+                log.warning("%s: MPC status %g, PID fallback (%d so far)", self.tick_name,
                             float(np.asarray(r["mpc_status"]).reshape(-1)[0]), n)  # fmt: skip
         if commands:
             # the allocator's own servo angles (held at zero force, kept in the servo range)

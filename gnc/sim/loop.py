@@ -322,9 +322,9 @@ def run(
         the run's own arrays (written once, never copied); it must not block (the live view,
         `gnc.view.feed.SimTap`, only queues them).
     controller : {'pid', 'mpc'}, optional
-        The DP controller of DP goals and legs: ``mpc`` runs them in mode ``mpc`` (the MPC
-        tick of an MPC bundle, `gnc.tick_mpc`), ``pid`` in mode ``dp``; default ``mpc`` on an
-        MPC bundle, else ``pid``.
+        The controller of DP goals and legs and of path legs: ``mpc`` runs them in modes
+        ``mpc`` and ``mpc_path`` (the MPC tick of an MPC bundle, `gnc.tick_mpc`), ``pid`` in
+        ``dp`` and ``path``; default ``mpc`` on an MPC bundle, else ``pid``.
 
     Returns
     -------
@@ -348,7 +348,8 @@ def run(
     n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
     env, feed = _draw_inputs(scenario, n_ticks)
     env = env.reshape(-1)
-    mode0 = dp_mode.label if scenario.mode == "dp" else scenario.mode
+    path_mode = Mode.MPC_PATH if controller == "mpc" else Mode.PATH
+    mode0 = {"dp": dp_mode.label, "path": path_mode.label}.get(scenario.mode, scenario.mode)
     stack = ControlStack(rt, observer=scenario.observer, mode=mode0)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
@@ -428,6 +429,7 @@ def run(
     if mission is not None:
         codes = {m.label: float(m) for m in Mode}
         codes["dp"] = float(dp_mode)
+        codes["path"] = float(path_mode)
         # the LOS state inside the packed state: [ILOS integral, last r_d] (gnc.control.los)
         y_int = _state_slice(stack, "y_int")
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
