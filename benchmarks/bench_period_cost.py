@@ -21,6 +21,15 @@ The allocator and plant maps are compiled with the bundle's flags (``-O3``), asi
 temporary directory. Times are CPU seconds of this process (the machine may be shared), the
 best of several repetitions.
 
+Measured on C/S Voyager (a 2-core machine shared with other jobs, CPU time): the allocator
+executes 9,578 SX instructions per call (12,742 before its Newton driver carried each dual
+point and shared the projections' geometry, and before the all-healthy pseudo-inverse
+switch; the outputs are the same bit for bit); the whole period ~14.5 us (~16.5 us before),
+the allocator its largest part, a plant step ~1,250 instructions. 5,000x real time needs <= 4 us
+a period: the allocator's four Newton iterations always run (the 1e-2 curvature
+regularisation makes them converge linearly, the 1e-14 stop is never reached), so the next
+factor needs a change of its numbers (a convergence tolerance, or an exact curvature).
+
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
 """
 
@@ -47,7 +56,7 @@ from gnc.sim.scenario import four_corner
 from gnc.sim.verify import _vessel_bundle, build_vessel_library
 
 #: the allocator's sub-Functions (`gnc.allocation.dynamic.dynamic_function`)
-PARTS = ("dyn_pre", "dyn_geometry", "dyn_point", "dyn_newton", "dyn_trials", "dyn_post")
+PARTS = ("dyn_pinv", "dyn_pre", "dyn_geometry", "dyn_point", "dyn_newton", "dyn_trials", "dyn_post")
 
 
 def _cpu_best(fn, repeat: int) -> float:
@@ -113,7 +122,10 @@ def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict]:
     n = cols[0].shape[1]
     iterations = 4
     for k in range(n):
-        vn, mm, lm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*[c[:, k] for c in cols])
+        ins = [c[:, k] for c in cols]
+        runs["dyn_pinv"] += int(not np.all(ins[4] == 1.0))  # else its all-healthy values
+        pinv = sub["dyn_pinv"](ins[4])
+        vn, mm, lm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*ins, *pinv)
         cone = _rest[2:]
         ctx = [vn, xi, mm, tt, sub["dyn_geometry"](xi, *cone), *cone]
         pt = list(sub["dyn_point"](lm, *ctx))

@@ -58,7 +58,9 @@ only runs while needed: a short-circuit switch skips it once the multiplier stop
 and the trials once the full Newton step increases the dual value; each dual point is
 evaluated once (its primal, value, gradient and curvature are carried to the next
 iteration), and what the projections share within a step (disc radius, box-disc corners,
-cone rays) is computed once per step. The tracking term is a
+cone rays) is computed once per step; the masked pseudo-inverse ``K`` and ``P`` are only
+computed when a thruster is not fully healthy (a switch to their build-time values at an
+all-ones mask, the same numbers). The tracking term is a
 soft CLF for the manifold; its weights ``Q`` set the priority (e.g. yaw over surge) under
 saturation, where skadipy's per-actuator barrier correction loses yaw moment. At an
 equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at the minimum of
@@ -228,8 +230,11 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     tau_dot = ca.if_else(use > 0.5, tau_dot_in, est)
     az_pos = {i: k for k, i in enumerate(az_idx)}
 
-    K = masked_pinv(lay, m_f, 1e-8, 4)
-    P = ca.DM.eye(nf) - K @ B
+    # the masked pseudo-inverse and its null-space projector: a Function of the mask, switched
+    # to its own values at an all-healthy mask (`pinv_switch`, the common case: not recomputed)
+    K_e = masked_pinv(lay, m_f, 1e-8, 4)
+    P_e = ca.DM.eye(nf) - K_e @ B
+    K, P = ca.SX.sym("K", K_e.sparsity()), ca.SX.sym("P", P_e.sparsity())
     PT_D = ca.diag(m_f) @ P.T
     xi_d = K @ tau + P @ (m_f * zeta)
     e = xi - xi_d
@@ -368,7 +373,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
     pre = ca.Function(
         "dyn_pre",
-        [state, tau_in, tau_dot_raw, use, mask],
+        [state, tau_in, tau_dot_raw, use, mask, K, P],
         [
             v_nom,
             m_t,
@@ -432,7 +437,13 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
 
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
-    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(*args)
+    pinv = ca.Function("dyn_pinv", [mask], [K_e, P_e], {"cse": True})
+    healthy = ca.Function("dyn_pinv_healthy", [mask], pinv(np.ones(lay.n_thr)))
+    pinv_switch = ca.Function.if_else("dyn_pinv_switch", healthy, pinv)
+    K_m, P_m = pinv_switch(ca.mmin(args[4] == 1.0), args[4])
+    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(
+        *args, K_m, P_m
+    )
     ctx_m = [vn_m, xi_m, m_m, tau_m, geo_f(xi_m, *cone_m), *cone_m]
     li = ca.MX.sym("lambda", nt)
     pt_i = [ca.MX.sym(f"p{k}", e.sparsity()) for k, e in enumerate(at_l)]
