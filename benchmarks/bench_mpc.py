@@ -25,6 +25,10 @@ speed limits on):
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import time
 import warnings
 
@@ -189,13 +193,38 @@ def _alternatives() -> None:
             print(f"{label}: not in this CasADi")
             continue
         try:
-            S = ca.nlpsol(f"bench_{plugin}", plugin, nlp, opts)
-            t0 = time.perf_counter()
-            S(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            ms = (time.perf_counter() - t0) * 1e3
+            with _native_output_counted(label):
+                S = ca.nlpsol(f"bench_{plugin}", plugin, nlp, opts)
+                t0 = time.perf_counter()
+                S(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+                ms = (time.perf_counter() - t0) * 1e3
             print(f"{label} (in-process plugin, cold, converged): {ms:.1f} ms per solve")
         except Exception as exc:
             print(f"{label}: failed ({str(exc).splitlines()[-1][:120]})")
+
+
+@contextlib.contextmanager
+def _native_output_counted(label: str):
+    """Send the plugins' own C++ output (fatrop prints one warning per structure row it
+    rejects) to a file and print one line counting it, so the targets stay readable."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            sink.seek(0)
+            lines = sink.read().decode(errors="replace").splitlines()
+            if lines:
+                print(f"{label}: {len(lines)} lines of solver output suppressed, first: "
+                      f"{lines[0][:160]}")  # fmt: skip
 
 
 def main() -> None:
