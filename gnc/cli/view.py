@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from gnc.cli._args import nonnegative_float
+from gnc.cli._args import nonnegative_float, port_number
 from gnc.errors import ArgumentError
 
 __all__ = [
@@ -35,14 +35,6 @@ log = logging.getLogger(__name__)
 DEFAULT_PORT = 8765
 
 
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"must be in 0..65535, got {text!r}")
-    return v
 
 
 def add_view_arguments(
@@ -77,7 +69,7 @@ def add_view_arguments(
     )
     g.add_argument(
         "--port",
-        type=_port,
+        type=port_number,
         default=DEFAULT_PORT,
         help=f"port of the view's web server (default {DEFAULT_PORT}; 0: any)",
     )
