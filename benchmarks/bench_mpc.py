@@ -141,7 +141,8 @@ def _peer(variant: str) -> None:
     mask = np.ones(F_rti.size1_in("mask"))
     u_lo, u_hi = (np.array(v).ravel() for v in ocp.limits(mask))
     p = np.array(ocp.parameters(np.zeros(6), np.tile(GOAL, N + 1), np.zeros(3 * (N + 1)),
-                                np.zeros(F_rti.size1_in("u_prev")), mask)).ravel()  # fmt: skip
+                                np.zeros(F_rti.size1_in("u_prev")), mask,
+                                np.zeros(3))).ravel()  # fmt: skip
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         mpc = dompc_controller(ocp, p[6 : 6 + 3 * (N + 1)], np.zeros(3 * (N + 1)),
@@ -174,7 +175,8 @@ def _alternatives() -> None:
     nlp, bounds = ocp.nlp()
     N = cfg.N
     x0 = np.array([0.3, -0.2, 0.4, 0.05, 0.0, 0.01])
-    p = ocp.parameters(x0, np.tile(GOAL, N + 1), np.zeros(3 * (N + 1)), np.zeros(3), np.ones(3))
+    p = ocp.parameters(x0, np.tile(GOAL, N + 1), np.zeros(3 * (N + 1)), np.zeros(3), np.ones(3),
+                       np.zeros(3))
     lbx, ubx, lbg, ubg = bounds(p)
     w0 = np.tile(np.concatenate([x0, np.zeros(ocp.m + ocp.ns)]), N + 1)
     quiet = {"print_time": False}

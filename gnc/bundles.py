@@ -257,6 +257,7 @@ def _mpc_ticks(
             horizon=int(config.N),  # type: ignore[attr-defined]
             dt=control_dt,
             fallback_on_cap=config.solver != "rti",  # type: ignore[attr-defined]
+            disturbance_T=float(config.disturbance_T),  # type: ignore[attr-defined]
             **observer_noise,
         )
         for obs in OBSERVER_STATE_SIZE

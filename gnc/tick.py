@@ -62,6 +62,7 @@ from gnc.symbolic import Rz
 
 __all__ = [
     "OBSERVER_STATE_SIZE",
+    "ControllerBlock",
     "basin_period_function",
     "control_tick_function",
     "observe_function",
@@ -131,6 +132,9 @@ class _Observer:
     def update(self) -> tuple[ca.MX, ca.MX, ca.MX]:
         """``(x_hat, accepted, nis)`` after this tick's pose update."""
         accepted, nis = ca.MX(0), ca.MX(0)
+        #: The observer's load bias ``b`` [N, N, N m] (NED forces, yaw moment; passive
+        #: observer only, else None).
+        self.b_hat: ca.MX | None = None
         if self.kind == "ekf":
             x_e = self.obs[0:6]
             P_e = ca.reshape(self.obs[6:42], 6, 6)
@@ -148,7 +152,7 @@ class _Observer:
             nis = ca.if_else(valid, nis_u, ca.MX(0))
         elif self.kind == "passive":
             po = self.f[f"{self.prefix}_passive_observer"]
-            self._obs_next, eta_hat, nu_hat, _b, _w = po(
+            self._obs_next, eta_hat, nu_hat, self.b_hat, _w = po(
                 self.obs, self.pose, self.tau_prev, self.pose_valid, self.inputs["omega_wave"]
             )
             x_hat = ca.vertcat(eta_hat, nu_hat)
@@ -174,20 +178,164 @@ def _named_function(name: str, ins: dict, outs: dict) -> ca.Function:
     return ca.Function(name, list(ins.values()), list(outs.values()), list(ins), list(outs))
 
 
-def _allocate(functions: Mapping[str, ca.Function], prefix: str, tau_cmd: ca.MX):
-    alloc = functions[f"{prefix}_alloc_dynamic"]
-    z_alloc = ca.MX.sym("z_alloc", alloc.size1_in("state"))
-    mask = ca.MX.sym("mask", alloc.size1_in("mask"))
-    out = alloc.call(
-        {
-            "state": z_alloc,
-            "tau_cmd": tau_cmd,
-            "tau_dot": ca.DM.zeros(3),
-            "use_tau_dot": ca.DM.zeros(1),
-            "mask": mask,
+class ControllerBlock:
+    """The controllers of a control tick and its output dict (one builder for every tick).
+
+    Built on an observer part (`_Observer`, pose update already done here): the tick's state
+    and reference symbols, DP (reference filter and PID, or the filter following the estimate
+    while DP is off), ILOS path following and PI-RFF velocity tracking, with the mode flags.
+    `control_tick_function` and `gnc.tick_mpc.mpc_tick_function` compose it with the
+    multiplexer and the allocator (`inputs`, `outputs`: the ports both ticks share, in order).
+
+    Parameters
+    ----------
+    functions, prefix, ob
+        The bundle's Functions, ``<vessel>_3dof`` and the tick's observer part.
+    dp_modes, path_modes : tuple of Mode
+        Further mode codes in which DP (reference filter and PID) or path following (ILOS and
+        PI-RFF on its reference) run as in modes 0 and 3 (the MPC tick: `Mode.MPC`,
+        `Mode.MPC_PATH`).
+    """
+
+    def __init__(
+        self,
+        functions: Mapping[str, ca.Function],
+        prefix: str,
+        ob: _Observer,
+        *,
+        dp_modes: tuple[Mode, ...] = (),
+        path_modes: tuple[Mode, ...] = (),
+    ) -> None:
+        ref = functions[f"{prefix}_ref_filter"]
+        pid = functions[f"{prefix}_dp_pid"]
+        pi = functions[f"{prefix}_pi_rff"]
+        self.mux_fn = functions[f"{prefix}_mux"]
+        los = functions[f"{prefix}_los"]
+        self.alloc = functions[f"{prefix}_alloc_dynamic"]
+        self.ob = ob
+        sizes = {
+            "x_d": 9,
+            "z_pid": pid.size1_in("z"),
+            "z_pi": pi.size1_in("z"),
+            "y_int": los.size1_in("y_int"),
+            "m_mux": self.mux_fn.size1_in("m"),
+            "mode": 1,
+            "eta_r": 3,
+            "nu_d": 3,
+            "nu_d_dot": 3,
+            "tau_manual": 3,
+            "wp_from": 2,
+            "wp_to": 2,
+            "U_d": 1,
         }
-    )
-    return z_alloc, mask, out
+        v = self.v = {n: ca.MX.sym(n, k) for n, k in sizes.items()}
+        self.z_alloc = ca.MX.sym("z_alloc", self.alloc.size1_in("state"))
+        self.mask = ca.MX.sym("mask", self.alloc.size1_in("mask"))
+        x_hat, self.accepted, self.nis = ob.update()
+        self.x_hat = x_hat
+        self.sel = ca.floor(v["mode"] + 0.5)  # the `Mode` code nearest the input
+        dp_on = self.sel < Mode.DP + 0.5
+        for m in dp_modes:
+            dp_on = ca.logic_or(dp_on, self.is_mode(m))
+        path_on = self.is_mode(Mode.PATH)
+        for m in path_modes:
+            path_on = ca.logic_or(path_on, self.is_mode(m))
+        self.dp_on, self.path_on = dp_on, path_on
+        self.pi_on = ca.logic_or(self.is_mode(Mode.VELOCITY), path_on)
+        # DP: reference filter and PID
+        self.x_d_dp, self.eta_d, self.eta_d_dot, self.eta_d_ddot = ref(v["x_d"], v["eta_r"])
+        self.z_pid_dp, self.tau_dp = pid(
+            v["z_pid"], x_hat[0:3], x_hat[3:6], self.eta_d, self.eta_d_dot, self.eta_d_ddot,
+            ob.tau_prev,
+        )  # fmt: skip
+        self.follow = ca.vertcat(x_hat[0:3], Rz(x_hat[2]) @ x_hat[3:6], ca.DM.zeros(3))
+        # path following: ILOS on the estimate -> the velocity reference of PI-RFF
+        self.y_int_los, self.psi_los, nu_los, self.e_y_los, _s_los = los(
+            v["y_int"], x_hat[0:3], v["wp_from"], v["wp_to"], v["U_d"]
+        )
+        self.nu_pi = ca.if_else(path_on, nu_los, v["nu_d"])
+        nu_pi_dot = ca.if_else(path_on, ca.DM.zeros(3), v["nu_d_dot"])
+        # velocity tracking: PI-RFF
+        self.z_pi_vel, self.tau_vel = pi(v["z_pi"], x_hat[3:6], self.nu_pi, nu_pi_dot, ob.tau_prev)
+
+    def is_mode(self, m: Mode) -> ca.MX:
+        """1 where the selected mode code is ``m``."""
+        return ca.logic_and(self.sel > m - 0.5, self.sel < m + 0.5)
+
+    def mux(self, mode: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """The multiplexer on the controllers' loads in ``mode``: ``(m_mux_next, tau_cmd)``."""
+        v = self.v
+        return self.mux_fn(v["m_mux"], mode, self.tau_dp, self.tau_vel, v["tau_manual"])
+
+    def allocate(self, tau_cmd: ca.MX) -> dict:
+        """The dynamic allocator on ``tau_cmd`` with the tick's state and mask."""
+        return self.alloc.call(
+            {
+                "state": self.z_alloc,
+                "tau_cmd": tau_cmd,
+                "tau_dot": ca.DM.zeros(3),
+                "use_tau_dot": ca.DM.zeros(1),
+                "mask": self.mask,
+            }
+        )
+
+    def inputs(self, states: Mapping[str, ca.MX] | None = None) -> dict:
+        """The tick's input ports in order; ``states``: further state ports after ``z_alloc``."""
+        v, ob = self.v, self.ob
+        return {
+            "obs": ob.obs,
+            "x_true": ob.x_true,
+            **{n: v[n] for n in ("x_d", "z_pid", "z_pi", "y_int", "m_mux")},
+            "z_alloc": self.z_alloc,
+            **(states or {}),
+            "tau_prev": ob.tau_prev,
+            "pose": ob.pose,
+            "pose_valid": ob.pose_valid,
+            **{n: v[n] for n in ("mode", "eta_r", "nu_d", "nu_d_dot", "tau_manual")},
+            **{n: v[n] for n in ("wp_from", "wp_to", "U_d")},
+            "mask": self.mask,
+            **ob.inputs,
+        }
+
+    def outputs(
+        self,
+        *,
+        m_mux_next: ca.MX,
+        z_alloc_next: ca.MX,
+        tau_cmd: ca.MX,
+        f: ca.MX,
+        tau_ach: ca.MX,
+        states: Mapping[str, ca.MX] | None = None,
+        extra: Mapping[str, ca.MX] | None = None,
+    ) -> dict:
+        """The tick's output ports in order; ``states``: further ``*_next`` after
+        ``z_alloc_next``, ``extra``: outputs after ``psi_d``."""
+        v = self.v
+        nu_dp = Rz(self.eta_d[2]).T @ self.eta_d_dot
+        dp_on, pi_on, path_on = self.dp_on, self.pi_on, self.path_on
+        return {
+            "obs_next": self.ob.next_state(tau_ach),
+            "x_d_next": ca.if_else(dp_on, self.x_d_dp, self.follow),
+            "z_pid_next": ca.if_else(dp_on, self.z_pid_dp, v["z_pid"]),
+            "z_pi_next": ca.if_else(pi_on, self.z_pi_vel, v["z_pi"]),
+            "y_int_next": ca.if_else(path_on, self.y_int_los, v["y_int"]),
+            "m_mux_next": m_mux_next,
+            "z_alloc_next": z_alloc_next,
+            **(states or {}),
+            "x_hat": self.x_hat,
+            "eta_d": self.eta_d,
+            "eta_d_dot": self.eta_d_dot,
+            "eta_d_ddot": self.eta_d_ddot,
+            "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(pi_on, self.nu_pi, ca.DM.zeros(3))),
+            "tau_cmd": tau_cmd,
+            "f": f,
+            "tau_ach": tau_ach,
+            "accepted": self.accepted,
+            "nis": self.nis,
+            "e_y": ca.if_else(path_on, self.e_y_los, ca.MX(0)),
+            "psi_d": ca.if_else(path_on, self.psi_los, ca.MX(0)),
+            **(extra or {}),
+        }
 
 
 def control_tick_function(
@@ -219,101 +367,30 @@ def control_tick_function(
 
     Notes
     -----
-    Every controller is evaluated each tick; the multiplexer passes the active one's load
-    (bumpless: `gnc.control.mux`). An inactive controller holds its integrator (PI-RFF runs in
-    modes 1 and 3, the LOS integral ``y_int`` in mode 3 only), and while DP is inactive its
-    reference filter follows the estimate (pose, NED velocity, zero acceleration), so that DP
-    takes over from where the vessel is. In mode 3 the PI-RFF reference is the LOS output
-    ``nu_d = [U_d, 0, r_d]`` with ``nu_d_dot = 0`` (the inputs ``nu_d``, ``nu_d_dot`` are
-    not used): ``U_d`` is a set-point the caller changes slowly, and ``r_d`` is the output of
-    a saturated heading loop whose derivative the PI-RFF feedback absorbs.
+    Every controller is evaluated each tick (`ControllerBlock`); the multiplexer passes the
+    active one's load (bumpless: `gnc.control.mux`). An inactive controller holds its
+    integrator (PI-RFF runs in modes 1 and 3, the LOS integral ``y_int`` in mode 3 only), and
+    while DP is inactive its reference filter follows the estimate (pose, NED velocity, zero
+    acceleration), so that DP takes over from where the vessel is. In mode 3 the PI-RFF
+    reference is the LOS output ``nu_d = [U_d, 0, r_d]`` with ``nu_d_dot = 0`` (the inputs
+    ``nu_d``, ``nu_d_dot`` are not used): ``U_d`` is a set-point the caller changes slowly, and
+    ``r_d`` is the output of a saturated heading loop whose derivative the PI-RFF feedback
+    absorbs.
     """
     ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
-    ref = functions[f"{prefix}_ref_filter"]
-    pid = functions[f"{prefix}_dp_pid"]
-    pi = functions[f"{prefix}_pi_rff"]
-    mux = functions[f"{prefix}_mux"]
-    los = functions[f"{prefix}_los"]
-    x_d = ca.MX.sym("x_d", 9)
-    z_pid = ca.MX.sym("z_pid", pid.size1_in("z"))
-    z_pi = ca.MX.sym("z_pi", pi.size1_in("z"))
-    m_mux = ca.MX.sym("m_mux", mux.size1_in("m"))
-    mode = ca.MX.sym("mode", 1)
-    eta_r = ca.MX.sym("eta_r", 3)
-    nu_r = ca.MX.sym("nu_d", 3)
-    nu_r_dot = ca.MX.sym("nu_d_dot", 3)
-    tau_manual = ca.MX.sym("tau_manual", 3)
-    y_int = ca.MX.sym("y_int", los.size1_in("y_int"))
-    wp_from = ca.MX.sym("wp_from", 2)
-    wp_to = ca.MX.sym("wp_to", 2)
-    U_d = ca.MX.sym("U_d", 1)
-    x_hat, accepted, nis = ob.update()
-    sel = ca.floor(mode + 0.5)  # the `Mode` code nearest the input
-    dp_on = sel < Mode.DP + 0.5
-    vel_on = ca.logic_and(sel > Mode.VELOCITY - 0.5, sel < Mode.VELOCITY + 0.5)
-    path_on = ca.logic_and(sel > Mode.PATH - 0.5, sel < Mode.PATH + 0.5)
-    pi_on = ca.logic_or(vel_on, path_on)
-    # DP: reference filter and PID
-    x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(x_d, eta_r)
-    z_pid_dp, tau_dp = pid(z_pid, x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev)
-    follow = ca.vertcat(x_hat[0:3], Rz(x_hat[2]) @ x_hat[3:6], ca.DM.zeros(3))
-    # path following: ILOS on the estimate -> the velocity reference of PI-RFF
-    y_int_los, psi_los, nu_los, e_y_los, _s_los = los(y_int, x_hat[0:3], wp_from, wp_to, U_d)
-    nu_pi = ca.if_else(path_on, nu_los, nu_r)
-    nu_pi_dot = ca.if_else(path_on, ca.DM.zeros(3), nu_r_dot)
-    # velocity tracking: PI-RFF
-    z_pi_vel, tau_vel = pi(z_pi, x_hat[3:6], nu_pi, nu_pi_dot, ob.tau_prev)
-    m_mux_next, tau_cmd = mux(m_mux, mode, tau_dp, tau_vel, tau_manual)
-    z_alloc, mask, alloc_out = _allocate(functions, prefix, tau_cmd)
-    z_alloc_next, f, tau_ach = alloc_out["state_next"], alloc_out["f"], alloc_out["tau_ach"]
-    nu_dp = Rz(eta_d[2]).T @ eta_d_dot
-    ins = {
-        "obs": ob.obs,
-        "x_true": ob.x_true,
-        "x_d": x_d,
-        "z_pid": z_pid,
-        "z_pi": z_pi,
-        "y_int": y_int,
-        "m_mux": m_mux,
-        "z_alloc": z_alloc,
-        "tau_prev": ob.tau_prev,
-        "pose": ob.pose,
-        "pose_valid": ob.pose_valid,
-        "mode": mode,
-        "eta_r": eta_r,
-        "nu_d": nu_r,
-        "nu_d_dot": nu_r_dot,
-        "tau_manual": tau_manual,
-        "wp_from": wp_from,
-        "wp_to": wp_to,
-        "U_d": U_d,
-        "mask": mask,
-        **ob.inputs,
-    }
-    outs = {
-        "obs_next": ob.next_state(tau_ach),
-        "x_d_next": ca.if_else(dp_on, x_d_dp, follow),
-        "z_pid_next": ca.if_else(dp_on, z_pid_dp, z_pid),
-        "z_pi_next": ca.if_else(pi_on, z_pi_vel, z_pi),
-        "y_int_next": ca.if_else(path_on, y_int_los, y_int),
-        "m_mux_next": m_mux_next,
-        "z_alloc_next": z_alloc_next,
-        "x_hat": x_hat,
-        "eta_d": eta_d,
-        "eta_d_dot": eta_d_dot,
-        "eta_d_ddot": eta_d_ddot,
-        "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(pi_on, nu_pi, ca.DM.zeros(3))),
-        "tau_cmd": tau_cmd,
-        "f": f,
-        "tau_ach": tau_ach,
-        "accepted": accepted,
-        "nis": nis,
-        "e_y": ca.if_else(path_on, e_y_los, ca.MX(0)),
-        "psi_d": ca.if_else(path_on, psi_los, ca.MX(0)),
-    }
-    # The allocator's servo-angle commands and fault flag, where it has them.
-    outs.update({_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS})
-    core = _named_function(f"{prefix}_tick_{observer}_core", ins, outs)
+    blk = ControllerBlock(functions, prefix, ob)
+    m_mux_next, tau_cmd = blk.mux(blk.v["mode"])
+    alloc_out = blk.allocate(tau_cmd)
+    outs = blk.outputs(
+        m_mux_next=m_mux_next,
+        z_alloc_next=alloc_out["state_next"],
+        tau_cmd=tau_cmd,
+        f=alloc_out["f"],
+        tau_ach=alloc_out["tau_ach"],
+        # the allocator's servo-angle commands and fault flag, where it has them
+        extra={_ALLOC_OUTPUTS[k]: v for k, v in alloc_out.items() if k in _ALLOC_OUTPUTS},
+    )
+    core = _named_function(f"{prefix}_tick_{observer}_core", blk.inputs(), outs)
     return _guard_states(core, f"{prefix}_tick_{observer}", observer)
 
 

@@ -36,6 +36,13 @@ ports ``eta_ref`` / ``nu_ref``. ILOS and PI-RFF run as in mode 3 (``y_int``, ``z
 the fallback: on a failed MPC the multiplexer passes it as in mode 3, blending from the MPC's
 last load. The multiplexer's memory holds the code 4 or 5 of the tick the MPC ran.
 
+Offset-free MPC: the MPC's disturbance input ``d`` (a slowly varying load, NED forces and the
+yaw moment [N, N, N m], `gnc.mpc.ocp`) is the passive observer's bias estimate ``b_hat``, and
+for the EKF (no bias state in the bundle's) and the truth observer the estimate of
+`gnc.mpc.disturbance` (the state ``z_dist`` (10) -> ``z_dist_next``; a non-finite one
+restarts at zero). It runs in every mode, so that the MPC starts with a settled estimate;
+the output ``mpc_d`` (3) is the ``d`` of the tick.
+
 Switching from PID (or any mode) to MPC is bumpless by the MPC's own rate limits on its input
 relative to ``u_prev``; switching from MPC to any mode goes through the multiplexer's blend.
 In modes 0-3 the MPC is not evaluated (a conditional call), its warm start is held and
@@ -61,7 +68,7 @@ from gnc.control.mux import held_memory
 from gnc.errors import ArgumentError
 from gnc.rt.modes import Mode
 from gnc.symbolic import Rz
-from gnc.tick import _guard_states, _named_function, _Observer, _sane
+from gnc.tick import ControllerBlock, _guard_states, _named_function, _Observer, _sane
 
 __all__ = [
     "MPC_OUTPUTS",
@@ -74,7 +81,7 @@ __all__ = [
 #: Outputs of the MPC tick beyond the PID tick's (logged by the harness in this order).
 MPC_OUTPUTS = ("mpc_status", "mpc_fallback", "mpc_cost", "mpc_iters")
 
-_MPC_IN = ("x0", "eta_ref", "nu_ref", "u_prev", "w", "mask")
+_MPC_IN = ("x0", "eta_ref", "nu_ref", "u_prev", "w", "mask", "d")
 _MPC_OUT = ("tau", "f", "alpha", "w_next", "status", "cost", "iters")
 
 
@@ -218,6 +225,7 @@ def mpc_tick_function(
     horizon: int,
     dt: float,
     fallback_on_cap: bool = True,
+    disturbance_T: float = 3.0,
 ) -> ca.Function:
     """Build ``<prefix>_tick_<observer>_mpc`` from the bundle's Functions (module docstring).
 
@@ -229,7 +237,8 @@ def mpc_tick_function(
     prefix : str
         ``<vessel>_3dof``.
     params : VesselParams
-        The vessel (thruster limits for the clamp of the thruster variant's forces).
+        The vessel (thruster limits for the clamp of the thruster variant's forces; the model
+        of the disturbance estimate).
     observer : {'ekf', 'passive', 'truth'}
     Q, R_pose, gate
         As `gnc.tick.control_tick_function`.
@@ -242,12 +251,18 @@ def mpc_tick_function(
         (``sqp``, ``sqpmethod``: the cap means not converged); ``False`` for the real-time
         iteration (``rti``), whose single iteration per tick is status 1 by design. A status
         2 or a non-finite output always falls back.
+    disturbance_T : float
+        Time constant [s] of the disturbance estimate (observers ``ekf``, ``truth``;
+        `gnc.mpc.disturbance`, `MpcConfig.disturbance_T`).
 
     Returns
     -------
     casadi.Function
-        The PID tick's ports plus ``w_mpc`` -> ``w_mpc_next`` and `MPC_OUTPUTS` (1 each).
+        The PID tick's ports plus ``w_mpc`` -> ``w_mpc_next`` (and ``z_dist`` ->
+        ``z_dist_next`` for ``ekf`` and ``truth``), `MPC_OUTPUTS` (1 each) and ``mpc_d`` (3).
     """
+    from gnc.mpc.disturbance import DISTURBANCE_STATE_SIZE, disturbance_estimator
+
     found = [n for n in (f"{prefix}_mpc_thruster", f"{prefix}_mpc_tau") if n in functions]
     if len(found) != 1:
         raise ArgumentError(
@@ -262,75 +277,40 @@ def mpc_tick_function(
             f"{horizon} needs {3 * (horizon + 1)}"
         )
     ob = _Observer(functions, prefix, observer, Q, R_pose, gate)
-    ref = functions[f"{prefix}_ref_filter"]
-    pid = functions[f"{prefix}_dp_pid"]
-    pi = functions[f"{prefix}_pi_rff"]
-    mux = functions[f"{prefix}_mux"]
-    los = functions[f"{prefix}_los"]
-    s = {
-        "x_d": 9,
-        "z_pid": pid.size1_in("z"),
-        "z_pi": pi.size1_in("z"),
-        "y_int": los.size1_in("y_int"),
-        "m_mux": mux.size1_in("m"),
-        "w_mpc": mpc.size1_in("w"),
-        "mode": 1,
-        "eta_r": 3,
-        "nu_d": 3,
-        "nu_d_dot": 3,
-        "tau_manual": 3,
-        "wp_from": 2,
-        "wp_to": 2,
-        "U_d": 1,
-    }
-    v = {n: ca.MX.sym(n, k) for n, k in s.items()}
-    x_hat, accepted, nis = ob.update()
-    sel = ca.floor(v["mode"] + 0.5)
-
-    def is_mode(m: Mode) -> ca.MX:
-        return ca.logic_and(sel > m - 0.5, sel < m + 0.5)
-
-    mpc_dp = is_mode(Mode.MPC)
-    mpc_path = is_mode(Mode.MPC_PATH)
+    blk = ControllerBlock(functions, prefix, ob, dp_modes=(Mode.MPC,), path_modes=(Mode.MPC_PATH,))
+    v, x_hat, z_alloc, mask = blk.v, blk.x_hat, blk.z_alloc, blk.mask
+    w_mpc = ca.MX.sym("w_mpc", mpc.size1_in("w"))
+    states = {"w_mpc": w_mpc}
+    mpc_dp, mpc_path = blk.is_mode(Mode.MPC), blk.is_mode(Mode.MPC_PATH)
     mpc_on = ca.logic_or(mpc_dp, mpc_path)
-    dp_on = ca.logic_or(sel < Mode.DP + 0.5, mpc_dp)
-    # ILOS and PI-RFF also run under the path MPC: its fallback's load, bumpless
-    path_on = ca.logic_or(is_mode(Mode.PATH), mpc_path)
-    pi_on = ca.logic_or(is_mode(Mode.VELOCITY), path_on)
-    # DP: reference filter and PID (also in mode 4: the MPC's reference and its fallback)
-    x_d_dp, eta_d, eta_d_dot, eta_d_ddot = ref(v["x_d"], v["eta_r"])
-    z_pid_dp, tau_pid = pid(
-        v["z_pid"], x_hat[0:3], x_hat[3:6], eta_d, eta_d_dot, eta_d_ddot, ob.tau_prev
-    )
-    follow = ca.vertcat(x_hat[0:3], Rz(x_hat[2]) @ x_hat[3:6], ca.DM.zeros(3))
-    # path following and velocity tracking, as in the PID tick
-    y_int_los, psi_los, nu_los, e_y_los, _s = los(
-        v["y_int"], x_hat[0:3], v["wp_from"], v["wp_to"], v["U_d"]
-    )
-    nu_pi = ca.if_else(path_on, nu_los, v["nu_d"])
-    nu_pi_dot = ca.if_else(path_on, ca.DM.zeros(3), v["nu_d_dot"])
-    z_pi_vel, tau_vel = pi(v["z_pi"], x_hat[3:6], nu_pi, nu_pi_dot, ob.tau_prev)
-    # the MPC, evaluated in mode 4 only
-    alloc = functions[f"{prefix}_alloc_dynamic"]
+    # the load disturbance: the observer's bias, else this tick's own estimate
+    if ob.b_hat is not None:
+        d_hat, dist_next = ob.b_hat, {}
+    else:
+        est = disturbance_estimator(params, dt=dt, T=disturbance_T)
+        z_dist = states["z_dist"] = ca.MX.sym("z_dist", DISTURBANCE_STATE_SIZE)
+        # a corrupted estimator state restarts (zeros: unprimed, no disturbance)
+        z_dist_next, d_hat = est(ca.if_else(_sane(z_dist), z_dist, 0.0), x_hat, ob.tau_prev)
+        dist_next = {"z_dist_next": z_dist_next}
+    # the MPC, evaluated in modes 4 and 5 only
+    alloc = blk.alloc
     ns = int(alloc.size1_in("state"))
     nf, n_az = int(alloc.numel_out("f")), int(alloc.numel_out("alpha"))
-    z_alloc = ca.MX.sym("z_alloc", ns)
-    mask = ca.MX.sym("mask", alloc.size1_in("mask"))
     if variant == "tau":
         u_prev = v["m_mux"][4:7]  # the load applied last tick
     else:
         u_prev = ca.vertcat(z_alloc[0:nf], z_alloc[ns - n_az : ns])
-    eta_dp, nu_dp_h = horizon_reference(ref, x_d_dp, v["eta_r"], horizon, x_hat[2])
+    eta_dp, nu_dp_h = horizon_reference(
+        functions[f"{prefix}_ref_filter"], blk.x_d_dp, v["eta_r"], horizon, x_hat[2]
+    )
     eta_pa, nu_pa = path_horizon_reference(
         x_hat[0:2], v["wp_from"], v["wp_to"], v["U_d"], dt, horizon, x_hat[2]
     )
     eta_h = ca.if_else(mpc_path, eta_pa, eta_dp)
     nu_h = ca.if_else(mpc_path, nu_pa, nu_dp_h)
-    w_ok = _sane(v["w_mpc"])
+    w_ok = _sane(w_mpc)
     solve = ca.Function.if_else(f"{mpc.name()}_switch", mpc, _idle_mpc(mpc))
-    m_out = solve(
-        mpc_on, x_hat, eta_h, nu_h, u_prev, ca.if_else(w_ok, v["w_mpc"], 0.0), mask
-    )
+    m_out = solve(mpc_on, x_hat, eta_h, nu_h, u_prev, ca.if_else(w_ok, w_mpc, 0.0), mask, d_hat)
     r = dict(zip(_MPC_OUT, m_out, strict=True))
     finite = _sane(ca.vertcat(r["tau"], r["f"], r["alpha"], r["cost"]))
     healthy = r["status"] < (0.5 if fallback_on_cap else 1.5)
@@ -338,14 +318,12 @@ def mpc_tick_function(
     use = ca.logic_and(mpc_on, ok)
     # the multiplexer: mode 4 counts as DP (the PID's load, the fallback), mode 5 as path
     # (ILOS + PI-RFF's load, the fallback)
-    mode_mux = ca.if_else(
-        mpc_dp, float(Mode.DP), ca.if_else(mpc_path, float(Mode.PATH), v["mode"])
-    )
-    m_mux_mux, tau_mux = mux(v["m_mux"], mode_mux, tau_pid, tau_vel, v["tau_manual"])
+    mode_mux = ca.if_else(mpc_dp, float(Mode.DP), ca.if_else(mpc_path, float(Mode.PATH), v["mode"]))
+    m_mux_mux, tau_mux = blk.mux(mode_mux)
     if variant == "tau":
         tau_mpc = ca.if_else(use, r["tau"], 0.0)
         tau_cmd = ca.if_else(use, tau_mpc, tau_mux)
-        alloc_out = _allocate_on(alloc, tau_cmd, z_alloc, mask)
+        alloc_out = blk.allocate(tau_cmd)
         f, tau_ach = alloc_out["f"], alloc_out["tau_ach"]
         alpha, z_alloc_next = alloc_out["alpha"], alloc_out["state_next"]
     else:
@@ -356,71 +334,32 @@ def mpc_tick_function(
         alpha_mpc = ca.if_else(use, r["alpha"], 0.0)
         tau_mpc = ca.DM(lay.B) @ f_mpc
         tau_cmd = ca.if_else(use, tau_mpc, tau_mux)
-        alloc_out = _allocate_on(alloc, tau_cmd, z_alloc, mask)
+        alloc_out = blk.allocate(tau_cmd)
         za = alloc_out["state_next"]
         f = ca.if_else(use, f_mpc, alloc_out["f"])
         alpha = ca.if_else(use, alpha_mpc, alloc_out["alpha"])
         tau_ach = ca.if_else(use, tau_mpc, alloc_out["tau_ach"])
         # the allocator carries the applied forces and servo angles (its next start, u_prev)
         z_alloc_next = ca.if_else(use, ca.vertcat(f_mpc, za[nf : ns - n_az], alpha_mpc), za)
-    m_mux_next = ca.if_else(use, held_memory(sel, tau_cmd), m_mux_mux)
+    m_mux_next = ca.if_else(use, held_memory(blk.sel, tau_cmd), m_mux_mux)
     w_next = ca.if_else(_sane(r["w_next"]), r["w_next"], 0.0)
-    nu_dp = Rz(eta_d[2]).T @ eta_d_dot
-    ins = {
-        "obs": ob.obs,
-        "x_true": ob.x_true,
-        **{n: v[n] for n in ("x_d", "z_pid", "z_pi", "y_int", "m_mux")},
-        "z_alloc": z_alloc,
-        "w_mpc": v["w_mpc"],
-        "tau_prev": ob.tau_prev,
-        "pose": ob.pose,
-        "pose_valid": ob.pose_valid,
-        **{n: v[n] for n in ("mode", "eta_r", "nu_d", "nu_d_dot", "tau_manual")},
-        **{n: v[n] for n in ("wp_from", "wp_to", "U_d")},
-        "mask": mask,
-        **ob.inputs,
-    }
-    outs = {
-        "obs_next": ob.next_state(tau_ach),
-        "x_d_next": ca.if_else(dp_on, x_d_dp, follow),
-        "z_pid_next": ca.if_else(dp_on, z_pid_dp, v["z_pid"]),
-        "z_pi_next": ca.if_else(pi_on, z_pi_vel, v["z_pi"]),
-        "y_int_next": ca.if_else(path_on, y_int_los, v["y_int"]),
-        "m_mux_next": m_mux_next,
-        "z_alloc_next": z_alloc_next,
-        "w_mpc_next": ca.if_else(mpc_on, w_next, v["w_mpc"]),
-        "x_hat": x_hat,
-        "eta_d": eta_d,
-        "eta_d_dot": eta_d_dot,
-        "eta_d_ddot": eta_d_ddot,
-        "nu_ref": ca.if_else(dp_on, nu_dp, ca.if_else(pi_on, nu_pi, ca.DM.zeros(3))),
-        "tau_cmd": tau_cmd,
-        "f": f,
-        "tau_ach": tau_ach,
-        "accepted": accepted,
-        "nis": nis,
-        "e_y": ca.if_else(path_on, e_y_los, ca.MX(0)),
-        "psi_d": ca.if_else(path_on, psi_los, ca.MX(0)),
-        "alpha": alpha,
-        "alloc_fault": alloc_out["fault"],
-        "mpc_status": ca.if_else(w_ok, r["status"], 2.0),
-        "mpc_fallback": ca.logic_and(mpc_on, ca.logic_not(ok)),
-        "mpc_cost": r["cost"],
-        "mpc_iters": r["iters"],
-    }
-    name = f"{prefix}_tick_{observer}_mpc"
-    core = _named_function(f"{name}_core", ins, outs)
-    return _guard_states(core, name, observer)
-
-
-def _allocate_on(alloc: ca.Function, tau_cmd: ca.MX, z_alloc: ca.MX, mask: ca.MX) -> dict:
-    """The dynamic allocator on ``tau_cmd`` with the tick's state and mask (as `gnc.tick`)."""
-    return alloc.call(
-        {
-            "state": z_alloc,
-            "tau_cmd": tau_cmd,
-            "tau_dot": ca.DM.zeros(3),
-            "use_tau_dot": ca.DM.zeros(1),
-            "mask": mask,
-        }
+    outs = blk.outputs(
+        m_mux_next=m_mux_next,
+        z_alloc_next=z_alloc_next,
+        tau_cmd=tau_cmd,
+        f=f,
+        tau_ach=tau_ach,
+        states={"w_mpc_next": ca.if_else(mpc_on, w_next, w_mpc), **dist_next},
+        extra={
+            "alpha": alpha,
+            "alloc_fault": alloc_out["fault"],
+            "mpc_status": ca.if_else(w_ok, r["status"], 2.0),
+            "mpc_fallback": ca.logic_and(mpc_on, ca.logic_not(ok)),
+            "mpc_cost": r["cost"],
+            "mpc_iters": r["iters"],
+            "mpc_d": d_hat,
+        },
     )
+    name = f"{prefix}_tick_{observer}_mpc"
+    core = _named_function(f"{name}_core", blk.inputs(states), outs)
+    return _guard_states(core, name, observer)

@@ -35,6 +35,7 @@ def _inputs(F: ca.Function, x0: np.ndarray, goal: np.ndarray, N: int) -> dict:
         "u_prev": np.zeros(F.size1_in("u_prev")),
         "w": np.zeros(F.size1_in("w")),
         "mask": np.ones(F.size1_in("mask")),
+        "d": np.zeros(3),
     }
 
 
@@ -45,7 +46,7 @@ def test_contract_ports_match_the_allocator_layout(vessel: str, variant: str) ->
     name = f"{vessel}_3dof_mpc_{variant}"
     assert list(fns) == [name]
     F = fns[name]
-    assert F.name_in() == ["x0", "eta_ref", "nu_ref", "u_prev", "w", "mask"]
+    assert F.name_in() == ["x0", "eta_ref", "nu_ref", "u_prev", "w", "mask", "d"]
     assert F.name_out() == ["tau", "f", "alpha", "w_next", "status", "cost", "iters"]
     p = fleet.load(vessel)
     alloc = dynamic_function(p, DynamicConfig(dt=0.02))  # the bundle allocator: f, alpha, mask
@@ -54,6 +55,7 @@ def test_contract_ports_match_the_allocator_layout(vessel: str, variant: str) ->
     sizes_in = {"x0": 6, "eta_ref": 27, "nu_ref": 27, "w": warm_start_size(ocp)}
     sizes_in["u_prev"] = 3 if variant == "tau" else nf + n_az
     sizes_in["mask"] = alloc.size1_in("mask")
+    sizes_in["d"] = 3
     for port, n in sizes_in.items():
         assert F.size_in(port) == (n, 1), port
     sizes_out = {"tau": 3, "f": nf, "alpha": n_az, "w_next": sizes_in["w"]}
@@ -194,7 +196,8 @@ def test_riccati_ipm_equals_clarabel() -> None:
 @pytest.mark.parametrize(("vessel", "variant"), [("voyager", "tau"), ("voyager", "thruster")])
 def test_converged_first_input_equals_ipopt(vessel: str, variant: str) -> None:
     """Converged Gauss-Newton SQP vs ipopt on the same OCP (walls and speed limits on, random
-    states, some of them beyond the walls): the first input to 1e-6."""
+    states, some of them beyond the walls, a random load disturbance ``d`` and a moving
+    reference, so that the targets ``u_ss`` are not zero): the first input to 1e-6."""
     cfg = MpcConfig(
         N=10, variant=variant, solver="sqp", max_iter=60, tol=1e-5, qp_tol=1e-13,
         qp_max_iter=60, walls=WALLS, speed_max=SPEED,
@@ -202,16 +205,18 @@ def test_converged_first_input_equals_ipopt(vessel: str, variant: str) -> None:
     F = mpc_function(vessel, cfg)
     ocp = build_ocp(vessel, cfg)
     ipopt, bounds = reference_solver(ocp)
-    rng = np.random.default_rng(11)
+    rng, rng_d = np.random.default_rng(11), np.random.default_rng(12)
     for trial in range(3):
         x0 = np.concatenate(
             [rng.uniform([-3.3, -2.5, -np.pi], [3.3, 2.5, np.pi]), rng.uniform(-0.3, 0.3, 3)]
         )
         goal = rng.uniform([-2.0, -2.0, -1.0], [2.0, 2.0, 1.0])
         kw = _inputs(F, x0, goal, cfg.N)
+        kw["d"] = rng_d.uniform([-0.3, -0.3, -0.05], [0.3, 0.3, 0.05])
+        kw["nu_ref"] = np.tile(rng_d.uniform(-0.1, 0.1, 3), cfg.N + 1)
         out = _call(F, **kw)
         assert out["status"][0] == 0, (trial, out["iters"])
-        p = ocp.parameters(x0, kw["eta_ref"], kw["nu_ref"], kw["u_prev"], kw["mask"])
+        p = ocp.parameters(x0, kw["eta_ref"], kw["nu_ref"], kw["u_prev"], kw["mask"], kw["d"])
         lbx, ubx, lbg, ubg = bounds(p)
         w0 = out["w_next"][: ocp.nw]  # start ipopt near the same local optimum (shifted)
         sol = ipopt(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)

@@ -39,7 +39,7 @@ def test_dompc_reaches_the_same_optimum(variant: str) -> None:
     assert out["status"][0] == 0
     W = out["w_next"][: ocp.nw].reshape(N + 1, ocp.nzw)  # shifted by one stage
     u_ours = W[:-1, 6 : 6 + ocp.m]  # stages 1..N-1 (and the repeated last)
-    p = np.array(ocp.parameters(x0, eta_ref, nu_ref, u_prev, mask)).ravel()
+    p = np.array(ocp.parameters(x0, eta_ref, nu_ref, u_prev, mask, np.zeros(3))).ravel()
     i = 6 + 6 * (N + 1)
     u_prev_dec = p[i : i + ocp.m]
     u_lo, u_hi = (np.array(v).ravel() for v in ocp.limits(mask))

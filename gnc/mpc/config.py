@@ -28,6 +28,7 @@ nearest valid key)::
     tau_box = "inner"             # variant tau: "inner" (attainable box) or "outer" (extremes)
     qp_max_iter = 30              # interior-point iterations of each QP at most
     qp_tol = 1e-6                 # QP stops at mean complementarity and residual below it
+    disturbance_T = 3.0           # [s] filter of the load-disturbance estimate (EKF, truth)
 
 Weights are of the squared errors of the reference-aligned pose error
 ``[R(psi_ref)^T (p - p_ref); psi - psi_ref]`` and of ``nu - nu_ref`` (body frame).
@@ -141,6 +142,10 @@ class MpcConfig:
         Iteration cap of the QP solver (`gnc.mpc.ipm`; ``sqpmethod``'s qrqp: its own default).
     qp_tol : float
         The QP stops when the mean complementarity and the primal residual are below it.
+    disturbance_T : float
+        Time constant [s] of the MPC tick's load-disturbance estimate for observers without a
+        bias state (EKF, truth; `gnc.mpc.disturbance`); the passive observer's bias ``b`` is
+        used as it is.
     """
 
     N: int = 20
@@ -166,6 +171,7 @@ class MpcConfig:
     tau_box: Literal["inner", "outer"] = "inner"
     qp_max_iter: int = 30
     qp_tol: float = 1e-6
+    disturbance_T: float = 3.0
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -182,7 +188,8 @@ class MpcConfig:
             raise ArgumentError(f"tau_box must be 'inner' or 'outer', got {self.tau_box!r}")
         if self.solver not in SOLVERS:
             raise ArgumentError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("dt", "tol", "qp_tol", "R_alpha_rate", "default_rate_limit_N_s"):
+        for name in ("dt", "tol", "qp_tol", "R_alpha_rate", "default_rate_limit_N_s",
+                     "disturbance_T"):  # fmt: skip
             sets(self, name, _number(name, getattr(self, name)))
         for name in ("wall_margin", "wall_l1", "wall_l2", "speed_l1", "speed_l2"):
             sets(self, name, _number(name, getattr(self, name), positive=False))
@@ -252,6 +259,7 @@ SCHEMA = cf.Table(
         "tau_box": cf.Str(choices=("inner", "outer")),
         "qp_max_iter": cf.Int(min=1),
         "qp_tol": _POS,
+        "disturbance_T": _POS,
     }
 )
 

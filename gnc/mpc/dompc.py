@@ -31,6 +31,8 @@ def dompc_controller(
     u_lo: np.ndarray,
     u_hi: np.ndarray,
     tol: float = 1e-12,
+    d: np.ndarray | None = None,
+    u_ss: np.ndarray | None = None,
 ) -> object:
     """A set-up ``do_mpc.controller.MPC`` of the OCP (module docstring).
 
@@ -44,6 +46,9 @@ def dompc_controller(
         Decision bounds (`MpcOcp.limits` of a mask).
     tol : float
         ipopt tolerance.
+    d, u_ss : numpy.ndarray, optional
+        The disturbance (3) and the stage targets (``m (N+1)``, stage-major) of the OCP's
+        parameter vector (`MpcOcp.split_p`); default zeros.
 
     Returns
     -------
@@ -65,7 +70,9 @@ def dompc_controller(
     u = model.set_variable("_u", "u", (m, 1))
     eta_r = model.set_variable("_tvp", "eta_r", (3, 1))
     nu_r = model.set_variable("_tvp", "nu_r", (3, 1))
-    model.set_rhs("x", ocp.step(x, u))
+    d_r = model.set_variable("_tvp", "d", (3, 1))
+    u_r = model.set_variable("_tvp", "u_ss", (m, 1))
+    model.set_rhs("x", ocp.step(x, u, d_r))
     model.set_rhs("v", u)
     model.setup()
     mpc = do_mpc.controller.MPC(model)
@@ -79,8 +86,8 @@ def dompc_controller(
         "ipopt.tol": tol,
         "ipopt.acceptable_tol": tol,
     }
-    lterm = ocp.stage_cost(ca.vertcat(x, v, u), eta_r, nu_r)
-    mterm = ocp.terminal_cost(ca.vertcat(x, v, v), eta_r, nu_r)
+    lterm = ocp.stage_cost(ca.vertcat(x, v, u), eta_r, nu_r, u_r)
+    mterm = ocp.terminal_cost(ca.vertcat(x, v, v), eta_r, nu_r, u_r)
     mpc.set_objective(lterm=lterm, mterm=mterm)
     mpc.set_rterm(u=np.zeros(m))
     mpc.bounds["lower", "_u", "u"] = u_lo
@@ -96,9 +103,13 @@ def dompc_controller(
     tvp = mpc.get_tvp_template()
     E = np.asarray(eta_ref, dtype=float).reshape(N + 1, 3)
     V = np.asarray(nu_ref, dtype=float).reshape(N + 1, 3)
+    D = np.zeros(3) if d is None else np.asarray(d, dtype=float).reshape(3)
+    U = np.zeros((N + 1, m)) if u_ss is None else np.asarray(u_ss, dtype=float).reshape(N + 1, m)
     for k in range(N + 1):
         tvp["_tvp", k, "eta_r"] = E[k]
         tvp["_tvp", k, "nu_r"] = V[k]
+        tvp["_tvp", k, "d"] = D
+        tvp["_tvp", k, "u_ss"] = U[k]
     mpc.set_tvp_fun(lambda t_now: tvp)
     mpc.setup()
     return mpc

@@ -13,10 +13,13 @@ previous command, clipped into the limits) the problem is::
 
     min  sum_{k<N} |e_k|^2_Q + |u_k|^2_R + |u_k - u_{k-1}|^2_{R_rate} + l1^T s_k + |s_k|^2_{l2}
          + |e_N|^2_{P_N} + |u_N - u_{N-1}|^2_{R_rate} + l1^T s_N + |s_N|^2_{l2}
-    s.t. x_0 = x0,  x_{k+1} = RK4(x_k, tau(u_k), dt)          (the bundle's `gnc.models.rk4`)
-         C [x_k; u_{k-1}; u_k; s_k] <= d                        (every stage, `MpcOcp.C`)
+    s.t. x_0 = x0,  x_{k+1} = RK4(x_k, tau(u_k) + R(psi_k)^T d, dt)   (`gnc.models.rk4`)
+         C [x_k; u_{k-1}; u_k; s_k] <= c                        (every stage, `MpcOcp.C`)
 
-The rows of ``C`` (the same at every stage; ``d`` depends on the thruster mask only): the force
+with ``|u_k|^2_R`` written about the stage's steady-state target, ``|u_k - u_ss,k|^2_R``
+(offset-free MPC, below).
+
+The rows of ``C`` (the same at every stage; ``c`` depends on the thruster mask only): the force
 limits ``u_min(mask) <= u_k <= u_max(mask)`` (widened by `FORCE_EPS` so that a failed thruster
 keeps an interior), the rate limits ``|u_k - u_{k-1}| <= rate dt``, the walls
 ``n_min + margin - s <= north_k <= n_max - margin + s`` (and east), the speeds
@@ -27,6 +30,22 @@ the reference's body axes, so the weights and the LQR terminal cost of the model
 ``psi = 0`` hold at every heading. ``tau(u)`` is ``u`` (variant ``tau``) or ``B f(u)`` with the
 extended thrust vector ``f(u)`` (``T [cos alpha, sin alpha]`` per azimuth). The reference
 headings are shifted by whole turns so that stage 0 lies within ``pi`` of the state.
+
+Offset-free MPC (the disturbance model and target of Maeder, Borrelli and Morari 2009,
+Pannocchia and Rawlings 2003): ``d = [d_N, d_E, d_psi]`` [N, N, N m] is a slowly varying load,
+NED forces and the yaw moment (the frame of the observers' bias ``b``,
+`gnc.observers.passive`, `gnc.observers.ekf`), held over the horizon and entering the model
+as ``R(psi)^T d``. The target of stage ``k`` is the load that holds the reference velocity
+against the model's own forces and the disturbance,
+``tau_ss,k = n(nu_ref,k) - R(psi_ref,k)^T d`` (``n(nu) = C(nu) nu + D(nu) nu``, the model's
+load at ``nu`` with zero acceleration and no current), and ``u_ss,k`` its decisions: ``tau_ss``
+itself (variant ``tau``) or the ``R``-weighted least-norm extended thrust vector
+``f_ss = W^-1 B_m^T (B_m W^-1 B_m^T)^-1 tau_ss`` of the healthy thrusters (``B_m = B
+diag(mask)``), azimuth magnitudes ``|f_ss pair|`` (angles carry no ``R``). With a reference
+the model can hold at zero error, ``e = 0, u = u_ss`` makes every tracking and force term
+zero, so the receding-horizon law has no steady offset whatever ``d`` is; with ``u_ss = 0``
+(the plain ``|u|^2_R``) the ``R`` term's pull towards zero force leaves an offset against a
+constant load (and a speed deficit against drag on a path).
 
 The cost is a convex quadratic of ``w`` (its Hessian depends only on the references); the only
 nonlinearity is the dynamics, which makes the Gauss-Newton SQP of `gnc.mpc.solver` exact in the
@@ -48,7 +67,7 @@ from gnc.mpc.config import MpcConfig
 from gnc.mpc.limits import tau_box, thruster_decisions
 from gnc.symbolic import Rz, ssa
 
-__all__ = ["FORCE_EPS", "MpcOcp", "build_ocp", "terminal_weight"]
+__all__ = ["FORCE_EPS", "MpcOcp", "build_ocp", "holding_load", "terminal_weight"]
 
 #: Force bounds are widened by this much [N] (a failed thruster's ``[0, 0]`` keeps an interior
 #: for the interior-point QP); the outputs of a failed thruster are then multiplied by its mask.
@@ -97,12 +116,15 @@ class MpcOcp:
     C : numpy.ndarray, shape (nc, 6 + 2 m + ns)
         Stage constraint rows over ``q_k = [x_k; u_{k-1}; u_k; s_k]``.
     step : casadi.Function
-        The RK4 step ``(x, u) -> x_next`` of the OCP (tau from the decisions).
+        The RK4 step ``(x, u, d) -> x_next`` of the OCP (tau from the decisions, plus the
+        disturbance ``R(psi)^T d``).
     stage_cost, terminal_cost : casadi.Function
-        ``(q, eta_r, nu_r) -> l`` of one stage (``k < N``) and of the last.
+        ``(q, eta_r, nu_r, u_ss) -> l`` of one stage (``k < N``) and of the last (which has no
+        force term: ``u_ss`` unused).
     parameters : casadi.Function
-        ``(x0, eta_ref, nu_ref, u_prev, mask) -> p``: the contract inputs to the parameter
-        vector ``p = [x0; eta_ref (unwrapped); nu_ref; u_prev (decision space, clipped); d]``.
+        ``(x0, eta_ref, nu_ref, u_prev, mask, d) -> p``: the contract inputs to the parameter
+        vector ``p = [x0; eta_ref (unwrapped); nu_ref; u_prev (decision space, clipped);
+        c (constraint bounds); d; u_ss (m x N+1, the targets)]``.
     outputs : casadi.Function
         ``(u0, mask) -> tau, f, alpha``: the contract outputs of the first stage's decisions.
     limits : casadi.Function
@@ -155,18 +177,22 @@ class MpcOcp:
     @property
     def n_p(self) -> int:
         """Length of the parameter vector ``p``."""
-        return 6 + 6 * (self.N + 1) + self.m + self.nc
+        return 6 + 6 * (self.N + 1) + self.m + self.nc + 3 + self.m * (self.N + 1)
 
     def split_p(self, p: ca.MX | ca.SX) -> tuple:
-        """``x0, eta_ref (3 x N+1), nu_ref (3 x N+1), u_prev (m), d (nc)`` of ``p``."""
+        """``x0, eta_ref (3 x N+1), nu_ref (3 x N+1), u_prev (m), c (nc), d (3),
+        u_ss (m x N+1)`` of ``p``."""
         N1 = self.N + 1
         i = 6 + 6 * N1
+        j = i + self.m + self.nc
         return (
             p[0:6],
             ca.reshape(p[6 : 6 + 3 * N1], 3, N1),
             ca.reshape(p[6 + 3 * N1 : i], 3, N1),
             p[i : i + self.m],
-            p[i + self.m :],
+            p[i + self.m : j],
+            p[j : j + 3],
+            ca.reshape(p[j + 3 :], self.m, N1),
         )
 
     def q_stages(self, w: ca.MX | ca.SX, u_prev: ca.MX | ca.SX) -> ca.MX | ca.SX:
@@ -182,7 +208,7 @@ class MpcOcp:
         Returns
         -------
         nlp : dict
-            ``{"x": w, "p": p, "f": cost, "g": [dynamics (6 N); C q_k - d (nc (N+1))]}``.
+            ``{"x": w, "p": p, "f": cost, "g": [dynamics (6 N); C q_k - c (nc (N+1))]}``.
         bounds : casadi.Function
             ``(p) -> lbx, ubx, lbg, ubg`` (``x_0`` fixed to ``x0``; dynamics ``= 0``; rows
             ``<= 0``).
@@ -190,13 +216,14 @@ class MpcOcp:
         N, N1 = self.N, self.N + 1
         w = ca.SX.sym("w", self.nw)
         p = ca.SX.sym("p", self.n_p)
-        x0, Er, Nr, up, d = self.split_p(p)
+        x0, Er, Nr, up, c, dist, Uss = self.split_p(p)
         Q = self.q_stages(w, up)
         W = ca.reshape(w, self.nzw, N1)
-        f = sum(self.stage_cost(Q[:, k], Er[:, k], Nr[:, k]) for k in range(N))
-        f += self.terminal_cost(Q[:, N], Er[:, N], Nr[:, N])
-        dyn = [W[0:6, k + 1] - self.step(W[0:6, k], W[6 : 6 + self.m, k]) for k in range(N)]
-        rows = ca.mtimes(ca.DM(self.C), Q) - ca.repmat(d, 1, N1)
+        f = sum(self.stage_cost(Q[:, k], Er[:, k], Nr[:, k], Uss[:, k]) for k in range(N))
+        f += self.terminal_cost(Q[:, N], Er[:, N], Nr[:, N], Uss[:, N])
+        step = self.step
+        dyn = [W[0:6, k + 1] - step(W[0:6, k], W[6 : 6 + self.m, k], dist) for k in range(N)]
+        rows = ca.mtimes(ca.DM(self.C), Q) - ca.repmat(c, 1, N1)
         g = ca.vertcat(*dyn, ca.vec(rows))
         lbx = ca.vertcat(x0, ca.SX(np.full(self.nw - 6, -np.inf)))
         ubx = ca.vertcat(x0, ca.SX(np.full(self.nw - 6, np.inf)))
@@ -262,6 +289,65 @@ def _rows(
     return np.array(rows), spec
 
 
+def holding_load(model: VesselModel) -> tuple[ca.Function, np.ndarray]:
+    """``n(nu)``: the body load [N, N, N m] that holds the body velocity ``nu`` against the
+    model's Coriolis and damping forces (zero acceleration, no current), and the inertia ``M``.
+
+    The model's 3 DOF dynamics are ``M nu_dot = tau - n(nu)`` (affine in ``tau``), so
+    ``M = (d nu_dot / d tau)^-1`` and ``n(nu) = -M nu_dot(nu, tau = 0)``.
+    """
+    acc = ca.Function("acc", [model.x, model.tau, model.nu_c], [model.x_dot[3:6]])
+    nu = ca.SX.sym("nu", 3)
+    tau = ca.SX.sym("tau", 3)
+    x = ca.vertcat(ca.SX.zeros(3), nu)
+    nc = ca.DM.zeros(model.nu_c.numel())
+    Minv = ca.Function("Minv", [nu, tau], [ca.jacobian(acc(x, tau, nc), tau)])
+    M = np.linalg.inv(np.array(Minv(np.zeros(3), np.zeros(3))))
+    n = -ca.mtimes(ca.DM(M), acc(x, ca.SX.zeros(3), nc))
+    return ca.Function("holding_load", [nu], [n], ["nu"], ["tau"]), M
+
+
+def _target(
+    model: VesselModel,
+    params: VesselParams,
+    config: MpcConfig,
+    B: np.ndarray,
+    R_u: np.ndarray,
+    n_thr: int,
+) -> ca.Function:
+    """``(nu_r, psi_r, d, mask) -> u_ss``: a stage's steady-state target in decision space
+    (module docstring)."""
+    hold, _ = holding_load(model)
+    nu_r, psi_r, d = ca.SX.sym("nu_r", 3), ca.SX.sym("psi_r"), ca.SX.sym("d", 3)
+    mask = ca.SX.sym("mask", n_thr)
+    ins = [nu_r, psi_r, d, mask]
+    tau_ss = hold(nu_r) - ca.mtimes(Rz(psi_r).T, d)
+    if config.variant == "tau":
+        return ca.Function("target", ins, [tau_ss])
+    # the R-weighted least-norm extended thrust vector of the healthy thrusters
+    w_ext, m_ext, j = [], [], 0
+    for i, t in enumerate(params.thrusters):
+        if t.kind == "azimuth":
+            w_ext += [R_u[j]] * 2
+            j += 2
+        else:
+            w_ext += list(R_u[j : j + t.n_forces])
+            j += t.n_forces
+        m_ext += [mask[i]] * t.n_forces
+    Winv_m = ca.vertcat(*m_ext) / ca.DM(w_ext)  # diag(mask) W^-1
+    BW = ca.DM(B) * ca.repmat(Winv_m.T, 3, 1)  # B diag(mask) W^-1
+    G = ca.mtimes(BW, ca.DM(B).T) + 1e-9 * ca.DM.eye(3)
+    f_ss = ca.mtimes(BW.T, ca.solve(G, tau_ss))
+    parts, i = [], 0
+    for t in params.thrusters:
+        if t.kind == "azimuth":
+            parts += [ca.sqrt(f_ss[i] ** 2 + f_ss[i + 1] ** 2), ca.SX(0)]
+        else:
+            parts += [f_ss[i + r] for r in range(t.n_forces)]
+        i += t.n_forces
+    return ca.Function("target", ins, [ca.vertcat(*parts)])
+
+
 def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     """The OCP of ``vessel`` with ``config`` (module docstring)."""
     params = _params(vessel)
@@ -305,10 +391,11 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     def tau_of_u(u: ca.SX) -> ca.SX:
         return u if config.variant == "tau" else ca.mtimes(ca.DM(B), f_of_u(u))
 
-    x_s, u_s = ca.SX.sym("x", 6), ca.SX.sym("u", m)
+    x_s, u_s, d_s = ca.SX.sym("x", 6), ca.SX.sym("u", m), ca.SX.sym("d", 3)
+    tau_d = tau_of_u(u_s) + ca.mtimes(Rz(x_s[2]).T, d_s)
     step = ca.Function(
-        f"{params.name}_3dof_mpc_step", [x_s, u_s], [rk(x_s, tau_of_u(u_s), ca.DM.zeros(2))],
-        ["x", "u"], ["x_next"],
+        f"{params.name}_3dof_mpc_step", [x_s, u_s, d_s], [rk(x_s, tau_d, ca.DM.zeros(2))],
+        ["x", "u", "d"], ["x_next"],
     )  # fmt: skip
 
     # stage costs over q = [x, v, u, s]
@@ -328,21 +415,22 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
         + [config.speed_l2] * (config.speed_max is not None)
     )
     q = ca.SX.sym("q", 6 + 2 * m + ns)
-    eta_r, nu_r = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3)
+    eta_r, nu_r, u_ss = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3), ca.SX.sym("u_ss", m)
     x, v, u, s = q[0:6], q[6 : 6 + m], q[6 + m : 6 + 2 * m], q[6 + 2 * m :]
     e = ca.vertcat(ca.mtimes(Rz(eta_r[2]).T, x[0:3] - eta_r), x[3:6] - nu_r)
     du = u - v
     common = ca.dot(ca.DM(R_du) * du, du)
     if ns:
         common += ca.dot(ca.DM(l1), s) + ca.dot(ca.DM(l2) * s, s)
-    stage = ca.dot(Qw * e, e) + ca.dot(ca.DM(R_u) * u, u) + common
+    du_ss = u - u_ss
+    stage = ca.dot(Qw * e, e) + ca.dot(ca.DM(R_u) * du_ss, du_ss) + common
     terminal = ca.bilin(ca.DM(P_N), e, e) + common
-    names = (["q", "eta_r", "nu_r"], ["l"])
+    names = (["q", "eta_r", "nu_r", "u_ss"], ["l"])
     stage_cost = ca.Function(
-        f"{params.name}_3dof_mpc_stage_cost", [q, eta_r, nu_r], [stage], *names
+        f"{params.name}_3dof_mpc_stage_cost", [q, eta_r, nu_r, u_ss], [stage], *names
     )
     terminal_cost = ca.Function(
-        f"{params.name}_3dof_mpc_terminal_cost", [q, eta_r, nu_r], [terminal], *names
+        f"{params.name}_3dof_mpc_terminal_cost", [q, eta_r, nu_r, u_ss], [terminal], *names
     )
 
     # contract inputs -> p
@@ -351,6 +439,7 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     i_nu = ca.SX.sym("nu_ref", 3 * (N + 1))
     i_up = ca.SX.sym("u_prev", nu_prev)
     i_mask = ca.SX.sym("mask", n_thr)
+    i_d = ca.SX.sym("d", 3)
     E = ca.reshape(i_eta, 3, N + 1)
     d0 = E[2, 0] - i_x0[2]
     E_un = ca.vertcat(E[0:2, :], E[2, :] - (d0 - ssa(d0)))
@@ -376,18 +465,21 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     # clipped strictly inside the limits (an interior for the rate rows of stage 0)
     inner = 0.5 * FORCE_EPS
     u_prev_c = ca.fmin(ca.fmax(u_prev_dec, u_lo + inner), u_hi - inner)
-    d = ca.vertcat(
+    c = ca.vertcat(
         *[
             u_hi[b[1]] if isinstance(b, tuple) and b[0] == "hi"
             else -u_lo[b[1]] if isinstance(b, tuple) else ca.SX(b)
             for b in spec
         ]
     )  # fmt: skip
+    target = _target(model, params, config, B, R_u, n_thr)
+    V = ca.reshape(i_nu, 3, N + 1)
+    U_ss = ca.horzcat(*[target(V[:, k], E_un[2, k], i_d, i_mask) for k in range(N + 1)])
     parameters = ca.Function(
         f"{params.name}_3dof_mpc_parameters",
-        [i_x0, i_eta, i_nu, i_up, i_mask],
-        [ca.vertcat(i_x0, ca.vec(E_un), i_nu, u_prev_c, d)],
-        ["x0", "eta_ref", "nu_ref", "u_prev", "mask"],
+        [i_x0, i_eta, i_nu, i_up, i_mask, i_d],
+        [ca.vertcat(i_x0, ca.vec(E_un), i_nu, u_prev_c, c, i_d, ca.vec(U_ss))],
+        ["x0", "eta_ref", "nu_ref", "u_prev", "mask", "d"],
         ["p"],
     )
 

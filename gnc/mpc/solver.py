@@ -46,8 +46,11 @@ converging in some states (no globalisation), one more reason to deploy RTI.
 Ports of ``<prefix>_mpc_<variant>`` (the MPC contract; all dense column vectors)::
 
     inputs  x0 (6), eta_ref (3 (N+1)), nu_ref (3 (N+1)), u_prev (3 | nf + n_az), w (nw),
-            mask (n_thr)
+            mask (n_thr), d (3)
     outputs tau (3), f (nf), alpha (n_az), w_next (nw), status (1), cost (1), iters (1)
+
+``d`` is the slowly varying load of offset-free MPC (`gnc.mpc.ocp`): NED forces [N, N] and
+the yaw moment [N m], the observers' bias frame; zeros: none.
 
 ``w`` is ``[w_ocp (the OCP's decision vector, `gnc.mpc.ocp`); t; lam]`` with ``t, lam`` the
 QP's constraint slacks and multipliers (``nc (N + 1)`` each, `warm_start_size`).
@@ -96,25 +99,26 @@ def _clean(x: ca.MX) -> tuple[ca.MX, ca.MX]:
 
 
 def _qp_data(ocp: MpcOcp) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """Stage QP data: cost ``(eta_r, nu_r) -> H, h`` (stage and terminal, one sparsity) and the
-    linearised dynamics ``(x, u) -> A, B, b`` over ``q = [x, v, u, s]`` (`gnc.mpc.ocp`)."""
+    """Stage QP data: cost ``(eta_r, nu_r, u_ss) -> H, h`` (stage and terminal, one sparsity)
+    and the linearised dynamics ``(x, u, d) -> A, B, b`` over ``q = [x, v, u, s]``
+    (`gnc.mpc.ocp`)."""
     m, ns = ocp.m, ocp.ns
     nq = 6 + 2 * m + ns
     q = ca.SX.sym("q", nq)
-    eta_r, nu_r = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3)
+    eta_r, nu_r, u_ss = ca.SX.sym("eta_r", 3), ca.SX.sym("nu_r", 3), ca.SX.sym("u_ss", m)
     out = []
     for fn in (ocp.stage_cost, ocp.terminal_cost):
-        l = fn(q, eta_r, nu_r)
+        l = fn(q, eta_r, nu_r, u_ss)
         H, g = ca.hessian(l, q)
         out.append((H, ca.substitute(g, q, ca.DM.zeros(nq))))
     sp = out[0][0].sparsity() + out[1][0].sparsity()
     cost = [
-        ca.Function(f"{ocp.prefix}_mpc_qp_{tag}", [eta_r, nu_r], [ca.project(H, sp), h],
-                    ["eta_r", "nu_r"], ["H", "h"])
+        ca.Function(f"{ocp.prefix}_mpc_qp_{tag}", [eta_r, nu_r, u_ss],
+                    [ca.project(H, sp), h], ["eta_r", "nu_r", "u_ss"], ["H", "h"])
         for tag, (H, h) in zip(("stage", "terminal"), out, strict=True)
     ]  # fmt: skip
-    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", m)
-    xn = ocp.step(x, u)
+    x, u, dist = ca.SX.sym("x", 6), ca.SX.sym("u", m), ca.SX.sym("d", 3)
+    xn = ocp.step(x, u, dist)
     Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
     nx = 6 + m
     A = ca.SX(nx, nx)
@@ -123,7 +127,9 @@ def _qp_data(ocp: MpcOcp) -> tuple[ca.Function, ca.Function, ca.Function]:
     B[0:6, 0:m] = Bu
     B[6 : 6 + m, 0:m] = ca.SX.eye(m)
     b = ca.vertcat(xn - ca.mtimes(Ax, x) - ca.mtimes(Bu, u), ca.SX.zeros(m))
-    lin = ca.Function(f"{ocp.prefix}_mpc_lin", [x, u], [A, B, b], ["x", "u"], ["A", "B", "b"])
+    lin = ca.Function(
+        f"{ocp.prefix}_mpc_lin", [x, u, dist], [A, B, b], ["x", "u", "d"], ["A", "B", "b"]
+    )
     return cost[0], cost[1], lin
 
 
@@ -160,12 +166,13 @@ def mpc_function(
     u_prev = ca.MX.sym("u_prev", ocp.nu_prev)
     w_in = ca.MX.sym("w", nw)
     mask = ca.MX.sym("mask", ocp.n_thr)
-    cleaned = [_clean(v) for v in (x0, eta_ref, nu_ref, u_prev, w_in, mask)]
-    (x0c, ok0), (erc, ok1), (nrc, ok2), (upc, ok3), (wc, ok4), (mc, ok5) = cleaned
-    inputs_ok = ok0 * ok1 * ok2 * ok3 * ok4 * ok5
+    dist = ca.MX.sym("d", 3)
+    cleaned = [_clean(v) for v in (x0, eta_ref, nu_ref, u_prev, w_in, mask, dist)]
+    (x0c, ok0), (erc, ok1), (nrc, ok2), (upc, ok3), (wc, ok4), (mc, ok5), (dc, ok6) = cleaned
+    inputs_ok = ok0 * ok1 * ok2 * ok3 * ok4 * ok5 * ok6
     mc = ca.fmin(ca.fmax(mc, 0), 1)
-    P = ocp.parameters(x0c, erc, nrc, upc, mc)
-    _, Er, Nr, up, d = ocp.split_p(P)
+    P = ocp.parameters(x0c, erc, nrc, upc, mc, dc)
+    _, Er, Nr, up, d, _dist, Uss = ocp.split_p(P)
     wp = wc[: ocp.nw]
     T0 = ca.reshape(wc[ocp.nw : ocp.nw + nc * N1], nc, N1)
     L0 = ca.reshape(wc[ocp.nw + nc * N1 :], nc, N1)
@@ -185,7 +192,9 @@ def mpc_function(
         w_k, iters, done = _sqpmethod(ocp, w_k, P)
         T, L, qp_iters = ca.MX.zeros(nc, N1), ca.MX.zeros(nc, N1), ca.MX(-1)
     else:
-        w_k, T, L, iters, done, qp_iters = _gauss_newton(ocp, w_k, T0, L0, x0c, Er, Nr, up, d)
+        w_k, T, L, iters, done, qp_iters = _gauss_newton(
+            ocp, w_k, T0, L0, x0c, Er, Nr, up, d, dc, Uss
+        )
 
     cost = ocp.cost_function()(w_k, P)
     W = ca.reshape(w_k, nzw, N1)
@@ -213,9 +222,9 @@ def mpc_function(
         out_names.append("qp_iters")
     return ca.Function(
         f"{ocp.prefix}_mpc_{config.variant}",
-        [x0, eta_ref, nu_ref, u_prev, w_in, mask],
+        [x0, eta_ref, nu_ref, u_prev, w_in, mask, dist],
         outs,
-        ["x0", "eta_ref", "nu_ref", "u_prev", "w", "mask"],
+        ["x0", "eta_ref", "nu_ref", "u_prev", "w", "mask", "d"],
         out_names,
     )
 
@@ -230,14 +239,18 @@ def _gauss_newton(
     Nr: ca.MX,
     up: ca.MX,
     d: ca.MX,
+    dist: ca.MX,
+    Uss: ca.MX,
 ) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
     """Gauss-Newton SQP (``max_iter`` steps at most, skipped once the step is below ``tol``);
-    each QP starts from the last one's slacks and multipliers (the first from ``T0, L0``)."""
+    each QP starts from the last one's slacks and multipliers (the first from ``T0, L0``).
+    ``d``: the constraint bounds, ``dist``: the disturbance, ``Uss``: the stage targets
+    (`gnc.mpc.ocp`)."""
     cfg = ocp.config
     N, N1, m, nzw = cfg.N, cfg.N + 1, ocp.m, ocp.nzw
     stage_qp, terminal_qp, lin = _qp_data(ocp)
-    Hs, hs = stage_qp.map(N)(Er[:, :N], Nr[:, :N])
-    HN, hN = terminal_qp(Er[:, N], Nr[:, N])
+    Hs, hs = stage_qp.map(N)(Er[:, :N], Nr[:, :N], Uss[:, :N])
+    HN, hN = terminal_qp(Er[:, N], Nr[:, N], Uss[:, N])
     H, h = ca.horzcat(Hs, HN), ca.horzcat(hs, hN)
     D = ca.repmat(d, 1, N1)
     xi0 = ca.vertcat(x0, up)
@@ -256,13 +269,13 @@ def _gauss_newton(
     )
     lin_map = lin.map(N)
     # one step as a function of symbols (the switch below skips it once converged)
-    vals = (T0, L0, xi0, H, h, D)
-    names = ["t", "lam", "xi0", "H", "h", "D"]
+    vals = (T0, L0, xi0, H, h, D, dist)
+    names = ["t", "lam", "xi0", "H", "h", "D", "dist"]
     syms = [ca.MX.sym(n, v.sparsity()) for n, v in zip(names, vals, strict=True)]
-    T_s, L_s, xi0_s, H_s, h_s, D_s = syms
+    T_s, L_s, xi0_s, H_s, h_s, D_s, dist_s = syms
     W_ = ca.MX.sym("w", ocp.nw)
     Wm = ca.reshape(W_, nzw, N1)
-    A, B, b = lin_map(Wm[0:6, :N], Wm[6 : 6 + m, :N])
+    A, B, b = lin_map(Wm[0:6, :N], Wm[6 : 6 + m, :N], ca.repmat(dist_s, 1, N))
     sol = qp(xi0_s, H_s, h_s, A, B, b, D_s, ocp.q_stages(W_, xi0_s[6:]), T_s, L_s)
     Z, T_n, L_n, n_qp = sol[0], sol[1], sol[2], sol[3]
     W_new = ca.vec(ca.vertcat(Z[0:6, :], Z[6 + m :, :]))  # q = [x, v, u, s] -> [x, u, s]
@@ -278,7 +291,7 @@ def _gauss_newton(
     iterate = ca.Function.if_else(f"{ocp.prefix}_mpc_{cfg.variant}_gn_iter", step_fn, skip_fn)
     done, iters, n_total, w_k, T, L = ca.MX(0), ca.MX(0), ca.MX(0), w0, T0, L0
     for _ in range(cfg.max_iter):
-        w_k, T, L, st, n_qp = iterate(1 - done, w_k, T, L, xi0, H, h, D)
+        w_k, T, L, st, n_qp = iterate(1 - done, w_k, T, L, xi0, H, h, D, dist)
         iters = iters + (1 - done)
         n_total = n_total + n_qp
         done = ca.fmax(done, st < cfg.tol)
