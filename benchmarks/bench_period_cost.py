@@ -53,7 +53,7 @@ from gnc.rt import runtime
 from gnc.sim.batch import prepare, whole_run_library
 from gnc.sim.loop import run
 from gnc.sim.scenario import four_corner
-from gnc.sim.verify import _vessel_bundle, build_vessel_library
+from gnc.sim.verify import build_vessel_library, fleet_vessel_bundle
 
 #: the allocator's sub-Functions (`gnc.allocation.dynamic.dynamic_function`)
 PARTS = ("dyn_pinv", "dyn_pre", "dyn_geometry", "dyn_point", "dyn_newton", "dyn_trials", "dyn_post")
@@ -159,7 +159,7 @@ def vessel_cost(vessel: str, repeat: int = 5) -> dict[str, float]:
     whole = lib.rt[lib.record["function"]]
     t_period = _cpu_best(lambda: whole(X0=p.X0, series=p.series), repeat) / periods
 
-    bundle = _vessel_bundle(vessel, 0.01, 0.02, None)
+    bundle = fleet_vessel_bundle(vessel, 0.01, 0.02, None)
     alloc = bundle[f"{vessel}_3dof_alloc_dynamic"]
     cols = _allocator_inputs(rt, alloc, np.asarray(ref.log["tau_cmd"], dtype=float))
     ops, runs = _executed(alloc, cols)

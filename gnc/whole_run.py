@@ -46,6 +46,7 @@ from gnc.errors import ArgumentError
 
 __all__ = [
     "GOAL_FIELDS",
+    "SEQUENCERS",
     "WholeRunLayout",
     "goal_sequencer_function",
     "period_body_function",
@@ -157,7 +158,22 @@ class WholeRunLayout:
         }
 
 
-def _layout(period: ca.Function, steps: int, history: int, n_goals_max: int) -> WholeRunLayout:
+#: Sequencers a whole run can fold: DP goals, a velocity profile (references as series), a
+#: mission (`gnc.whole_run_mission`).
+SEQUENCERS = ("goals", "profile", "mission")
+
+
+def _layout(
+    period: ca.Function,
+    steps: int,
+    history: int,
+    sequencer: str,
+    n_goals_max: int,
+    n_legs_max: int,
+    n_wp_max: int,
+) -> WholeRunLayout:
+    from gnc.whole_run_mission import MSTATE, leg_rows
+
     basin = "a" in period.name_in()
     state = [("x", int(period.numel_in("x")))]
     if basin:
@@ -167,11 +183,16 @@ def _layout(period: ca.Function, steps: int, history: int, n_goals_max: int) -> 
         ("pose", 3),
         ("hist", 3 * (history + 1)),
         ("x_hat", 6),
-        ("seq", 4),
-        ("ref", int(period.numel_in("ref"))),
-        ("goals", len(GOAL_FIELDS) * n_goals_max),
-        ("n_goals", 1),
     ]
+    if sequencer == "goals":
+        state += [("seq", 4)]
+    elif sequencer == "mission":
+        state += [("mission", len(MSTATE) + n_legs_max)]
+    state += [("ref", int(period.numel_in("ref")))]
+    if sequencer == "goals":
+        state += [("goals", len(GOAL_FIELDS) * n_goals_max), ("n_goals", 1)]
+    elif sequencer == "mission":
+        state += [("legs", leg_rows(n_wp_max) * n_legs_max), ("n_legs", 1)]
     if basin:
         state.append(("p_plant", int(period.numel_in("p_plant"))))
     series = [
@@ -182,10 +203,15 @@ def _layout(period: ca.Function, steps: int, history: int, n_goals_max: int) -> 
         ("env", 8 * steps),
         ("mask", int(period.numel_in("mask"))),
     ]
+    if sequencer == "profile":
+        series.append(("nu_ref", 6))
     outputs = [("row", int(period.numel_out("row"))), ("poses", 3 * steps)]
     if basin:
         outputs.append(("act", int(period.numel_out("act"))))
-    outputs.append(("seq", 2))
+    if sequencer == "goals":
+        outputs.append(("seq", 2))
+    elif sequencer == "mission":
+        outputs.append(("mission", 15))
     return WholeRunLayout(tuple(state), tuple(series), tuple(outputs))
 
 
@@ -201,13 +227,85 @@ def _check_period(period: ca.Function, steps: int) -> None:
         raise ArgumentError(f"{period.name()} does not run {steps} plant steps per period")
 
 
+def _replace(vector: ca.MX, offsets: dict[str, slice], values: dict[str, ca.MX]) -> ca.MX:
+    """``vector`` with the named blocks replaced (blocks in ``offsets`` order)."""
+    return ca.vertcat(*[values.get(name, vector[sl]) for name, sl in offsets.items()])
+
+
+def _sequencer_stage(
+    sequencer: str,
+    X: ca.MX,
+    col: ca.MX,
+    so: dict[str, slice],
+    co: dict[str, slice],
+    ref_off: dict[str, slice],
+    *,
+    n_goals_max: int,
+    n_legs_max: int,
+    n_wp_max: int,
+    y_int: tuple[int, int] | None,
+) -> tuple[dict[str, ca.MX], ca.MX, ca.MX, ca.MX, list[ca.MX]]:
+    """The references of one period: ``(state blocks, ref, s, done_before, outputs)``.
+
+    ``state blocks`` replace the sequencer's blocks of ``X`` (held on a padding column);
+    ``ref`` and ``s`` are the tick's reference vector and state input of the period.
+    """
+    t = col[co["t"]]
+    real = t >= 0  # a padding column of the nested fold has t = -1: nothing happens
+    x_hat = X[so["x_hat"]]
+    ref, s = X[so["ref"]], X[so["s"]]
+    if sequencer == "profile":
+        nu = col[co["nu_ref"]]
+        ref_t = _replace(ref, ref_off, {"nu_d": nu[0:3], "nu_d_dot": nu[3:6]})
+        return {}, ref_t, s, ca.MX(0), []
+    if sequencer == "goals":
+        seqf = goal_sequencer_function(n_goals_max)
+        goals = ca.reshape(X[so["goals"]], len(GOAL_FIELDS), n_goals_max)
+        seq_next, goal, held, done_before = seqf(
+            X[so["seq"]], t, x_hat[0:3], goals, X[so["n_goals"]]
+        )
+        seq_next = ca.if_else(real, seq_next, X[so["seq"]])
+        held = ca.if_else(real, held, 0)
+        ref_t = _replace(ref, ref_off, {"eta_r": goal})
+        return {"seq": seq_next}, ref_t, s, done_before, [seq_next[0], held]
+    from gnc.whole_run_mission import MSTATE, REF_NAMES, leg_rows, mission_update_function
+
+    upd = mission_update_function(n_legs_max, n_wp_max)
+    table = ca.reshape(X[so["legs"]], leg_rows(n_wp_max), n_legs_max)
+    refs = ca.vertcat(*[ref[ref_off[name]] for name, _n in REF_NAMES])
+    m_next, refs_next, done_before = upd(X[so["mission"]], refs, t, x_hat, table, X[so["n_legs"]])
+    m_next = ca.if_else(real, m_next, X[so["mission"]])
+    refs_next = ca.if_else(real, refs_next, refs)
+    parts, off = {}, 0
+    for name, n in REF_NAMES:
+        parts[name] = refs_next[off : off + n]
+        off += n
+    ref_t = _replace(ref, ref_off, parts)
+    mi = {name: i for i, name in enumerate(MSTATE)}
+    if y_int is not None:  # a new path segment restarts the ILOS integral (and r_d memory)
+        reset = ca.logic_and(real, m_next[mi["reset"]])
+        whole = ca.logic_and(reset, m_next[mi["segment"]] == 0)
+        i0, i1 = y_int
+        s = ca.vertcat(
+            s[:i0], ca.if_else(reset, 0, s[i0]), ca.if_else(whole, 0, s[i1]), s[i1 + 1 :]
+        )
+    kind = m_next[mi["kind"]]
+    outs = [kind, parts["mode"], m_next[mi["leg"]], parts["eta_r"], parts["nu_d_dot"],
+            parts["wp_from"], parts["wp_to"], parts["U_d"]]  # fmt: skip
+    return {"mission": m_next, "ref": ref_t}, ref_t, s, done_before, outs
+
+
 def period_body_function(
     period: ca.Function,
     ref_layout: Sequence[tuple[str, int]],
     *,
     steps: int,
     history: int,
-    n_goals_max: int,
+    n_goals_max: int = 1,
+    sequencer: str = "goals",
+    n_legs_max: int = 1,
+    n_wp_max: int = 2,
+    y_int: tuple[int, int] | None = None,
 ) -> tuple[ca.Function, WholeRunLayout]:
     """One period of a whole run, ``(X, col) -> (X_next, out)`` (module docstring).
 
@@ -225,51 +323,58 @@ def period_body_function(
         Plant steps of true-pose history ``H`` (>= ``steps``): the oldest motion-capture
         sample a period can be handed is ``H`` plant steps old.
     n_goals_max : int
-        Goal columns ``G`` of the padded goal matrix.
+        Goal columns ``G`` of the padded goal matrix (``sequencer="goals"``).
+    sequencer : {'goals', 'profile', 'mission'}
+        What sets the references: the DP goal sequencer, a velocity profile given as the
+        series rows ``nu_ref`` (6: ``nu_d``, ``nu_d_dot``), or the mission sequencer
+        (`gnc.whole_run_mission`, state ``mission``, leg table ``legs``).
+    n_legs_max, n_wp_max : int
+        Leg columns ``L`` and waypoints per path leg ``W`` of the padded leg table (mission).
+    y_int : (int, int), optional
+        Offsets of the ILOS state ``[integral, last r_d]`` in the tick state ``s`` (mission:
+        a new path segment zeroes the integral, a path leg's first tick both, as
+        `gnc.sim.loop.run`).
 
     Returns
     -------
     (casadi.Function, WholeRunLayout)
     """
     _check_period(period, steps)
+    if sequencer not in SEQUENCERS:
+        raise ArgumentError(f"sequencer must be one of {SEQUENCERS}, got {sequencer!r}")
     if history < steps:
         raise ArgumentError(f"history must be >= steps ({steps}), got {history}")
-    lay = _layout(period, steps, history, n_goals_max)
+    lay = _layout(period, steps, history, sequencer, n_goals_max, n_legs_max, n_wp_max)
     ref_off = WholeRunLayout.offsets(ref_layout)
     if "eta_r" not in ref_off:
         raise ArgumentError(f"{period.name()}: the reference layout has no eta_r")
     so, co = lay.offsets(lay.state), lay.offsets(lay.series)
     n_X, n_col = so[lay.state[-1][0]].stop, co[lay.series[-1][0]].stop
+    n_ref, n_s = so["ref"].stop - so["ref"].start, so["s"].stop - so["s"].start
     X = ca.MX.sym("X", n_X)
     col = ca.MX.sym("col", n_col)
     basin = "a" in so
-    seqf = goal_sequencer_function(n_goals_max)
-    goals = ca.reshape(X[so["goals"]], len(GOAL_FIELDS), n_goals_max)
-    t = col[co["t"]]
-    seq_next, goal, held, done_before = seqf(
-        X[so["seq"]], t, X[so["x_hat"]][0:3], goals, X[so["n_goals"]]
-    )
-    real = t >= 0  # a padding column of the nested fold has t = -1: nothing happens
-    seq_next = ca.if_else(real, seq_next, X[so["seq"]])
-    held = ca.if_else(real, held, 0)
+    seq_blocks, ref_t, s_t, done_before, seq_outs = _sequencer_stage(
+        sequencer, X, col, so, co, ref_off, n_goals_max=n_goals_max, n_legs_max=n_legs_max,
+        n_wp_max=n_wp_max, y_int=y_int,
+    )  # fmt: skip
+    real = col[co["t"]] >= 0
 
-    # the active period: pose feed, reference, the bundle's period, history shift
-    Xa, ca_col, goal_a = ca.MX.sym("X", n_X), ca.MX.sym("col", n_col), ca.MX.sym("goal", 3)
+    # the active period: pose feed, the bundle's period, history shift
+    Xa, ca_col = ca.MX.sym("X", n_X), ca.MX.sym("col", n_col)
+    ref_a, s_a = ca.MX.sym("ref", n_ref), ca.MX.sym("s", n_s)
     hist = ca.reshape(Xa[so["hist"]], 3, history + 1)
     onehot = ca.vertcat(*[ca_col[co["pose_col"]] == j for j in range(history + 1)])
     meas = ca.mtimes(hist, onehot) + ca_col[co["noise"]]
     meas = ca.vertcat(meas[0:2], py_wrap_angle(meas[2]))
     valid = ca_col[co["pose_valid"]]
     pose = ca.if_else(valid > 0.5, meas, Xa[so["pose"]])
-    ref = Xa[so["ref"]]
-    er = ref_off["eta_r"]
-    ref_t = ca.vertcat(ref[: er.start], goal_a, ref[er.stop :])
     args = {
         "x": Xa[so["x"]],
-        "s": Xa[so["s"]],
+        "s": s_a,
         "pose": pose,
         "pose_valid": valid,
-        "ref": ref_t,
+        "ref": ref_a,
         "mask": ca_col[co["mask"]],
         "env": ca_col[co["env"]],
     }
@@ -287,13 +392,14 @@ def period_body_function(
         new["a"] = r["a_next"]
     Xa_next = ca.vertcat(*[new.get(name, Xa[so[name]]) for name, _n in lay.state])
     outs = [r["row"], r["poses"]] + ([r["act"]] if basin else [])
-    n_out = sum(n for _name, n in lay.outputs) - 2
-    active = ca.Function("active", [Xa, ca_col, goal_a], [Xa_next, ca.vertcat(*outs)])
-    idle = ca.Function("idle", [Xa, ca_col, goal_a], [Xa, ca.DM.zeros(n_out)])
+    n_out = sum(int(o.numel()) for o in outs)
+    ins = [Xa, ca_col, ref_a, s_a]
+    active = ca.Function("active", ins, [Xa_next, ca.vertcat(*outs)])
+    idle = ca.Function("idle", ins, [Xa, ca.DM.zeros(n_out)])
     switch = ca.Function.if_else(f"{period.name()}_step", active, idle)
-    X_per, out_per = switch(ca.logic_and(real, 1 - done_before), X, col, goal)
-    X_next = ca.vertcat(*[seq_next if name == "seq" else X_per[so[name]] for name, _n in lay.state])
-    out = ca.vertcat(out_per, seq_next[0], held)
+    X_per, out_per = switch(ca.logic_and(real, 1 - done_before), X, col, ref_t, s_t)
+    X_next = ca.vertcat(*[seq_blocks.get(name, X_per[so[name]]) for name, _n in lay.state])
+    out = ca.vertcat(out_per, *seq_outs)
     body = ca.Function(
         f"{period.name()}_body", [X, col], [X_next, out], ["X", "col"], ["X_next", "out"]
     )
@@ -307,9 +413,12 @@ def whole_run_function(
     n_ticks: int,
     steps: int,
     history: int,
-    n_goals_max: int,
+    **sequencer: object,
 ) -> tuple[ca.Function, WholeRunLayout]:
-    """A whole DP run of ``n_ticks`` control periods as one Function.
+    """A whole run of ``n_ticks`` control periods as one Function.
+
+    ``sequencer`` keywords go to `period_body_function` (``sequencer``, ``n_goals_max``,
+    ``n_legs_max``, ``n_wp_max``, ``y_int``).
 
     Returns
     -------
@@ -329,7 +438,11 @@ def whole_run_function(
     if n_ticks < 1:
         raise ArgumentError(f"n_ticks must be >= 1, got {n_ticks}")
     body, lay = period_body_function(
-        period, ref_layout, steps=steps, history=history, n_goals_max=n_goals_max
+        period,
+        ref_layout,
+        steps=steps,
+        history=history,
+        **sequencer,  # type: ignore[arg-type]
     )
     n = int(n_ticks)
     inner = max(1, math.ceil(math.sqrt(n)))
@@ -364,9 +477,12 @@ def whole_run_bundle(
     plant: str,
     n_ticks: int,
     history: int,
-    n_goals_max: int,
+    n_goals_max: int = 1,
     batch: int = 1,
     parallel: str = "serial",
+    sequencer: str = "goals",
+    n_legs_max: int = 1,
+    n_wp_max: int = 2,
 ) -> object:
     """A bundle holding one tick's whole run (and its batch of ``batch`` runs).
 
@@ -377,8 +493,10 @@ def whole_run_bundle(
     observer : {'ekf', 'passive', 'truth'}
     plant : str
         Period key of the tick layout: ``"6"``, ``"3"`` (ideal plant) or ``"basin"``.
-    n_ticks, history, n_goals_max : int
+    n_ticks, history : int
         As `whole_run_function`.
+    n_goals_max, sequencer, n_legs_max, n_wp_max
+        As `period_body_function` (the ILOS state offsets are the tick's own).
     batch : int
         Runs of the batched function ``<whole>_map<batch>`` (1: none).
     parallel : {'serial', 'thread'}
@@ -406,13 +524,24 @@ def whole_run_bundle(
         raise ArgumentError(f"{tick_name} has no {plant!r} period (it has {sorted(tl.period)})")
     steps = round(manifest.control_dt / manifest.plant_dt)
     period = bundle[tl.period[plant]]  # type: ignore[index]
+    y_int, off = None, 0
+    for port in tl.state:
+        if port.name == "y_int":
+            y_int = (off, off + 1)
+        off += int(port.size)
+    if sequencer == "mission" and y_int is None:
+        raise ArgumentError(f"{tick_name} has no ILOS state y_int: rebuild the vessel bundle")
     whole, lay = whole_run_function(
         period,
         [(p.name, int(p.size)) for p in tl.ref],
         n_ticks=n_ticks,
         steps=steps,
         history=history,
+        sequencer=sequencer,
         n_goals_max=n_goals_max,
+        n_legs_max=n_legs_max,
+        n_wp_max=n_wp_max,
+        y_int=y_int,
     )
     functions = [bundle[tick_name], bundle[tl.observe], whole]  # type: ignore[index]
     batch_name = None
@@ -433,7 +562,10 @@ def whole_run_bundle(
         "n_ticks": int(n_ticks),
         "steps": int(steps),
         "history": int(history),
+        "sequencer": sequencer,
         "n_goals_max": int(n_goals_max),
+        "n_legs_max": int(n_legs_max),
+        "n_wp_max": int(n_wp_max),
         "layout": lay.to_json(),
     }
     meta = dataclasses.replace(

@@ -21,7 +21,7 @@ from gnc.rt.sequencer import GoalSequencer
 from gnc.sim.batch import run_whole, whole_run_library
 from gnc.sim.loop import run
 from gnc.sim.presets import apply_preset
-from gnc.sim.scenario import four_corner, velocity_profile
+from gnc.sim.scenario import four_corner
 from gnc.whole_run import GOAL_FIELDS, goal_sequencer_function, py_wrap_angle
 
 TOL = 1e-12
@@ -135,8 +135,6 @@ def test_whole_run_equals_harness_passive_observer_3dof(voyager_library):
 
 
 def test_unsupported_scenarios_are_refused():
-    with pytest.raises(ArgumentError, match="DP goal scenarios"):
-        run_whole(velocity_profile("voyager"))
     hifi = four_corner("voyager").with_(plant={"kind": "hifi"})
     with pytest.raises(ArgumentError, match="hifi"):
         run_whole(hifi)

@@ -114,10 +114,10 @@ def _python_harness(scenario: Scenario, rt: Any) -> Any:
 
 
 def _whole_supports(scenario: Scenario) -> bool:
-    from gnc.sim.batch import _check_supported
+    from gnc.sim.batch import check_supported
 
     try:
-        _check_supported(scenario)
+        check_supported(scenario)
     except ArgumentError:
         return False
     return True
@@ -364,14 +364,14 @@ def run_campaign(
     done = store.done()
     todo = [p for p in plans if p.run_id not in done]
     s0 = spec.scenario
-    from gnc.sim.verify import _hydro, build_vessel_library
+    from gnc.sim.verify import build_vessel_library, hydro_database
 
     if library is None:
         library = build_vessel_library(
-            s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, hydro=_hydro(s0)
+            s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, hydro=hydro_database(s0)
         )
     job = Job(
-        s0.vessel, s0.plant_dt, s0.control_dt, _hydro(s0), str(library),
+        s0.vessel, s0.plant_dt, s0.control_dt, hydro_database(s0), str(library),
         spec.requirements, spec.stl_rate_hz, spec.executor,
     )  # fmt: skip
     _log.info(

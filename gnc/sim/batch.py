@@ -46,28 +46,35 @@ from gnc.errors import ArgumentError
 from gnc.models import fleet
 from gnc.models.params import STATE3_INDEX
 from gnc.rt import runtime
-from gnc.rt.modes import Mode
 from gnc.rt.runlog import RunLog
 from gnc.rt.stack import ControlStack
 from gnc.sim.loop import (
-    _UNITS,
+    MocapFeed,
     RunResult,
-    _draw_inputs,
-    _goal_sequencer,
-    _log_arrays,
-    _MocapFeed,
+    channel_units,
+    draw_inputs,
+    goal_sequencer,
+    initial_reference,
+    log_arrays,
+    mission_arrays,
+    mission_sequencer,
+    mode_codes,
+    run_meta,
+    start_mode,
 )
 from gnc.sim.metrics import scenario_metrics
 from gnc.sim.plant import plant_vector
-from gnc.sim.scenario import Scenario
+from gnc.sim.scenario import Goal, PathLeg, Scenario, VelocitySegment
 
 __all__ = [
+    "Prepared",
     "WholeRunLibrary",
     "build_whole_run_library",
     "check_supported",
     "prepare",
     "run_whole",
     "run_whole_batch",
+    "sequencer_kind",
     "whole_run_library",
 ]
 
@@ -77,6 +84,10 @@ _log = logging.getLogger(__name__)
 HISTORY = 16
 #: Goal columns of the padded goal matrix: a multiple of this (one library for most tests).
 GOAL_BLOCK = 8
+#: Leg columns of a mission's padded leg table: a multiple of this.
+LEG_BLOCK = 4
+#: Waypoints per path leg in a mission's leg table: a multiple of this.
+WAYPOINT_BLOCK = 6
 #: Default runs per batched call.
 BATCH = 8
 
@@ -117,15 +128,19 @@ def _plant_key(scenario: Scenario) -> str:
 
 def check_supported(scenario: Scenario) -> None:
     """Raise `ArgumentError` (one line, saying why) if whole runs cannot run ``scenario``."""
-    if scenario.is_mission or scenario.mode != "dp":
-        raise ArgumentError(
-            f"{scenario.name}: whole runs support DP goal scenarios; run missions and velocity "
-            "profiles in the harness (gnc.sim.loop.run)"
-        )
     _plant_key(scenario)
 
 
-_check_supported = check_supported  # the name the campaign runner first used
+def sequencer_kind(scenario: Scenario) -> str:
+    """What sets a scenario's references in a whole run (`gnc.whole_run.SEQUENCERS`):
+    ``mission`` (legs), ``goals`` (DP goals) or ``profile`` (velocity segments)."""
+    if scenario.is_mission:
+        return "mission"
+    return "goals" if scenario.mode == "dp" else "profile"
+
+
+def _blocks(n: int, block: int) -> int:
+    return block * max(1, math.ceil(n / block))
 
 
 def _n_ticks(scenario: Scenario) -> int:
@@ -135,13 +150,18 @@ def _n_ticks(scenario: Scenario) -> int:
 def _spec(scenario: Scenario, batch: int, parallel: str, history: int) -> dict:
     """What a whole-run library must be for ``scenario`` (its ``extra["whole_run"]``)."""
     check_supported(scenario)
+    kind = sequencer_kind(scenario)
+    n_wp = max([len(leg.waypoints) for leg in scenario.legs if isinstance(leg, PathLeg)] + [2])
     return {
         "tick": f"{scenario.vessel}_3dof_tick_{scenario.observer}",
         "plant": _plant_key(scenario),
         "n_ticks": _n_ticks(scenario),
         "steps": scenario.steps_per_control,
         "history": int(history),
-        "n_goals_max": GOAL_BLOCK * math.ceil(len(scenario.goals) / GOAL_BLOCK),
+        "sequencer": kind,
+        "n_goals_max": _blocks(len(scenario.goals), GOAL_BLOCK) if kind == "goals" else 1,
+        "n_legs_max": _blocks(len(scenario.legs), LEG_BLOCK) if kind == "mission" else 1,
+        "n_wp_max": _blocks(n_wp, WAYPOINT_BLOCK) if kind == "mission" else 2,
         "batch": int(batch),
         "parallel": parallel,
     }
@@ -164,11 +184,11 @@ def build_whole_run_library(
     the parent and hands the path to its workers (``library=`` of `run_whole_batch`).
     """
     from gnc.codegen import build
-    from gnc.sim.verify import _vessel_bundle
+    from gnc.sim.verify import fleet_vessel_bundle
     from gnc.whole_run import whole_run_bundle
 
     spec = _spec(scenario, batch, parallel, history)
-    vb = _vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
+    vb = fleet_vessel_bundle(scenario.vessel, scenario.plant_dt, scenario.control_dt, gains)
     wb = whole_run_bundle(
         vb,
         observer=scenario.observer,
@@ -178,6 +198,9 @@ def build_whole_run_library(
         n_goals_max=spec["n_goals_max"],
         batch=spec["batch"],
         parallel=parallel,
+        sequencer=spec["sequencer"],
+        n_legs_max=spec["n_legs_max"],
+        n_wp_max=spec["n_wp_max"],
     )
     return Path(build(wb).path)
 
@@ -219,19 +242,48 @@ def whole_run_library(
 
 
 @dataclass(frozen=True)
-class _Prepared:
-    """One run's packed inputs and what its log needs afterwards."""
+class Prepared:
+    """One run's packed inputs and what its log needs afterwards (`prepare`)."""
 
     scenario: Scenario
     X0: np.ndarray
     series: np.ndarray
-    feed: _MocapFeed
+    feed: MocapFeed
     stack: ControlStack
     health: np.ndarray
-    goal_poses: np.ndarray
+    goal_poses: np.ndarray | None
+    ref_series: np.ndarray | None
 
 
-def prepare(scenario: Scenario, lib: WholeRunLibrary) -> _Prepared:
+def _leg_table(scenario: Scenario, n_rows: int, L: int, W: int) -> np.ndarray:
+    """The mission's leg table (`gnc.whole_run_mission`), columns ``(n_rows, L)``."""
+    from gnc.whole_run_mission import LEG_KIND_CODE, LEG_ROWS_FIXED
+
+    mission = mission_sequencer(scenario)
+    codes = mode_codes("pid")
+    table = np.zeros((n_rows, L))
+    for j, (leg, plan) in enumerate(zip(mission.legs, mission.plan, strict=True)):
+        col = table[:, j]
+        col[0], col[1] = LEG_KIND_CODE[plan.kind], codes[plan.kind]
+        if isinstance(leg, Goal):
+            seq = mission.goal_sequencer(j)
+            col[2:5] = seq.poses[0]
+            col[5:9] = [seq.pos_inside[0], seq.yaw_inside[0], seq.hold[0], seq.timeout[0]]
+        elif isinstance(leg, VelocitySegment):
+            col[2:5], col[5], col[6], col[7:10] = leg.nu, leg.duration_s, leg.ramp_s, plan.start_nu
+        else:
+            wp = np.asarray(leg.waypoints, dtype=float)
+            if wp.shape[0] > W:
+                raise ArgumentError(f"legs[{j}] has {wp.shape[0]} waypoints, the library {W}")
+            col[2:8] = [
+                wp.shape[0], leg.speed_m_s, leg.ramp_s,
+                leg.acceptance_radius_m - mission.pos_margin_m, leg.timeout_s, plan.start_nu[0],
+            ]  # fmt: skip
+            col[LEG_ROWS_FIXED : LEG_ROWS_FIXED + 2 * wp.shape[0]] = wp.ravel()
+    return table
+
+
+def prepare(scenario: Scenario, lib: WholeRunLibrary) -> Prepared:
     """Pack one run's initial state, constants and input series (as `gnc.sim.loop.run`)."""
     rt, rec = lib.rt, lib.record
     manifest = rt.manifest.require_vessel("a whole run")
@@ -246,8 +298,10 @@ def prepare(scenario: Scenario, lib: WholeRunLibrary) -> _Prepared:
             f"{scenario.name}: needs {n_ticks} periods of {k} steps, the library runs "
             f"{lib.n_ticks} of {rec['steps']}"
         )
-    env, feed = _draw_inputs(scenario, n_ticks)
-    stack = ControlStack(rt, observer=scenario.observer, mode=scenario.mode)
+    kind = rec.get("sequencer", "goals")
+    env, feed = draw_inputs(scenario, n_ticks)
+    mode0 = start_mode(scenario, "pid")
+    stack = ControlStack(rt, observer=scenario.observer, mode=mode0)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
     so, co = lib.offsets("state"), lib.offsets("series")
@@ -265,27 +319,26 @@ def prepare(scenario: Scenario, lib: WholeRunLibrary) -> _Prepared:
     history = int(rec["history"])
     X0[so["hist"]] = np.tile(x0[:3], history + 1)
     X0[so["x_hat"]] = x0
-    ref = np.zeros(so["ref"].stop - so["ref"].start)
-    off = 0
-    for name, size in stack.tick_layout.ref:
-        part = ref[off : off + int(size)]
-        if name == "mode":
-            part[0] = Mode.parse(scenario.mode)
-        elif name == "eta_r":
-            part[:] = x0[:3]
-        elif name == "nu_d":
-            part[:] = x0[3:]
-        off += int(size)
-    X0[so["ref"]] = ref
-    seq = _goal_sequencer(scenario)
-    n_goals = seq.poses.shape[0]
-    G = int(rec["n_goals_max"])
-    goals = np.zeros((7, G))
-    goals[0:3, :n_goals] = seq.poses.T
-    goals[3:, :n_goals] = [seq.pos_inside, seq.yaw_inside, seq.hold, seq.timeout]
-    X0[so["goals"]] = goals.ravel(order="F")
-    X0[so["n_goals"]] = n_goals
-    series = np.zeros((co["mask"].stop, n_ticks))
+    X0[so["ref"]] = initial_reference(stack, scenario, mode0)
+    goal_poses = ref_series = None
+    if kind == "goals":
+        seq = goal_sequencer(scenario)
+        goal_poses = seq.poses
+        n_goals = seq.poses.shape[0]
+        G = int(rec["n_goals_max"])
+        goals = np.zeros((7, G))
+        goals[0:3, :n_goals] = seq.poses.T
+        goals[3:, :n_goals] = [seq.pos_inside, seq.yaw_inside, seq.hold, seq.timeout]
+        X0[so["goals"]] = goals.ravel(order="F")
+        X0[so["n_goals"]] = n_goals
+    elif kind == "mission":
+        L, W = int(rec["n_legs_max"]), int(rec["n_wp_max"])
+        if len(scenario.legs) > L:
+            raise ArgumentError(f"{scenario.name}: {len(scenario.legs)} legs, the library {L}")
+        n_rows = (so["legs"].stop - so["legs"].start) // L
+        X0[so["legs"]] = _leg_table(scenario, n_rows, L, W).ravel(order="F")
+        X0[so["n_legs"]] = len(scenario.legs)
+    series = np.zeros((max(block.stop for block in co.values()), n_ticks))
     series[co["t"]] = np.arange(n_ticks) * k * scenario.plant_dt
     has = feed.step >= 0
     lag = np.arange(n_ticks) * k - feed.step
@@ -300,30 +353,79 @@ def prepare(scenario: Scenario, lib: WholeRunLibrary) -> _Prepared:
     series[co["env"]] = env.reshape(n_ticks, -1).T
     health = scenario.health_mask(n_ticks, list(manifest.layout.names))
     series[co["mask"]] = health.T
-    return _Prepared(scenario, X0, series, feed, stack, health, seq.poses)
+    if kind == "profile":
+        ref_series = scenario.velocity_reference(n_ticks)
+        series[co["nu_ref"]] = ref_series.T
+    return Prepared(scenario, X0, series, feed, stack, health, goal_poses, ref_series)
 
 
-def _result(p: _Prepared, out: np.ndarray, lib: WholeRunLibrary, rt_hash: object) -> RunResult:
-    """The harness's `RunResult` from one run's output columns (n_out, n_ticks)."""
+def _finished_legs(
+    t: np.ndarray, legs: np.ndarray, passed: np.ndarray, kinds: Sequence[str] | None
+) -> list[dict]:
+    """The sequencer's finished legs from the leg index after each tick's update (legs
+    start where the previous one ended, the first at ``t[0]``)."""
+    out, current, t_start = [], 0, float(t[0])
+    for n, leg in enumerate(legs):
+        while current < leg - 0.5:
+            out.append({
+                "index": current, "kind": None if kinds is None else kinds[current],
+                "t_start": t_start, "t_end": float(t[n]), "passed": bool(passed[n, current]),
+            })  # fmt: skip
+            current, t_start = current + 1, float(t[n])
+    return out
+
+
+def _result(
+    p: Prepared, out: np.ndarray, X_end: np.ndarray, lib: WholeRunLibrary, rt_hash: object
+) -> RunResult:
+    """The harness's `RunResult` from one run's output columns (n_out, n_ticks) and final
+    state."""
+    from gnc.whole_run_mission import MSTATE
+
     sc, stack = p.scenario, p.stack
-    oo = lib.offsets("outputs")
+    oo, so = lib.offsets("outputs"), lib.offsets("state")
     k = sc.steps_per_control
-    n_goals = p.goal_poses.shape[0]
-    leg_after = out[oo["seq"]][0]
-    held = out[oo["seq"]][1]
-    done = np.flatnonzero(leg_after > n_goals - 0.5)
-    n_used = int(done[0]) + 1 if done.size else out.shape[1]
+    kind = lib.record.get("sequencer", "goals")
+    n_used = out.shape[1]
+    if kind == "goals":
+        n_end, leg_after = p.goal_poses.shape[0], out[oo["seq"]][0]  # type: ignore[union-attr]
+    elif kind == "mission":
+        n_end, leg_after = len(sc.legs), out[oo["mission"]][2]
+    if kind != "profile":
+        done = np.flatnonzero(leg_after > n_end - 0.5)
+        n_used = int(done[0]) + 1 if done.size else out.shape[1]
     rows = out[oo["row"], :n_used].T
     if not np.all(np.isfinite(rows)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(rows), axis=1))[0])
         raise ArgumentError(f"the closed loop became non-finite at t = {bad * sc.control_dt:.2f} s")
     x0 = np.asarray(sc.x0, dtype=float)
     poses = np.concatenate([x0[:3], out[oo["poses"], :n_used].T.ravel()])
-    row_layout = stack.tick_layout.row
-    arrays = _log_arrays(rows, row_layout, stack, sc, p.feed, poses, n_used, k)
-    legs = leg_after[:n_used]
-    arrays["goal"] = p.goal_poses[np.minimum(legs.astype(int), n_goals - 1)]
-    arrays["leg"] = legs.copy()
+    arrays = log_arrays(rows, stack.tick_layout.row, stack, sc, p.feed, poses, n_used, k)
+    t = arrays["t"]
+    legs: list[dict] = []
+    if kind == "goals":
+        leg_n = leg_after[:n_used]
+        arrays["goal"] = p.goal_poses[np.minimum(leg_n.astype(int), n_end - 1)]  # type: ignore[index]
+        arrays["leg"] = leg_n.copy()
+        held = out[oo["seq"]][1][:n_used]
+        # the DP sequencer ends at most one leg per tick, the one that just held or timed out
+        legs = _finished_legs(t, leg_n, np.repeat(held[:, None] > 0.5, n_end, axis=1), None)
+    elif kind == "mission":
+        mo = out[oo["mission"], :n_used].T  # kind, mode, leg, eta_r, nu_d_dot, wp, U_d
+        code = mo[:, 0]
+        log_rows = np.full((n_used, 13), np.nan)
+        log_rows[:, 0:2] = mo[:, 1:3]
+        is_dp, is_path = code == 0, code == 2
+        log_rows[is_dp, 2:5] = mo[is_dp, 3:6]
+        log_rows[:, 5:8] = np.where((code == 1)[:, None], mo[:, 6:9], 0.0)
+        log_rows[is_path, 8:13] = mo[is_path, 9:14]
+        arrays.update(mission_arrays(log_rows))
+        passed = X_end[so["mission"]][len(MSTATE) :] > 0.5
+        kinds = mission_sequencer(sc).kinds
+        legs = _finished_legs(t, mo[:, 2], np.tile(passed, (n_used, 1)), kinds)
+    else:
+        arrays["nu_d_dot"] = p.ref_series[:n_used, 3:6]  # type: ignore[index]
+        arrays["leg"] = sc.segment_index(n_used)
     arrays["health"] = p.health[:n_used]
     if "act" in oo:
         acts = out[oo["act"], :n_used].T
@@ -331,35 +433,13 @@ def _result(p: _Prepared, out: np.ndarray, lib: WholeRunLibrary, rt_hash: object
         arrays["f_act"] = acts[:, :nf]
         arrays["alpha_act"] = acts[:, nf : nf + n_az]
         arrays.setdefault("alpha_cmd", acts[:, nf + n_az :])
-    t = arrays["t"]
-    legs_meta, before, t_start = [], 0.0, 0.0
-    for n in range(n_used):
-        if legs[n] > before + 0.5:
-            legs_meta.append(
-                {"index": int(before), "t_start": t_start, "t_end": float(t[n]),
-                 "passed": bool(held[n] > 0.5)}
-            )  # fmt: skip
-            before, t_start = float(legs[n]), float(t[n])
-    units = {name: _UNITS[name] for name in arrays}
-    pose_valid = p.feed.sample[:n_used] >= 0
-    gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
-    manifest = lib.rt.manifest
-    scenario_dict = sc.to_dict()
-    meta = {
-        "scenario": scenario_dict,
-        "bundle_hash": rt_hash,
-        "vessel_display_name": manifest.display_name,
-        "force_labels": list(manifest.layout.labels),
-        "thruster_names": list(manifest.layout.names),
-        "azimuth_names": stack.azimuth_names,
-        "sequencer_legs": legs_meta,
-        "pose_gated": gated if sc.observer == "ekf" else 0,
-        "pose_invalid": 0,
-        "mocap_dropped": p.feed.n_dropped(n_used),
-        "whole_run": lib.record["function"],
-    }
-    log = RunLog.from_arrays(arrays, units, meta=meta)
-    return RunResult(log=log, metrics=scenario_metrics(log, scenario_dict))
+    meta = run_meta(
+        sc, lib.rt.manifest, stack, arrays, p.feed, n_used, bundle_hash=rt_hash, legs=legs,
+        mission=kind == "mission", controller="pid",
+    )  # fmt: skip
+    meta["whole_run"] = lib.record["function"]
+    log = RunLog.from_arrays(arrays, channel_units(arrays), meta=meta)
+    return RunResult(log=log, metrics=scenario_metrics(log, meta["scenario"]))
 
 
 def run_whole_batch(
@@ -409,7 +489,9 @@ def run_whole_batch(
     for i in range(0, len(scenarios), B if mapped is not None else 1):
         chunk = [prepare(s, lib) for s in scenarios[i : i + (B if mapped is not None else 1)]]
         if mapped is None or len(chunk) == 1:
-            outs = [np.array(single(X0=c.X0, series=c.series)["out"]) for c in chunk]
+            calls = [single(X0=c.X0, series=c.series) for c in chunk]
+            outs = [np.array(r["out"]) for r in calls]
+            ends = [np.asarray(r["X_end"]).ravel() for r in calls]
         else:
             pad = chunk + [chunk[-1]] * (B - len(chunk))
             r = mapped(
@@ -417,7 +499,10 @@ def run_whole_batch(
                 series=np.concatenate([c.series for c in pad], axis=1),
             )
             outs = np.split(np.array(r["out"]), B, axis=1)[: len(chunk)]
-        results.extend(_result(c, o, lib, rt_hash) for c, o in zip(chunk, outs, strict=True))
+            ends = list(np.asarray(r["X_end"]).T[: len(chunk)])  # (n_X, B): one column a run
+        results.extend(
+            _result(c, o, e, lib, rt_hash) for c, o, e in zip(chunk, outs, ends, strict=True)
+        )
     return results
 
 

@@ -42,7 +42,23 @@ from gnc.sim.plant import plant_vector
 from gnc.sim.scenario import Disturbance, Scenario
 from gnc.sim.sensors import Mocap
 
-__all__ = ["RunResult", "disturbance_series", "first_order_recursion", "run"]
+__all__ = [
+    "MocapFeed",
+    "RunResult",
+    "channel_units",
+    "disturbance_series",
+    "draw_inputs",
+    "first_order_recursion",
+    "goal_sequencer",
+    "initial_reference",
+    "log_arrays",
+    "mission_arrays",
+    "mission_sequencer",
+    "mode_codes",
+    "run",
+    "run_meta",
+    "start_mode",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -168,7 +184,7 @@ _UNITS = {
 _ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d", "alpha": "alpha_cmd"}
 
 
-class _MocapFeed:
+class MocapFeed:
     """Per tick: the motion-capture sample delivered in the tick's period, if any.
 
     Maps the drawn samples (`Mocap.plan`) onto the run's grid: sample ``j`` is taken at the
@@ -198,7 +214,7 @@ class _MocapFeed:
         return int(np.sum(self._dropped_step <= (n_ticks - 1) * self._k))
 
 
-def _draw_inputs(scenario: Scenario, n_ticks: int) -> tuple[np.ndarray, _MocapFeed]:
+def draw_inputs(scenario: Scenario, n_ticks: int) -> tuple[np.ndarray, MocapFeed]:
     """Everything random of a run, drawn before it: the disturbance series (n_ticks k, 8)
     from the seed's first child stream and the motion-capture feed from the second (the
     harness and the whole runs of `gnc.sim.batch` draw them here alike)."""
@@ -215,10 +231,11 @@ def _draw_inputs(scenario: Scenario, n_ticks: int) -> tuple[np.ndarray, _MocapFe
         latency_s=mc.latency_s,
         dropout_rate=mc.dropout_prob,
     )
-    return env, _MocapFeed(mocap, n_ticks, k, scenario.plant_dt)
+    return env, MocapFeed(mocap, n_ticks, k, scenario.plant_dt)
 
 
-def _goal_sequencer(scenario: Scenario) -> GoalSequencer:
+def goal_sequencer(scenario: Scenario) -> GoalSequencer:
+    """The DP goal sequencer of a goal scenario (margins: 3 sigma of the mocap noise)."""
     goals, mc = scenario.goals, scenario.mocap
     return GoalSequencer(
         np.array([g.eta for g in goals]),
@@ -243,9 +260,10 @@ def _state_slice(stack: ControlStack, port: str) -> slice:
     raise ArgumentError(f"{stack.tick_name} has no state {port!r}: rebuild the vessel bundle")
 
 
-def _mission_sequencer(scenario: Scenario) -> MissionSequencer:
+def mission_sequencer(scenario: Scenario) -> MissionSequencer:
+    """The mission sequencer of a mission scenario (margins as `goal_sequencer`)."""
     mc = scenario.mocap
-    truth = scenario.observer == "truth"  # margins as `_goal_sequencer`
+    truth = scenario.observer == "truth"  # margins as `goal_sequencer`
     return MissionSequencer(
         scenario.legs,
         scenario.x0,
@@ -284,7 +302,7 @@ def _mission_tick(
         row[8:10], row[10:12], row[12] = mission.wp_from, mission.wp_to, mission.U_d[0]
 
 
-def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
+def mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
     """Log channels of a mission from the `_mission_tick` rows."""
     return {
         "mode": rows[:, 0],
@@ -295,6 +313,117 @@ def _mission_arrays(rows: np.ndarray) -> dict[str, np.ndarray]:
         "wp_to": rows[:, 10:12],
         "U_d": rows[:, 12],
     }
+
+
+def initial_reference(stack: ControlStack, scenario: Scenario, mode: str) -> np.ndarray:
+    """The tick's reference vector before the first tick (`gnc.tick.tick_layout` ``ref``).
+
+    ``mode`` the start mode's code, ``eta_r`` the initial pose, ``nu_d`` the initial body
+    velocity, the passive observer's ``omega_wave`` the scenario's sea peak frequency
+    [rad/s] (0: calm); everything else zero.
+    """
+    x0 = np.asarray(scenario.x0, dtype=float)
+    ref = np.zeros(sum(int(size) for _name, size in stack.tick_layout.ref))
+    off = 0
+    for name, size in stack.tick_layout.ref:
+        part = ref[off : off + int(size)]
+        off += int(size)
+        if name == "mode":
+            part[0] = Mode.parse(mode)
+        elif name == "omega_wave":  # the passive observer's wave model
+            part[0] = 0.0 if scenario.sea is None else scenario.sea.omega_p
+        elif name == "eta_r":
+            part[:] = x0[:3]
+        elif name == "nu_d":
+            part[:] = x0[3:]
+    return ref
+
+
+def channel_units(arrays: dict[str, np.ndarray]) -> dict[str, str]:
+    """The unit of each log channel in ``arrays``."""
+    return {name: _UNITS[name] for name in arrays}
+
+
+def start_mode(scenario: Scenario, controller: str) -> str:
+    """The mode label a run starts in: the scenario's mode, DP and path legs on the
+    ``controller``'s modes (``mpc``: ``mpc``, ``mpc_path``)."""
+    dp_mode = Mode.MPC if controller == "mpc" else Mode.DP
+    path_mode = Mode.MPC_PATH if controller == "mpc" else Mode.PATH
+    return {"dp": dp_mode.label, "path": path_mode.label}.get(scenario.mode, scenario.mode)
+
+
+def mode_codes(controller: str) -> dict[str, float]:
+    """Mode code of each mission leg kind (and every mode label) for ``controller``."""
+    codes = {m.label: float(m) for m in Mode}
+    codes["dp"] = float(Mode.MPC if controller == "mpc" else Mode.DP)
+    codes["path"] = float(Mode.MPC_PATH if controller == "mpc" else Mode.PATH)
+    return codes
+
+
+def run_meta(
+    scenario: Scenario,
+    manifest: Any,
+    stack: ControlStack,
+    arrays: dict[str, np.ndarray],
+    feed: MocapFeed,
+    n_used: int,
+    *,
+    bundle_hash: object,
+    legs: list[dict],
+    mission: bool,
+    controller: str,
+) -> dict[str, Any]:
+    """The meta block of a run's log (the harness's and the whole runs' alike).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    manifest : gnc.rt.manifest.Manifest
+        The vessel bundle's manifest.
+    stack : ControlStack
+        The run's stack (azimuth names).
+    arrays : dict
+        The log channels (``pose_accepted``, ``mpc_fallback``).
+    feed : MocapFeed
+    n_used : int
+        Ticks run.
+    bundle_hash : object
+        The runtime's content hash.
+    legs : list of dict
+        The sequencer's finished legs: ``index``, ``kind`` (missions), ``t_start``, ``t_end``
+        [s], ``passed``.
+    mission : bool
+        The run was a mission (``mission_legs`` added).
+    controller : {'pid', 'mpc'}
+
+    Returns
+    -------
+    dict
+    """
+    pose_valid = feed.sample[:n_used] >= 0
+    gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
+    meta: dict[str, Any] = {
+        "scenario": scenario.to_dict(),
+        "bundle_hash": bundle_hash,
+        "vessel_display_name": manifest.display_name,
+        "force_labels": list(manifest.layout.labels),
+        "thruster_names": list(manifest.layout.names),
+        "azimuth_names": stack.azimuth_names,
+        "sequencer_legs": [
+            {k: leg[k] for k in ("index", "t_start", "t_end", "passed")} for leg in legs
+        ],
+        "pose_gated": gated if scenario.observer == "ekf" else 0,
+        "pose_invalid": 0,
+        "mocap_dropped": feed.n_dropped(n_used),
+        "controller": controller,
+    }
+    if "mpc_fallback" in arrays:
+        meta["mpc_fallbacks"] = int(np.sum(arrays["mpc_fallback"] > 0.5))
+    if mission:
+        meta["mission_legs"] = [
+            {k: leg[k] for k in ("index", "kind", "t_start", "t_end", "passed")} for leg in legs
+        ]
+    return meta
 
 
 def run(
@@ -334,8 +463,6 @@ def run(
     controller = controller or ("mpc" if manifest.mpc is not None else "pid")
     if controller not in ("pid", "mpc"):
         raise ArgumentError(f"controller must be 'pid' or 'mpc', got {controller!r}")
-    # the mode DP goals run in (an MPC tick without MPC is refused by the stack)
-    dp_mode = Mode.MPC if controller == "mpc" else Mode.DP
     if manifest.vessel != scenario.vessel:
         raise ArgumentError(
             f"the runtime is for {manifest.vessel!r}, the scenario for {scenario.vessel!r}"
@@ -346,10 +473,9 @@ def run(
             raise ArgumentError(f"bundle {key} = {have} s but the scenario needs {want} s")
     k = scenario.steps_per_control
     n_ticks = round(scenario.duration_s / scenario.control_dt) + 1
-    env, feed = _draw_inputs(scenario, n_ticks)
+    env, feed = draw_inputs(scenario, n_ticks)
     env = env.reshape(-1)
-    path_mode = Mode.MPC_PATH if controller == "mpc" else Mode.PATH
-    mode0 = {"dp": dp_mode.label, "path": path_mode.label}.get(scenario.mode, scenario.mode)
+    mode0 = start_mode(scenario, controller)  # an MPC tick without MPC: the stack refuses
     stack = ControlStack(rt, observer=scenario.observer, mode=mode0)
     x0 = np.asarray(scenario.x0, dtype=float)
     stack.reset(x0[:3], x0[3:])
@@ -407,29 +533,22 @@ def run(
     for name, size in stack.tick_layout.ref:
         part[name] = ref[off : off + int(size)]
         off += int(size)
-    ref[:] = 0.0
-    part["mode"][0] = Mode.parse(mode0)
-    if "omega_wave" in part:  # the passive observer's wave model: the scenario's sea, or calm
-        part["omega_wave"][0] = 0.0 if scenario.sea is None else scenario.sea.omega_p
-    part["eta_r"][:] = x0[:3]
-    part["nu_d"][:] = x0[3:]
+    ref[:] = initial_reference(stack, scenario, mode0)
     eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
     row_layout = stack.tick_layout.row
     width = sum(int(n) for _name, n in row_layout)
     rows = np.full((n_ticks, width), np.nan)
     poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
     poses[0:3] = x0[:3]
-    mission = _mission_sequencer(scenario) if scenario.is_mission else None
+    mission = mission_sequencer(scenario) if scenario.is_mission else None
     dp = scenario.mode == "dp" and mission is None
-    seq = _goal_sequencer(scenario) if dp else None
+    seq = goal_sequencer(scenario) if dp else None
     legs = np.full(n_ticks, np.nan)
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
     ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
     if mission is not None:
-        codes = {m.label: float(m) for m in Mode}
-        codes["dp"] = float(dp_mode)
-        codes["path"] = float(path_mode)
+        codes = mode_codes(controller)
         # the LOS state inside the packed state: [ILOS integral, last r_d] (gnc.control.los)
         y_int = _state_slice(stack, "y_int")
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
@@ -498,7 +617,9 @@ def run(
         x_hat = x_hat_out
         if on_tick is not None:  # e.g. the live view (gnc.view.feed.SimTap)
             on_tick(
-                t=n * k * scenario.plant_dt, row=rows[n], act=None if acts is None else acts[n],
+                t=n * k * scenario.plant_dt,
+                row=rows[n],
+                act=None if acts is None else acts[n],
                 goal=goals[n] if mission is None else mission_log[n, 2:5],
                 leg=legs[n] if mission is None else mission_log[n, 1],
             )
@@ -518,9 +639,9 @@ def run(
             f"the closed loop became non-finite at t = {bad * scenario.control_dt:.2f} s"
         )
     n_used = n + 1
-    arrays = _log_arrays(rows[:n_used], row_layout, stack, scenario, feed, poses, n_used, k)
+    arrays = log_arrays(rows[:n_used], row_layout, stack, scenario, feed, poses, n_used, k)
     if mission is not None:
-        arrays.update(_mission_arrays(mission_log[:n_used]))
+        arrays.update(mission_arrays(mission_log[:n_used]))
     elif dp:
         arrays["goal"] = goals[:n_used]
         arrays["leg"] = legs[:n_used]
@@ -533,53 +654,29 @@ def run(
         arrays["f_act"] = acts[:n_used, :nf]
         arrays["alpha_act"] = acts[:n_used, nf : nf + n_az]
         arrays.setdefault("alpha_cmd", acts[:n_used, nf + n_az :])
-    units = {name: _UNITS[name] for name in arrays}
-    pose_valid = feed.sample[:n_used] >= 0
-    gated = int(np.sum(pose_valid & (arrays["pose_accepted"] < 0.5)))
-    scenario_dict = scenario.to_dict()
-    meta_out = {
-        "scenario": scenario_dict,
-        "bundle_hash": getattr(rt, "hash", None),
-        "vessel_display_name": manifest.display_name,
-        "force_labels": list(manifest.layout.labels),
-        "thruster_names": thruster_names,
-        "azimuth_names": stack.azimuth_names,
-        "sequencer_legs": []
-        if seq is None and mission is None
-        else [
-            {"index": r.index, "t_start": r.t_start, "t_end": r.t_end, "passed": r.passed}
-            for r in (seq or mission).results  # type: ignore[union-attr]
-        ],
-        "pose_gated": gated if scenario.observer == "ekf" else 0,
-        "pose_invalid": 0,
-        "mocap_dropped": feed.n_dropped(n_used),
-        "controller": controller,
-    }
-    if "mpc_fallback" in arrays:
-        meta_out["mpc_fallbacks"] = int(np.sum(arrays["mpc_fallback"] > 0.5))
-    if mission is not None:
-        meta_out["mission_legs"] = [
-            {
-                "index": r.index,
-                "kind": r.kind,
-                "t_start": r.t_start,
-                "t_end": r.t_end,
-                "passed": r.passed,
-            }
-            for r in mission.results
-        ]
+    legs_done = [] if seq is None and mission is None else [
+        {"index": r.index, "kind": getattr(r, "kind", None), "t_start": r.t_start,
+         "t_end": r.t_end, "passed": r.passed}
+        for r in (seq or mission).results  # type: ignore[union-attr]
+    ]  # fmt: skip
+    meta_out = run_meta(
+        scenario, manifest, stack, arrays, feed, n_used, bundle_hash=getattr(rt, "hash", None),
+        legs=legs_done, mission=mission is not None, controller=controller,
+    )  # fmt: skip
+    scenario_dict = meta_out["scenario"]
+    units = channel_units(arrays)
     log = RunLog.from_arrays(arrays, units, meta=meta_out)
     metrics = scenario_metrics(log, scenario_dict)
     _log.info("%s: %d ticks, passed=%s", scenario.name, n_used, metrics.passed)
     return RunResult(log=log, metrics=metrics)
 
 
-def _log_arrays(
+def log_arrays(
     rows: np.ndarray,
     row_layout: list,
     stack: ControlStack,
     scenario: Scenario,
-    feed: _MocapFeed,
+    feed: MocapFeed,
     poses: np.ndarray,
     n_used: int,
     k: int,

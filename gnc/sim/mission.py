@@ -368,15 +368,23 @@ class MissionSequencer:
         self.segment = 0
         self.reset_integral = isinstance(leg, PathLeg)
         if isinstance(leg, Goal):
-            self._goal_seq = GoalSequencer(
-                np.array([leg.eta]),
-                leg.pos_tol_m,
-                leg.yaw_tol_rad,
-                leg.hold_s,
-                leg.timeout_s,
-                pos_margin_m=min(self.pos_margin_m, 0.5 * leg.pos_tol_m),
-                yaw_margin_rad=min(self.yaw_margin_rad, 0.5 * leg.yaw_tol_rad),
-            )
+            self._goal_seq = self.goal_sequencer(self.leg)
+
+    def goal_sequencer(self, k: int) -> GoalSequencer:
+        """A fresh `GoalSequencer` of DP leg ``k``: its one goal, the margins capped at half
+        its tolerances."""
+        leg = self.legs[k]
+        if not isinstance(leg, Goal):
+            raise ArgumentError(f"legs[{k}] is a {self.kinds[k]} leg, not a DP goal")
+        return GoalSequencer(
+            np.array([leg.eta]),
+            leg.pos_tol_m,
+            leg.yaw_tol_rad,
+            leg.hold_s,
+            leg.timeout_s,
+            pos_margin_m=min(self.pos_margin_m, 0.5 * leg.pos_tol_m),
+            yaw_margin_rad=min(self.yaw_margin_rad, 0.5 * leg.yaw_tol_rad),
+        )
 
     def _step(self, t: float, x_hat: np.ndarray) -> tuple[bool, bool]:
         """Run the current leg at ``t``: ``(ended, completed)``."""
@@ -401,7 +409,10 @@ class MissionSequencer:
             a, b = np.asarray(wp[self.segment]), np.asarray(wp[self.segment + 1])
             d = b - a
             length = float(np.hypot(*d))
-            along = float(np.dot(np.asarray(x_hat[:2]) - a, d)) / length
+            # scalar operations (no BLAS dot, whose kernels may fuse multiply-adds): the
+            # whole runs (gnc.whole_run_mission) repeat them bit for bit
+            dx, dy = float(x_hat[0]) - float(a[0]), float(x_hat[1]) - float(a[1])
+            along = (dx * float(d[0]) + dy * float(d[1])) / length
             if along < length - reach:
                 break
             if self.segment == last:

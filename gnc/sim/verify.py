@@ -19,24 +19,32 @@ from gnc.sim.loop import RunResult, run
 from gnc.sim.metrics import scenario_metrics
 from gnc.sim.scenario import Scenario
 
-__all__ = ["Backend", "build_vessel_library", "load_backend", "run_many", "run_one"]
+__all__ = [
+    "Backend",
+    "build_vessel_library",
+    "fleet_vessel_bundle",
+    "hydro_database",
+    "load_backend",
+    "run_many",
+    "run_one",
+]
 
 Backend = Literal["compiled", "casadi"]
 _log = logging.getLogger(__name__)
 
 
-def _vessel_bundle(
+def fleet_vessel_bundle(
     vessel: str,
     plant_dt: float,
     control_dt: float,
     gains: Path | None,
     hydro: str | None = None,
     mpc: object | None = None,
-):
-    """The vessel bundle of a fleet vessel, with the gains of a gains file if given, and the
-    hifi plant tier on a hydrodynamic database if ``hydro`` is not ``None`` (``""``: the
-    vessel's default, `gnc.sim.hifi_inputs.load_hydro`); an MPC bundle on the configuration
-    ``mpc`` (`gnc.mpc.MpcConfig`) if given."""
+) -> object:
+    """The vessel bundle (`gnc.codegen.Bundle`) of a fleet vessel, with the gains of a gains
+    file if given, and the hifi plant tier on a hydrodynamic database if ``hydro`` is not
+    ``None`` (``""``: the vessel's default, `gnc.sim.hifi_inputs.load_hydro`); an MPC bundle
+    on the configuration ``mpc`` (`gnc.mpc.MpcConfig`) if given."""
     from gnc.bundles import vessel_bundle
     from gnc.design.gains import load_gains
     from gnc.models import fleet
@@ -68,14 +76,14 @@ def build_vessel_library(
 
     ``gains``: a gains file (`gnc.design.load_gains`) replacing the designed default gains;
     ``hydro``: with the hifi plant tier on that database; ``mpc``: an MPC bundle on that
-    `gnc.mpc.MpcConfig` (`_vessel_bundle`).
+    `gnc.mpc.MpcConfig` (`fleet_vessel_bundle`).
     """
     from gnc.codegen import build
 
-    return Path(build(_vessel_bundle(vessel, plant_dt, control_dt, gains, hydro, mpc)).path)
+    return Path(build(fleet_vessel_bundle(vessel, plant_dt, control_dt, gains, hydro, mpc)).path)
 
 
-def _hydro(scenario: Scenario) -> str | None:
+def hydro_database(scenario: Scenario) -> str | None:
     """The database of a hifi scenario's bundle (``None``: no hifi tier needed)."""
     return scenario.plant.hydro if scenario.plant.kind == "hifi" else None
 
@@ -93,14 +101,15 @@ def load_backend(
     if backend == "casadi":
         from gnc.codegen import casadi_runtime
 
-        bundle = _vessel_bundle(
-            scenario.vessel, scenario.plant_dt, scenario.control_dt, gains, _hydro(scenario), mpc
-        )
+        bundle = fleet_vessel_bundle(
+            scenario.vessel, scenario.plant_dt, scenario.control_dt, gains,
+            hydro_database(scenario), mpc,
+        )  # fmt: skip
         return casadi_runtime(bundle)
     if library is None:
         library = build_vessel_library(
             scenario.vessel, plant_dt=scenario.plant_dt, control_dt=scenario.control_dt,
-            gains=gains, hydro=_hydro(scenario), mpc=mpc,
+            gains=gains, hydro=hydro_database(scenario), mpc=mpc,
         )  # fmt: skip
     return runtime.load(library)
 
@@ -145,8 +154,8 @@ def run_many(
     ``gains``: a gains file for it, ``mpc``: the MPC bundle, see `build_vessel_library`)."""
     s0 = scenarios[0]
     library = build_vessel_library(
-        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains, hydro=_hydro(s0),
-        mpc=mpc,
+        s0.vessel, plant_dt=s0.plant_dt, control_dt=s0.control_dt, gains=gains,
+        hydro=hydro_database(s0), mpc=mpc,
     )  # fmt: skip
     work = [(s, str(library)) for s in scenarios]
     if jobs <= 1:
