@@ -111,3 +111,25 @@ def test_constant_current_offset_closed_form_and_offset_free(parts) -> None:
     c, s = np.cos(free["x"][2]), np.sin(free["x"][2])
     d_true = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ L_free  # body -> NED
     np.testing.assert_allclose(free["d"], d_true, atol=2e-4)
+
+
+def test_thruster_variant_is_offset_free(parts) -> None:
+    """Variant ``thruster`` (its target: the R-weighted least-norm allocation of the holding
+    load): with the estimate fed as ``d`` the pose offset under the current vanishes too."""
+    cfg = MpcConfig(N=N, dt=DT, variant="thruster")
+    F = mpc_function(parts["params"], cfg)
+    plant, est = parts["plant"], parts["est"]
+    x, w = np.zeros(6), np.zeros(F.size1_in("w"))
+    up, tau, z = np.zeros(F.size1_in("u_prev")), np.zeros(3), np.zeros(DISTURBANCE_STATE_SIZE)
+    zeros = np.zeros(3 * (N + 1))
+    for _ in range(round(30.0 / DT)):
+        z, d = (np.array(v).ravel() for v in est(z, x, tau))
+        out = {k: np.array(v).ravel() for k, v in F(
+            x0=x, eta_ref=zeros, nu_ref=zeros, u_prev=up, w=w, mask=np.ones(3), d=d
+        ).items()}  # fmt: skip
+        assert out["status"][0] in (0.0, 1.0)
+        tau, w, up = out["tau"], out["w_next"], np.concatenate([out["f"], out["alpha"]])
+        x = np.array(plant(x, tau, CURRENT)).ravel()
+    L = _current_load(parts, x[2])
+    np.testing.assert_allclose(tau, -L, atol=1e-5)  # holding the current's load
+    assert np.max(np.abs(x[0:3])) < 1e-4, x

@@ -41,7 +41,8 @@ against the model's own forces and the disturbance,
 load at ``nu`` with zero acceleration and no current), and ``u_ss,k`` its decisions: ``tau_ss``
 itself (variant ``tau``) or the ``R``-weighted least-norm extended thrust vector
 ``f_ss = W^-1 B_m^T (B_m W^-1 B_m^T)^-1 tau_ss`` of the healthy thrusters (``B_m = B
-diag(mask)``), azimuth magnitudes ``|f_ss pair|`` (angles carry no ``R``). With a reference
+diag(mask)``), azimuth magnitudes ``|f_ss pair|`` (signed as ``f_ss``'s x component for a
+reversing azimuth on a limited servo range; angles carry no ``R``). With a reference
 the model can hold at zero error, ``e = 0, u = u_ss`` makes every tracking and force term
 zero, so the receding-horizon law has no steady offset whatever ``d`` is; with ``u_ss = 0``
 (the plain ``|u|^2_R``) the ``R`` term's pull towards zero force leaves an offset against a
@@ -313,10 +314,13 @@ def _target(
     config: MpcConfig,
     B: np.ndarray,
     R_u: np.ndarray,
+    lo: np.ndarray,
     n_thr: int,
 ) -> ca.Function:
     """``(nu_r, psi_r, d, mask) -> u_ss``: a stage's steady-state target in decision space
-    (module docstring)."""
+    (module docstring). An azimuth whose thrust can reverse (``lo`` of its magnitude below 0:
+    a limited servo range about the x axis) takes the sign of its least-norm force's x
+    component (``alpha`` in ``(-pi/2, pi/2]``), else a magnitude ``>= 0``."""
     hold, _ = holding_load(model)
     nu_r, psi_r, d = ca.SX.sym("nu_r", 3), ca.SX.sym("psi_r"), ca.SX.sym("d", 3)
     mask = ca.SX.sym("mask", n_thr)
@@ -338,12 +342,16 @@ def _target(
     BW = ca.DM(B) * ca.repmat(Winv_m.T, 3, 1)  # B diag(mask) W^-1
     G = ca.mtimes(BW, ca.DM(B).T) + 1e-9 * ca.DM.eye(3)
     f_ss = ca.mtimes(BW.T, ca.solve(G, tau_ss))
-    parts, i = [], 0
+    parts, i, j = [], 0, 0
     for t in params.thrusters:
         if t.kind == "azimuth":
-            parts += [ca.sqrt(f_ss[i] ** 2 + f_ss[i + 1] ** 2), ca.SX(0)]
+            norm = ca.sqrt(f_ss[i] ** 2 + f_ss[i + 1] ** 2)
+            signed = ca.if_else(f_ss[i] >= 0, norm, -norm) if lo[j] < 0 else norm
+            parts += [signed, ca.SX(0)]
+            j += 2
         else:
             parts += [f_ss[i + r] for r in range(t.n_forces)]
+            j += t.n_forces
         i += t.n_forces
     return ca.Function("target", ins, [ca.vertcat(*parts)])
 
@@ -472,7 +480,7 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
             for b in spec
         ]
     )  # fmt: skip
-    target = _target(model, params, config, B, R_u, n_thr)
+    target = _target(model, params, config, B, R_u, lo_n, n_thr)
     V = ca.reshape(i_nu, 3, N + 1)
     U_ss = ca.horzcat(*[target(V[:, k], E_un[2, k], i_d, i_mask) for k in range(N + 1)])
     parameters = ca.Function(
