@@ -38,14 +38,15 @@ def test_every_registry_entry_is_parseable_and_in_known_frames():
             assert all(f in FRAMES for f in split_list(d.frame, size)), (name, d.frame)
 
 
-def test_the_registry_covers_what_the_sim_and_the_stack_adapter_log():
-    from gnc.hardware.gnc_stack import GncStackAdapter
-    from gnc.sim.loop import _UNITS
 
-    missing = sorted(set(_UNITS) - set(REGISTRY)) + sorted(
-        set(GncStackAdapter.log_units) - set(REGISTRY)
-    )
-    assert missing == []
+
+def test_sim_log_units_come_from_the_registry():
+    from gnc.sim.loop import channel_units
+
+    units = channel_units({"x": np.zeros((2, 6)), "leg": np.zeros(2), "f": np.zeros((2, 5))})
+    assert units == {"x": "m, m, rad, m/s, m/s, rad/s", "leg": "1", "f": "N"}
+    with pytest.raises(ArgumentError, match="not in gnc.rt.log_channels.REGISTRY"):
+        channel_units({"no_such_channel": np.zeros(2)})
 
 
 def test_a_sim_run_log_is_fully_described(voyager_library, tmp_path):

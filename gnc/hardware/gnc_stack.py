@@ -17,7 +17,7 @@ The sim log's channels ``eta_d``, ``nu_d``, ``goal``, ``leg``, ``alpha`` are ret
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -45,15 +45,6 @@ class GncStackAdapter:
     eta0 : array_like, shape (3,), optional
         Initial pose for `ControlStack.reset` (default: the first measured pose).
     """
-
-    log_units: ClassVar[dict[str, str]] = {
-        "eta_d": "m, m, rad (reference filter)",
-        "nu_d": "m/s, m/s, rad/s (reference, body)",
-        "goal": "m, m, rad",
-        "leg": "-",
-        "alpha": "rad",
-        "mpc_fallbacks": "- (ticks of mode mpc run on the DP PID fallback so far; MPC bundle)",
-    }
 
     def __init__(
         self, stack: Any, *, sequencer: Any = None, eta0: np.ndarray | None = None

@@ -231,7 +231,7 @@ class TickOutput:
     extras : mapping of str to array_like, optional
         More channels to log every tick under these names (fixed shapes from the first tick),
         e.g. the sim log's ``eta_d``, ``nu_d``, ``goal``, ``leg``, ``alpha``; units from the
-        stack's optional ``log_units`` mapping.
+        channel registry (`gnc.rt.log_channels.REGISTRY`).
     pose_accepted : bool, optional
         Whether this tick's pose entered the estimate (False: rejected by the observer's
         gate). Only accepted poses keep the loop's pose watchdog fresh; None (a stack that

@@ -53,6 +53,7 @@ from gnc.hardware.interfaces import (
 )
 from gnc.hardware.stall_guard import StallGuard
 from gnc.hardware.watchdog import SafetyReason, Watchdog, WatchdogConfig, all_finite
+from gnc.rt.log_channels import lookup
 from gnc.rt.runlog import LogWriter
 
 __all__ = ["HardwareLoop", "LoopConfig", "LoopStats", "TickHook", "TickRecord", "percentiles"]
@@ -504,13 +505,13 @@ class HardwareLoop:
             "saturated": ((n_thr,), "-", "bool"),
             "pulses_us": ((self.cal.n_channels,), "us"),
         }
-        units = getattr(self.stack, "log_units", {}) or {}
         for name, value in (out.extras or {}).items():
             if name in chans:
                 raise ArgumentError(f"stack extra channel {name!r} clashes with a loop channel")
             arr = np.asarray(value)
             dtype = arr.dtype.name if arr.dtype.kind in "biu" else "float64"
-            chans[name] = (arr.shape, str(units.get(name, "")), dtype)
+            entry = lookup(name, arr.shape)  # units of the channel registry
+            chans[name] = (arr.shape, "" if entry is None else entry.unit, dtype)
         return chans
 
     def _log(self, r: TickRecord, now: float, imu: ImuSample | None) -> None:

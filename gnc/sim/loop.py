@@ -31,6 +31,7 @@ from gnc.errors import ArgumentError
 from gnc.models import fleet
 from gnc.models.params import STATE3_INDEX
 from gnc.rt.angles import wrap_angle
+from gnc.rt.log_channels import lookup
 from gnc.rt.modes import Mode
 from gnc.rt.runlog import RunLog
 from gnc.rt.sequencer import GoalSequencer
@@ -145,40 +146,6 @@ def disturbance_series(
         env[:, 6:8] += (amp * np.sin(2.0 * np.pi * t / period))[:, None] * direction
     return env
 
-
-#: Unit of every log channel.
-_UNITS = {
-    "t": "s",
-    "x": "m, m, rad, m/s, m/s, rad/s (true x, y, psi, u, v, r)",
-    "x_hat": "m, m, rad, m/s, m/s, rad/s (estimate)",
-    "eta_d": "m, m, rad (reference filter)",
-    "nu_d": "m/s, m/s, rad/s (reference, body)",
-    "nu_d_dot": "m/s^2, m/s^2, rad/s^2 (reference, body)",
-    "goal": "m, m, rad",
-    "leg": "-",
-    "pose_meas": "m, m, rad (NaN: no sample)",
-    "pose_accepted": "1 if the pose entered the estimate",
-    "nis": "- (normalised innovation squared; 0: no sample)",
-    "tau_cmd": "N, N, N m",
-    "tau_ach": "N, N, N m",
-    "f": "N",
-    "alpha": "rad",
-    "health": "1 healthy, 0 failed (per thruster, layout order)",
-    "f_act": "N (force the hull got at the tick, layout order; basin plant)",
-    "alpha_act": "rad (servo angle per azimuth at the tick; basin plant)",
-    "alpha_cmd": "rad (servo angle commanded per azimuth; basin plant)",
-    "state_fault": "1 where the tick found a corrupted state port and reset it",
-    "e_y": "m (LOS cross-track error of the estimate, + starboard of the path; 0 off path mode)",
-    "psi_d": "rad (LOS heading reference; 0 off path mode)",
-    "mode": "- (multiplexer mode code set this tick, gnc.rt.modes.Mode)",
-    "wp_from": "m, m (NED start of the active path segment; NaN off path legs)",
-    "wp_to": "m, m (NED end of the active path segment; NaN off path legs)",
-    "U_d": "m/s (path surge speed reference; NaN off path legs)",
-    "mpc_status": "- (MPC: 0 converged, 1 iteration cap, 2 non-finite/infeasible; gnc.tick_mpc)",
-    "mpc_fallback": "1 where the MPC mode ran the DP PID's command instead (gnc.tick_mpc)",
-    "mpc_cost": "- (MPC objective of the tick's solve)",
-    "mpc_iters": "- (MPC solver iterations of the tick)",
-}
 
 #: Log channel of a period-row output whose name differs.
 _ROW_CHANNEL = {"accepted": "pose_accepted", "nu_ref": "nu_d", "alpha": "alpha_cmd"}
@@ -340,8 +307,21 @@ def initial_reference(stack: ControlStack, scenario: Scenario, mode: str) -> np.
 
 
 def channel_units(arrays: dict[str, np.ndarray]) -> dict[str, str]:
-    """The unit of each log channel in ``arrays``."""
-    return {name: _UNITS[name] for name in arrays}
+    """The unit of each log channel in ``arrays``, from the channel registry
+    (`gnc.rt.log_channels.REGISTRY`, which also gives frames and descriptions).
+
+    Raises
+    ------
+    ArgumentError
+        A channel the registry does not know.
+    """
+    out = {}
+    for name, values in arrays.items():
+        d = lookup(name, np.shape(values)[1:])
+        if d is None:
+            raise ArgumentError(f"log channel {name!r} is not in gnc.rt.log_channels.REGISTRY")
+        out[name] = d.unit
+    return out
 
 
 def start_mode(scenario: Scenario, controller: str) -> str:
