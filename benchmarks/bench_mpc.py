@@ -72,6 +72,7 @@ def _loop(
     times, iters, inputs = [], [], []
     for _ in range(steps):
         kw = {"x0": x, "eta_ref": eta, "nu_ref": nu, "u_prev": up, "w": w, "mask": mask}
+        kw.update({n: np.zeros(F.size1_in(n)) for n in F.name_in()[6:]})  # the load d: none
         inputs.append({k: np.array(v) for k, v in kw.items()})
         t0 = time.perf_counter()
         out = G(**kw)

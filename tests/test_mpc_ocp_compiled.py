@@ -22,6 +22,11 @@ def _deployed(variant: str) -> MpcConfig:
     return MpcConfig(variant=variant, walls=WALLS, speed_max=SPEED)
 
 
+def _extra(F) -> dict[str, np.ndarray]:
+    """Zeros for the inputs beyond the first six (the offset-free MPC's load ``d``)."""
+    return {n: np.zeros(F.size1_in(n)) for n in F.name_in()[6:]}
+
+
 def _samples(F, vessel: str, n: int, seed: int) -> list[dict[str, np.ndarray]]:
     """Inputs along a short closed loop (warm starts as the tick feeds them), then random
     states with cold starts, one beyond a wall."""
@@ -36,7 +41,7 @@ def _samples(F, vessel: str, n: int, seed: int) -> list[dict[str, np.ndarray]]:
     out = []
     for _ in range(n):
         kw = {"x0": x, "eta_ref": np.tile(goal, N + 1), "nu_ref": np.zeros(3 * (N + 1)),
-              "u_prev": up, "w": w, "mask": mask}  # fmt: skip
+              "u_prev": up, "w": w, "mask": mask, **_extra(F)}  # fmt: skip
         out.append({k: np.array(v, dtype=float) for k, v in kw.items()})
         r = {k: np.array(v).ravel() for k, v in F(**kw).items()}
         w = r["w_next"]
@@ -50,7 +55,7 @@ def _samples(F, vessel: str, n: int, seed: int) -> list[dict[str, np.ndarray]]:
             x0[0] = 3.2  # beyond the north wall: the soft constraint is active
         kw = {"x0": x0, "eta_ref": np.tile(rng.uniform(-1, 1, 3), N + 1),
               "nu_ref": np.zeros(3 * (N + 1)), "u_prev": np.zeros(F.size1_in("u_prev")),
-              "w": np.zeros(F.size1_in("w")), "mask": mask}  # fmt: skip
+              "w": np.zeros(F.size1_in("w")), "mask": mask, **_extra(F)}  # fmt: skip
         out.append(kw)
     return out
 
@@ -100,15 +105,28 @@ def test_aarch64_under_qemu_equals_native(variant: str) -> None:
     # w_next = [primal; QP slacks; QP multipliers]: the multipliers of degenerate active rows
     # (a rate limit and a force limit met at once) are not unique, and the two builds' rounding
     # (aarch64 contracts a*b+c into fused multiply-adds) picks different ones at ~1e-8; they
-    # only seed the next QP's starting point. Everything else to 1e-12.
+    # only seed the next QP's starting point. The same holds for the held input u_N (shifted
+    # into w_next's last two stages) and its stage's QP slacks: its cost is only the rate term
+    # to u_{N-1}, so when u_{N-1} sits on a bound u_N's bound row is active with a zero
+    # multiplier (no strict complementarity) and the interior point leaves it determined to
+    # ~1e-12 only (measured: 1.2e-12 against <= 1e-15 for every other entry). To 1e-9.
+    # Everything else to 1e-12.
     ocp = build_ocp("voyager", _deployed(variant))
-    n_lam = ocp.nc * (ocp.N + 1)
+    N, nzw, nc, m = ocp.N, ocp.nzw, ocp.nc, ocp.m
+    n_lam = nc * (N + 1)
+    held = np.concatenate(
+        [j * nzw + 6 + np.arange(m) for j in (N - 1, N)]
+        + [ocp.nw + j * nc + np.arange(nc) for j in (N - 1, N)]
+    )
     for i in range(len(samples)):
         arm_i = {k: np.ravel(v[i]) for k, v in got_arm.items()}
         nat_i = {k: np.ravel(v[i]) for k, v in got_nat.items()}
         for d in (arm_i, nat_i):
             d["lam"] = d["w_next"][-n_lam:]
-            d["w_next"] = d["w_next"][:-n_lam]
+            d["held"] = d["w_next"][held]
+            d["w_next"] = np.delete(d["w_next"][:-n_lam], held)
         lam_arm, lam_nat = arm_i.pop("lam"), nat_i.pop("lam")
+        held_arm, held_nat = arm_i.pop("held"), nat_i.pop("held")
         _assert_close(arm_i, nat_i, 1e-12, f"{F.name()} sample {i} aarch64")
+        _assert_close({"held": held_arm}, {"held": held_nat}, 1e-9, f"{F.name()} sample {i}")
         _assert_close({"lam": lam_arm}, {"lam": lam_nat}, 1e-6, f"{F.name()} sample {i} aarch64")
