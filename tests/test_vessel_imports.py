@@ -61,6 +61,7 @@ DESIGN_SIDE = {
     "gnc.mpc.solver": "the MPC solver chain (CasADi)",
     "gnc.mpc.limits": "the attainable tau box (SciPy LP)",
     "gnc.mpc.dompc": "the OCP in do-mpc (CasADi; the tests' peer)",
+    "gnc.mpc.disturbance": "the MPC tick's symbolic disturbance estimate (CasADi)",
     "gnc.plant": "the symbolic basin plant",
     "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
     "gnc.hifi_period": "the symbolic hifi simulation period (CasADi)",
