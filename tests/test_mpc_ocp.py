@@ -310,3 +310,13 @@ def test_config_table_strict_and_round_trip(tmp_path) -> None:
         MpcConfig(walls=(0.0, 0.3, -1.0, 1.0), wall_margin=0.2)
     with pytest.raises(ArgumentError, match="Q_eta"):
         MpcConfig(Q_eta=(1.0, 0.0, 1.0))
+
+
+def test_example_mpc_config_loads() -> None:
+    """examples/mpc/tau_actuator_lag.toml is a valid ``[mpc]`` table that changes the weights."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "mpc" / "tau_actuator_lag.toml"
+    cfg = load_mpc_config(path)
+    assert cfg.variant == "tau" and cfg.R_rate != MpcConfig().R_rate
+    assert cfg.Q_eta[2] < MpcConfig().Q_eta[2]
