@@ -22,13 +22,17 @@ temporary directory. Times are CPU seconds of this process (the machine may be s
 best of several repetitions.
 
 Measured on C/S Voyager (a 2-core machine shared with other jobs, CPU time): the allocator
-executes 9,578 SX instructions per call (12,742 before its Newton driver carried each dual
-point and shared the projections' geometry, and before the all-healthy pseudo-inverse
-switch; the outputs are the same bit for bit); the whole period ~14.5 us (~16.5 us before),
-the allocator its largest part, a plant step ~1,250 instructions. 5,000x real time needs <= 4 us
-a period: the allocator's four Newton iterations always run (the 1e-2 curvature
-regularisation makes them converge linearly, the 1e-14 stop is never reached), so the next
-factor needs a change of its numbers (a convergence tolerance, or an exact curvature).
+executes 7,672 SX instructions per call (9,578 with its former dual Newton on the tracking
+multiplier, which always ran its four iterations and its eight-point line search in 46 % of
+the ticks; 12,742 before that driver carried each dual point). Its semismooth Newton on the
+primal residual runs 3.34 steps per call on average (1,567 instructions each; histogram over
+the 6,646 calls: 1 step 128, 2 steps 1,267, 3 steps 1,460, 4 steps, the cap, 3,791) and
+its answers are closer to the QP's optimum (worst objective gap against clarabel on this
+run's demands 1.3 instead of 28.9). A plant step ~1,250 instructions; the whole period
+~14.5 us (load 7 on 2 cores; ~16.5 us two drivers ago). 5,000x real time needs <= 4 us a
+period: the allocator is still the largest part, and a cheaper projection (the Newton step is
+mostly the box-disc-cone projection and its Jacobian) or fewer steps at the cap are what
+remains.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
 """
@@ -48,6 +52,8 @@ import casadi as ca
 import numpy as np
 from targets import target
 
+from gnc.allocation.config import DynamicConfig
+from gnc.allocation.dynamic import STOP_TOL
 from gnc.models import fleet
 from gnc.rt import runtime
 from gnc.sim.batch import prepare, whole_run_library
@@ -56,7 +62,7 @@ from gnc.sim.scenario import four_corner
 from gnc.sim.verify import build_vessel_library, fleet_vessel_bundle
 
 #: the allocator's sub-Functions (`gnc.allocation.dynamic.dynamic_function`)
-PARTS = ("dyn_pinv", "dyn_pre", "dyn_geometry", "dyn_point", "dyn_newton", "dyn_trials", "dyn_post")
+PARTS = ("dyn_pinv", "dyn_pre", "dyn_geometry", "dyn_start", "dyn_newton", "dyn_post")
 
 
 def _cpu_best(fn, repeat: int) -> float:
@@ -113,14 +119,15 @@ def _allocator_inputs(rt, alloc: ca.Function, tau: np.ndarray) -> list[np.ndarra
     return [states, tau.T.copy(), np.zeros((3, n)), np.zeros((1, n)), np.ones((n_thr, n))]
 
 
-def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict]:
-    """Instruction count of each sub-Function and how many times each one runs per call
-    (the MX driver's short-circuit switches replayed on the sub-Functions)."""
+def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict, dict]:
+    """Instruction count of each sub-Function, how many times each one runs per call (the
+    MX driver's short-circuit switches replayed on the sub-Functions) and the histogram of
+    the Newton steps run per call."""
     sub = {p: alloc.find_function(p) for p in PARTS}
     ops = {p: int(f.n_instructions()) for p, f in sub.items()}
     runs = dict.fromkeys(PARTS, 0)
+    hist: dict[int, int] = {}
     n = cols[0].shape[1]
-    iterations = 4
     for k in range(n):
         ins = [c[:, k] for c in cols]
         runs["dyn_pinv"] += int(not np.all(ins[4] == 1.0))  # else its all-healthy values
@@ -128,24 +135,18 @@ def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict]:
         vn, mm, lm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*ins, *pinv)
         cone = _rest[2:]
         ctx = [vn, xi, mm, tt, sub["dyn_geometry"](xi, *cone), *cone]
-        pt = list(sub["dyn_point"](lm, *ctx))
-        runs["dyn_pre"] += 1
-        runs["dyn_geometry"] += 1
-        runs["dyn_point"] += 1
-        runs["dyn_post"] += 1
-        for _ in range(iterations):
-            runs["dyn_newton"] += 1
-            ok, l1, d, *pt1 = sub["dyn_newton"](lm, *pt, *ctx)
-            if float(ok):
-                ln, pt = l1, pt1
-            else:
-                runs["dyn_trials"] += 1
-                ln, *pt = sub["dyn_trials"](l1, *pt1, lm, d, pt[1], *ctx)
-            ln_a, lm_a = np.asarray(ln).ravel(), np.asarray(lm).ravel()
-            lm = ln
-            if np.max(np.abs(ln_a - lm_a)) <= 1e-14 * (1.0 + np.max(np.abs(lm_a))):
+        v, _obj = sub["dyn_start"](lm, *ctx)
+        for p in ("dyn_pre", "dyn_geometry", "dyn_start", "dyn_post"):
+            runs[p] += 1
+        steps = 0
+        for _ in range(DynamicConfig().newton_iterations):
+            steps += 1
+            v, _vp, _ob, res = sub["dyn_newton"](v, *ctx)
+            if float(res) <= STOP_TOL * (1.0 + float(np.max(np.abs(np.asarray(v))))):
                 break
-    return ops, {p: r / n for p, r in runs.items()}
+        runs["dyn_newton"] += steps
+        hist[steps] = hist.get(steps, 0) + 1
+    return ops, {p: r / n for p, r in runs.items()}, dict(sorted(hist.items()))
 
 
 def vessel_cost(vessel: str, repeat: int = 5) -> dict[str, float]:
@@ -162,7 +163,7 @@ def vessel_cost(vessel: str, repeat: int = 5) -> dict[str, float]:
     bundle = fleet_vessel_bundle(vessel, 0.01, 0.02, None)
     alloc = bundle[f"{vessel}_3dof_alloc_dynamic"]
     cols = _allocator_inputs(rt, alloc, np.asarray(ref.log["tau_cmd"], dtype=float))
-    ops, runs = _executed(alloc, cols)
+    ops, runs, hist = _executed(alloc, cols)
     plant = bundle[f"{vessel}_rk4_step"]
     x = np.zeros((plant.size1_in(0), periods))
     x[[0, 1, 5, 6, 7, 11]] = np.asarray(ref.log["x"], dtype=float).T
@@ -183,6 +184,7 @@ def vessel_cost(vessel: str, repeat: int = 5) -> dict[str, float]:
         "plant_ops": float(plant.n_instructions()),
         **{f"ops_{k}": float(v) for k, v in ops.items()},
         **{f"runs_{k}": float(v) for k, v in runs.items()},
+        "newton_histogram": hist,
     }
 
 
@@ -206,6 +208,8 @@ def main() -> None:
         print(f"    rest (tick, glue)   : {r['rest_ns']:9.0f} ns  (period - allocator - 2 steps)")
         parts = ", ".join(f"{k[4:]} {r['ops_' + k]:.0f} x {r['runs_' + k]:.2f}" for k in PARTS)
         print(f"    allocator parts (instructions x runs per call): {parts}")
+        hist = ", ".join(f"{k}: {m}" for k, m in r["newton_histogram"].items())
+        print(f"    Newton steps per call (steps: calls): {hist}")
         target(f"{v}: compiled period for 5,000x real time", r["period_ns"], "<=", 4000.0, "ns")
 
 

@@ -25,10 +25,6 @@ __all__ = [
     "sane_mask",
 ]
 
-#: Trial step lengths of the dual Newton line search (the best dual value is kept).
-NEWTON_STEPS = (1.0, 0.5, 0.25, 0.125, 2.0**-4, 2.0**-6, 2.0**-8, 2.0**-11)
-
-
 _TWO_PI = 2.0 * np.pi
 
 #: A generalised-force demand beyond ``DEMAND_FACTOR`` times what the thrusters can give

@@ -140,8 +140,8 @@ class DynamicConfig:
         per-step CLF-CBF QP (a soft CLF on the manifold ``B f = tau``); it keeps the
         prioritised generalised force when actuators saturate.
     newton_iterations : int
-        Dual Newton iterations of the per-step CLF-CBF QP (warm-started; every iterate is
-        feasible, so the limits hold whatever the count).
+        Most semismooth Newton steps of the per-step CLF-CBF QP (warm-started, stopped early
+        once converged; every candidate is feasible, so the limits hold whatever the count).
     smoothing : float
         Exponential smoothing factor ``r`` in ``(0, 1]`` of the estimated tau derivative.
     default_rate_limit_N_s : float

@@ -49,18 +49,23 @@ whether a state entry was reset in this call.
 
 The feasible set is a product of per-actuator sets (interval; disc ∩ rate box, ∩ cone where
 declared: `gnc.allocation._cone.project_cone`) with exact closed-form projections, so the QP
-is solved through its dual in the ``nt`` tracking multipliers:
-``v(lambda) = Proj_C(v_nom - W^-1 B^T lambda)``, damped semismooth Newton with a monotone
-line search, warm-started from the multiplier kept in the state. Every iterate is a
-projection onto ``C``: the limits and rates hold exactly at every sample whatever the
-iteration count. In the generated code an iteration (and the trial steps of its line search)
-only runs while needed: a short-circuit switch skips it once the multiplier stopped moving,
-and the trials once the full Newton step increases the dual value; each dual point is
-evaluated once (its primal, value, gradient and curvature are carried to the next
-iteration), and what the projections share within a step (disc radius, box-disc corners,
-cone rays) is computed once per step; the masked pseudo-inverse ``K`` and ``P`` are only
-computed when a thruster is not fully healthy (a switch to their build-time values at an
-all-ones mask, the same numbers). The tracking term is a
+``min 1/2 v^T H v - g^T v`` over ``C`` (``H = W + B^T c Q B``, fixed at build time; ``g = W
+v_nom + B^T c Q tau``) is solved by a semismooth Newton method on its natural residual
+``F(v) = v - Proj_C(v - gamma (H v - g))`` (``gamma = 1 / lambda_max(H)``), zero exactly at the
+optimum: the step solves ``(I - J (I - gamma H)) dv = -F`` with ``J`` the projection's
+generalised Jacobian, exact on each piece of ``C`` (a corner or an edge of the rate box or of
+the cone, the disc, the interior), so it ends in a few steps once the active piece is found,
+where a dual method on the tracking multiplier crawls: at a corner the dual is flat to
+``(c Q)^-1``. It starts from the projection of the dual point of the multiplier kept in the
+state (``lambda = c Q (B v - tau)`` of the last answer). Every candidate is a projection onto
+``C`` (the limits and rates hold exactly at every sample whatever the iteration count); the
+answer is the last candidate unless its objective is worse than an earlier one beyond
+round-off. In the generated code a Newton step only runs while the previous residual is above
+`STOP_TOL` (a short-circuit switch), at most ``newton_iterations`` (a fixed worst case); what
+the projections share within a step (disc radius, box-disc corners, cone rays) is computed
+once per step; the masked pseudo-inverse ``K`` and ``P`` are only computed when a thruster is
+not fully healthy (a switch to their build-time values at an all-ones mask, the same numbers).
+The tracking term is a
 soft CLF for the manifold; its weights ``Q`` set the priority (e.g. yaw over surge) under
 saturation, where skadipy's per-actuator barrier correction loses yaw moment. At an
 equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at the minimum of
@@ -89,7 +94,6 @@ from gnc.allocation._cone import (
 )
 from gnc.allocation._core import (
     DEMAND_FACTOR,
-    NEWTON_STEPS,
     Layout,
     allowed_pieces,
     box_disc_geometry,
@@ -105,6 +109,13 @@ from gnc.errors import ArgumentError, check_finite, check_shape
 from gnc.symbolic import ssa
 
 __all__ = ["DynamicAllocator", "dynamic_function", "dynamic_state_size", "state_bounds"]
+
+#: A Newton step runs only while the previous one left a residual ``|v - Proj_C(...)|_inf``
+#: above this (relative to ``1 + |v|_inf``); at most ``DynamicConfig.newton_iterations`` run.
+STOP_TOL = 1e-12
+#: A Newton candidate replaces the best one so far unless its objective is higher by more
+#: than this (relative): the objective's round-off is ~1e-16 relative.
+OBJ_TOL = 1e-12
 
 
 def dynamic_state_size(nf: int, nt: int, n_az: int) -> int:
@@ -352,23 +363,20 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
             Js.append(Ji * m_t[i])
         return ca.vertcat(*vs), ca.diagcat(*Js)
 
-    # dual Newton on the tracking multiplier (nt unknowns); every iterate is feasible.
-    # Pre-processing, the dual at a point, each Newton iteration and the final servo update
-    # are separate SX Functions. An MX driver carries the current point's primal ``v``, dual
-    # value, gradient and curvature from one iteration to the next (each point is evaluated
-    # once: the full step's point is the next iteration's start), evaluates an iteration only
-    # while the previous one still moved the multiplier (short-circuit switch), and the trial
-    # steps of the line search only when the full Newton step does not increase the dual value.
+    # semismooth Newton on the primal natural residual (nf unknowns); every candidate is a
+    # projection onto C, so feasible. The QP is min 1/2 v^T H v - g^T v over C with
+    # H = W + B^T c Q B (a build-time matrix) and g = W v_nom + B^T c Q tau; its residual
+    # F(v) = v - Proj_C(v - gamma (H v - g)) is zero exactly at the optimum, and the Newton
+    # matrix I - J (I - gamma H) (J: the projection's generalised Jacobian) is exact on each
+    # piece of C (a vertex, an edge or a ray of the rate box / cone, the disc, the interior),
+    # so the iteration ends in a few steps once the active piece is found. The warm start is
+    # the projection of the dual point of the multiplier kept in the state.
     Winv = ca.DM(1.0 / lay.w_f)
-    Qinv_c = ca.DM(np.diag(1.0 / (cfg.tracking_weight * prio)))
-
-    def primal(lmb, v_nom, xi, m_t, tau, geo, *cone):
-        v, J = project(v_nom - Winv * (B.T @ lmb), xi, m_t, geo, *cone)
-        dv = v - v_nom
-        val = 0.5 * ca.dot(dv, W @ dv) + ca.dot(lmb, B @ v - tau) - 0.5 * ca.dot(lmb, Qinv_c @ lmb)
-        grad = B @ v - tau - Qinv_c @ lmb
-        curv = B @ (J + 1e-2 * ca.DM.eye(nf)) @ ca.diag(Winv) @ B.T + Qinv_c
-        return v, val, grad, curv
+    Qc = cfg.tracking_weight * np.diag(prio)
+    H_np = np.diag(lay.w_f) + lay.B.T @ Qc @ lay.B
+    gamma_pg = 1.0 / float(np.linalg.eigvalsh(H_np).max())
+    H, BtQ = ca.DM(H_np), ca.DM(lay.B.T @ Qc)
+    newton_M = ca.DM.eye(nf) - gamma_pg * H
 
     lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
     pre = ca.Function(
@@ -410,30 +418,37 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     if coned:  # only then: the graph of a layout without cones is unchanged
         ctx.append(ca.SX.sym("cone", n_cone))
     geo_f = ca.Function("dyn_geometry", [xi_s, *ctx[5:]], [geometry(xi_s, *ctx[5:])], {"cse": True})
-    at_l = primal(l_s, *ctx)
-    point = ca.Function("dyn_point", [l_s, *ctx], list(at_l), {"cse": True})
-    # a carried point (v, val, grad, curv): symbols with the sparsity of their expressions
-    names = ("v", "val", "grad", "curv")
-    pt_s = [ca.SX.sym(n, e.sparsity()) for n, e in zip(names, at_l, strict=True)]
-    pt1_s = [ca.SX.sym(f"{n}_1", e.sparsity()) for n, e in zip(names, at_l, strict=True)]
-    d = ca.solve(pt_s[3], pt_s[2])
-    at_1 = primal(l_s + d, *ctx)
-    newton = ca.Function(
-        "dyn_newton", [l_s, *pt_s, *ctx], [at_1[1] >= pt_s[1], l_s + d, d, *at_1], {"cse": True}
+    g_lin = W @ vn_s + BtQ @ tau_s
+
+    def objective(v):
+        return 0.5 * ca.dot(v, H @ v) - ca.dot(g_lin, v)
+
+    # warm start: the dual point of the kept multiplier, v(lambda) = Proj_C(v_nom - W^-1 B^T l)
+    v0, _ = project(vn_s - Winv * (B.T @ l_s), xi_s, m_s, *ctx[4:])
+    start = ca.Function("dyn_start", [l_s, *ctx], [v0, objective(v0)], {"cse": True})
+    # one Newton step from v: the projected point vp (a feasible candidate), its objective,
+    # the residual |v - vp|_inf and the next v (vp if the Newton system gave no finite step)
+    v_it = ca.SX.sym("v", nf)
+    vp, J_p = project(v_it - gamma_pg * (H @ v_it - g_lin), xi_s, m_s, *ctx[4:])
+    v_nx = v_it - ca.solve(ca.DM.eye(nf) - J_p @ newton_M, v_it - vp)
+    v_nx = ca.if_else(ca.mmax(ca.fabs(v_nx)) < ca.inf, v_nx, vp)
+    res = ca.mmax(ca.fabs(v_it - vp))
+    newton = ca.Function("dyn_newton", [v_it, *ctx], [v_nx, vp, objective(vp), res], {"cse": True})
+    # the MX driver: a step runs only while the previous residual was above the tolerance
+    # (short-circuit switch); the best candidate (lowest objective) is kept
+    vi, bv, bo = ca.MX.sym("v", nf), ca.MX.sym("best_v", nf), ca.MX.sym("best_obj", 1)
+    ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
+    v_n, vp_n, ob_n, res_n = newton(vi, *ctx_i)
+    # a later candidate is kept unless its objective is worse beyond round-off (near the
+    # optimum the objective is flat to second order and cannot rank the candidates)
+    better = ob_n <= bo + OBJ_TOL * (1.0 + ca.fabs(bo))
+    iterate = ca.Function(
+        "dyn_iter",
+        [vi, bv, bo, *ctx_i],
+        [v_n, ca.if_else(better, vp_n, bv), ca.if_else(better, ob_n, bo), res_n],
     )
-    d_s, v0_s = ca.SX.sym("d", nt), ca.SX.sym("val", 1)
-    best_l, best_val = l_s, v0_s
-    for alpha in NEWTON_STEPS[1:]:
-        lt = l_s + alpha * d_s
-        _, vt, _, _ = primal(lt, *ctx)
-        take = vt > best_val
-        best_l = ca.if_else(take, lt, best_l)
-        best_val = ca.if_else(take, vt, best_val)
-    l1_s = ca.SX.sym("lambda_1", nt)
-    search_in = [l1_s, *pt1_s, l_s, d_s, v0_s, *ctx]
-    trials = ca.Function("dyn_trials", search_in, [best_l, *primal(best_l, *ctx)], {"cse": True})
-    take_full = ca.Function("dyn_full", search_in, [l1_s, *pt1_s])
-    search = ca.Function.if_else("dyn_search", take_full, trials)
+    keep = ca.Function("dyn_keep", [vi, bv, bo, *ctx_i], [vi, bv, bo, ca.MX(0.0)])
+    step_fn = ca.Function.if_else("dyn_step", iterate, keep)
 
     args = [ca.MX.sym(n, sz) for n, sz in (("state", ns), ("tau_cmd", nt), ("tau_dot", nt))]
     args += [ca.MX.sym("use_tau_dot", 1), ca.MX.sym("mask", lay.n_thr)]
@@ -445,26 +460,15 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         *args, K_m, P_m
     )
     ctx_m = [vn_m, xi_m, m_m, tau_m, geo_f(xi_m, *cone_m), *cone_m]
-    li = ca.MX.sym("lambda", nt)
-    pt_i = [ca.MX.sym(f"p{k}", e.sparsity()) for k, e in enumerate(at_l)]
-    ctx_i = [ca.MX.sym(f"c{k}", c.sparsity()) for k, c in enumerate(ctx)]
-    ok, l1, d_i, *pt1_i = newton(li, *pt_i, *ctx_i)
-    iterate = ca.Function(
-        "dyn_iter",
-        [li, *pt_i, *ctx_i],
-        search(ok, l1, *pt1_i, li, d_i, pt_i[1], *ctx_i),
-    )
-    keep = ca.Function("dyn_keep", [l_s, *pt_s, *ctx], [l_s, *pt_s])
-    step_fn = ca.Function.if_else("dyn_step", iterate, keep)
-    moving = ca.MX(1.0)
-    pt_m = point(lm, *ctx_m)
+    v_m, obj_m = start(lm, *ctx_m)
+    best_m, moving = v_m, ca.MX(1.0)
     for _ in range(cfg.newton_iterations):
-        l_next, *pt_m = step_fn(moving, lm, *pt_m, *ctx_m)
-        step = ca.mmax(ca.fabs(l_next - lm))
-        moving = step > 1e-14 * (1.0 + ca.mmax(ca.fabs(lm)))
-        lm = l_next
-    xi_next, alpha_next = post(pt_m[0], alpha_m, xi_d_m)
+        v_m, best_m, obj_m, res_m = step_fn(moving, v_m, best_m, obj_m, *ctx_m)
+        moving = res_m > STOP_TOL * (1.0 + ca.mmax(ca.fabs(v_m)))
+    xi_next, alpha_next = post(best_m, alpha_m, xi_d_m)
     tau_ach = B @ xi_next
+    # the tracking multiplier of the answer (its dual optimality: lambda = c Q (B v - tau))
+    lm = ca.DM(Qc) @ (B @ best_m - tau_m)
     state_next = ca.vertcat(xi_next, zeta_m, tau_m, est_m, 1.0, lm, alpha_next)
     return ca.Function(
         f"{lay.prefix}_alloc_dynamic",
