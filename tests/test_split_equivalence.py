@@ -12,6 +12,9 @@ equal to ``PRE_SPLIT`` on all five runs (0 difference); so every run is covered 
 split to today. Since ``PASSIVE_CALM`` (the wave model follows the scenario's sea, none in
 calm water: another deliberate change of the passive numbers) that run is held against it,
 and the path lap against ``LOS_RATE_LIMIT`` (the LOS yaw-rate reference rate limited).
+Since ``DYNAMIC_SSN`` (the dynamic allocator solves its per-step QP by a semismooth Newton
+method on the primal residual instead of the dual Newton: answers nearer the QP's optimum,
+so new numbers in every run, each of which allocates with it) every run is held against it.
 """
 
 from __future__ import annotations
@@ -28,8 +31,13 @@ PRE_SPLIT = "0672846"  # last commit with top-level sim/ and hardware/ packages
 PASSIVE_MODEL = "f61ec72"  # the passive observer on the model's dynamics (new numbers)
 PASSIVE_CALM = "1e03333"  # its wave model off in calm water (omega_wave = 0; new numbers)
 LOS_RATE_LIMIT = "540d64d"  # the LOS r_d rate limited (new numbers of the path lap)
+DYNAMIC_SSN = "a927fc3"  # the dynamic allocator's primal semismooth Newton (new numbers)
 #: reference commit per run of the script (the others: PRE_SPLIT)
-REFERENCE = {"four_corner_passive": PASSIVE_CALM, "path_lap": LOS_RATE_LIMIT}
+#: (before DYNAMIC_SSN: four_corner_passive at PASSIVE_CALM, path_lap at LOS_RATE_LIMIT)
+REFERENCE = dict.fromkeys(
+    ("four_corner_ekf", "four_corner_basin", "four_corner_passive", "path_lap", "hardware_loop"),
+    DYNAMIC_SSN,
+)
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
 
 
