@@ -33,9 +33,14 @@ other jobs):
   warm ``make_step``;
 - ``fatrop`` is in this CasADi but its structure detection refuses the OCP (the rate rows couple
   ``u_{k-1}`` and ``u_k``) and its generated code calls the fatrop library;
-- the stage-wise Riccati interior point (`gnc.mpc.ipm`) with the slacks eliminated per stage:
-  0.8 ms (tau) / 1.6 ms (thruster) median per warm RTI step along a closed loop (8.6 / 10.8
-  interior-point iterations), about 1 ms / 1.8 ms from a cold start; 20-25 s to compile.
+- the stage-wise Riccati interior point (`gnc.mpc.ipm`) with the slacks eliminated per stage,
+  one iteration as five fused SX stage kernels (why, with the instruction counts: `gnc.mpc.ipm`):
+  2.48 M instructions per warm RTI step of variant tau (callgrind; 5.84 M in the first version
+  of that solver, whose glue between the stage functions took 60 % of them), 0.42 ms CPU
+  (tau) / 1.15 ms (thruster) per warm RTI step along a closed loop (the first version 1.20 /
+  2.11 ms in the same bench session, at a load of 6-9 on the 2 cores), 6.8 / 7.8
+  interior-point iterations, 0.69 ms / 2.1 ms from a cold start; C/S Drillship's thruster
+  variant (six azimuths) 2.3 ms (was 6.5 ms); 35-75 s to compile on the loaded machine.
 
 So one QP per tick (RTI) on the structure-exploiting solver: a fixed, small cost per tick that
 fits the 1 ms / 3 ms budgets, C that runs on the Pi without any library. The converged ``sqp``
@@ -82,7 +87,8 @@ __all__ = [
 
 #: The measured reason for the default solver (module docstring).
 SOLVER_CHOICE = (
-    "rti on gnc.mpc.ipm: one structure-exploiting QP per tick, 0.8 ms (tau) / 1.6 ms (thruster); "
+    "rti on gnc.mpc.ipm: one structure-exploiting QP per tick, 0.42 ms (tau) / 1.15 ms (thruster) "
+    "CPU; "
     "qrqp 117 ms per step; sqpmethod+qrqp 157 ms per solve; fatrop refuses the OCP's structure "
     "and is not self-contained C"
 )
