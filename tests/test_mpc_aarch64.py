@@ -3,7 +3,10 @@ MPC and the dynamic allocator in one function) built for aarch64 and run under q
 through the generated C test driver equals the native build to 1e-12 on the applied outputs.
 
 Cases: the states and inputs of a closed loop on the 3 DOF model (mode ``dp``, then ``mpc``,
-then ``mpc_path``), each tick evaluated by both builds from the same inputs. FAILS (never
+then ``mpc_path``), each tick evaluated by both builds from the same inputs. The deployed
+horizon N = 20 (measured: every applied output within 1e-12; with N = 10 the allocator's
+forces ``f`` differed by 2.7e-11 relative, the aarch64 build contracting ``a*b+c`` into fused
+multiply-adds and the allocator's Newton iterations amplifying the last bits). FAILS (never
 skips) when the cross toolchain or qemu is missing: run scripts/ensure_cross_toolchain.sh.
 """
 
