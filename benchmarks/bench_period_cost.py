@@ -29,10 +29,11 @@ primal residual runs 3.34 steps per call on average (1,567 instructions each; hi
 the 6,646 calls: 1 step 128, 2 steps 1,267, 3 steps 1,460, 4 steps, the cap, 3,791) and
 its answers are closer to the QP's optimum (worst objective gap against clarabel on this
 run's demands 1.3 instead of 28.9). A plant step ~1,250 instructions; the whole period
-~14.5 us (load 7 on 2 cores; ~16.5 us two drivers ago). 5,000x real time needs <= 4 us a
-period: the allocator is still the largest part, and a cheaper projection (the Newton step is
-mostly the box-disc-cone projection and its Jacobian) or fewer steps at the cap are what
-remains.
+14.9 us (CPU, load ~6 on 2 cores; the former driver measured 14.5 us and, in a run at a
+load ~3 on the same day, 24.4 us: read times under load with care). 5,000x real time needs
+<= 4 us a period: the allocator is still the largest part, and a cheaper projection (the
+Newton step is mostly the box-disc-cone projection and its Jacobian) or fewer steps at the
+cap are what remains.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
 """
