@@ -170,7 +170,7 @@ def main() -> None:
     for t in taus:
         st = g_qp(state=st, tau_cmd=t, mask=ones)["state_next"].copy()
     res["voyager_3dof_alloc_qp (random demands)"] = (time.perf_counter() - t0) / len(taus) * 1e6
-    # dynamic allocator on a moving demand (transient, line searches active)
+    # dynamic allocator on a moving demand (transient: Newton steps up to the cap)
     g_dyn = rt["voyager_3dof_alloc_dynamic"]
     st = np.zeros(funcs[2].size1_in(0))
     zeros3, zero1 = np.zeros(3), np.zeros(1)
