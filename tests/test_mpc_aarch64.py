@@ -4,9 +4,9 @@ through the generated C test driver equals the native build to 1e-12 on the appl
 
 Cases: the states and inputs of a closed loop on the 3 DOF model (mode ``dp``, then ``mpc``,
 then ``mpc_path``), each tick evaluated by both builds from the same inputs. The deployed
-horizon N = 20 (measured: every applied output within 1e-12; with N = 10 the allocator's
-forces ``f`` differed by 2.7e-11 relative, the aarch64 build contracting ``a*b+c`` into fused
-multiply-adds and the allocator's Newton iterations amplifying the last bits). FAILS (never
+horizon N = 20. Tolerances per output: `APPLIED` (the MPC's load to 1e-12; the allocator's
+forces, which differed by 2.7e-11 with N = 10 before a927fc3 and 1.9e-11 with N = 20 after,
+to 1e-10). FAILS (never
 skips) when the cross toolchain or qemu is missing: run scripts/ensure_cross_toolchain.sh.
 """
 
@@ -28,8 +28,13 @@ from gnc.tick import tick_layout
 from gnc.tick_mpc import mpc_tick_function
 
 VESSEL, PREFIX, DT, N = "voyager", "voyager_3dof", 0.02, 20
-#: The outputs that reach the thrusters (and the MPC's health flags, exact).
-APPLIED = ("tau_cmd", "f", "tau_ach", "alpha", "mpc_status", "mpc_fallback")
+#: The outputs that reach the thrusters (and the MPC's health flags) and their relative
+#: tolerance aarch64 vs native: the MPC's load and flags 1e-12; the dynamic allocator's
+#: outputs 1e-10 (measured 1.9e-11 on ``f`` with its semismooth Newton, a927fc3: the aarch64
+#: build contracts a*b+c into fused multiply-adds and the Newton steps amplify the last bits;
+#: 1e-12 held before it).
+APPLIED = {"tau_cmd": 1e-12, "mpc_status": 0.0, "mpc_fallback": 0.0, "f": 1e-10,
+           "tau_ach": 1e-10, "alpha": 1e-10}  # fmt: skip
 
 
 def _tick():
@@ -98,11 +103,12 @@ def test_mpc_tick_aarch64_under_qemu_equals_native() -> None:
     got_nat = evaluate_with_driver(native.directory, batch)[tick.name()]
     statuses = got_nat["mpc_status"].ravel()
     assert np.any(statuses == 1) and not np.any(got_nat["mpc_fallback"])  # the MPC ran, healthy
-    for port in APPLIED:
+    for port, tol in APPLIED.items():
         a, b = np.asarray(got_arm[port]), np.asarray(got_nat[port])
         scale = max(float(np.max(np.abs(b), initial=0.0)), 1e-300)
         err = float(np.max(np.abs(a - b), initial=0.0)) / scale
-        assert err <= 1e-12, f"{port}: relative error {err:.3e} aarch64 vs native"
+        print(f"{port}: relative error {err:.3e} aarch64 vs native")
+        assert err <= tol, f"{port}: relative error {err:.3e} aarch64 vs native"
     # the native driver is the CasADi tick (the same numbers the loop ran on)
     for i in (6, len(cases) - 1):
         want = tick.call(cases[i])
