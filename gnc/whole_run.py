@@ -1,8 +1,10 @@
-"""Whole runs in one compiled call: the period loop and the DP goal sequencer in CasADi.
+"""Whole runs in one compiled call: the period loop and the sequencer in CasADi.
 
 The Python harness (`gnc.sim.loop.run`) calls the simulation period (`gnc.tick`) once per
-control period and runs the goal sequencer (`gnc.rt.sequencer.GoalSequencer`) and the pose
-feed between the calls. Here both live in the symbolic graph, so a whole DP run of ``N``
+control period and runs the goal sequencer (`gnc.rt.sequencer.GoalSequencer`), the mission
+sequencer (`gnc.sim.mission.MissionSequencer`, folded here by `gnc.whole_run_mission`) or
+the velocity profile, and the pose feed between the calls. Here they live in the symbolic
+graph (`SEQUENCERS`; this docstring shows the DP goal layout), so a whole run of ``N``
 periods is one call of ``<period>_whole<N>``, and a batch of runs one call of its
 ``map`` (serial, or "thread": one POSIX thread per run). The period itself is the bundle's
 own MX Function, called unchanged; everything around it repeats the harness's floating-point
@@ -362,7 +364,10 @@ def period_body_function(
 
     # the active period: pose feed, the bundle's period, history shift
     Xa, ca_col = ca.MX.sym("X", n_X), ca.MX.sym("col", n_col)
-    ref_a, s_a = ca.MX.sym("ref", n_ref), ca.MX.sym("s", n_s)
+    # the tick state enters the switch only where the sequencer changed it (a mission's ILOS
+    # reset); else the active branch reads it from X (one slice copy less per period)
+    s_changed = sequencer == "mission" and y_int is not None
+    ref_a, s_a = ca.MX.sym("ref", n_ref), ca.MX.sym("s", n_s if s_changed else 0)
     hist = ca.reshape(Xa[so["hist"]], 3, history + 1)
     onehot = ca.vertcat(*[ca_col[co["pose_col"]] == j for j in range(history + 1)])
     meas = ca.mtimes(hist, onehot) + ca_col[co["noise"]]
@@ -371,7 +376,7 @@ def period_body_function(
     pose = ca.if_else(valid > 0.5, meas, Xa[so["pose"]])
     args = {
         "x": Xa[so["x"]],
-        "s": s_a,
+        "s": s_a if s_changed else Xa[so["s"]],
         "pose": pose,
         "pose_valid": valid,
         "ref": ref_a,
@@ -390,15 +395,30 @@ def period_body_function(
     }
     if basin:
         new["a"] = r["a_next"]
-    Xa_next = ca.vertcat(*[new.get(name, Xa[so[name]]) for name, _n in lay.state])
+    # the sequencer's blocks enter the switch, so that both branches write X_next whole
+    # (no second assembly of X after it: one copy of the state less per period)
+    q_names = [name for name, _n in lay.state if name in seq_blocks]
+    q_a = ca.MX.sym("q", sum(so[name].stop - so[name].start for name in q_names))
+    q_part, off = {}, 0
+    for name in q_names:
+        size = so[name].stop - so[name].start
+        q_part[name] = q_a[off : off + size]
+        off += size
+
+    def assemble(blocks: dict[str, ca.MX]) -> ca.MX:
+        return ca.vertcat(
+            *[q_part.get(name, blocks.get(name, Xa[so[name]])) for name, _n in lay.state]
+        )
+
     outs = [r["row"], r["poses"]] + ([r["act"]] if basin else [])
     n_out = sum(int(o.numel()) for o in outs)
-    ins = [Xa, ca_col, ref_a, s_a]
-    active = ca.Function("active", ins, [Xa_next, ca.vertcat(*outs)])
-    idle = ca.Function("idle", ins, [Xa, ca.DM.zeros(n_out)])
+    ins = [Xa, ca_col, ref_a, s_a, q_a]
+    active = ca.Function("active", ins, [assemble(new), ca.vertcat(*outs)])
+    idle = ca.Function("idle", ins, [assemble({}), ca.DM.zeros(n_out)])
     switch = ca.Function.if_else(f"{period.name()}_step", active, idle)
-    X_per, out_per = switch(ca.logic_and(real, 1 - done_before), X, col, ref_t, s_t)
-    X_next = ca.vertcat(*[seq_blocks.get(name, X_per[so[name]]) for name, _n in lay.state])
+    q = ca.vertcat(*[seq_blocks[name] for name in q_names]) if q_names else ca.MX(0, 1)
+    s_in = s_t if s_changed else ca.MX(0, 1)
+    X_next, out_per = switch(ca.logic_and(real, 1 - done_before), X, col, ref_t, s_in, q)
     out = ca.vertcat(out_per, *seq_outs)
     body = ca.Function(
         f"{period.name()}_body", [X, col], [X_next, out], ["X", "col"], ["X_next", "out"]

@@ -1,4 +1,4 @@
-"""Whole DP runs and batches of them, each one compiled call (`gnc.whole_run`).
+"""Whole runs and batches of them, each one compiled call (`gnc.whole_run`).
 
 The run-time side of `gnc.whole_run`: it draws every input series of a run with the same
 random streams, in the same order, as the Python harness (`gnc.sim.loop.run`: the
@@ -18,10 +18,12 @@ Entry points (the campaign runner's, `gnc.campaign`)::
 
 Each `RunResult` (`gnc.sim.loop.RunResult`) holds the run's log (the harness's channels
 and meta) and its metrics (`gnc.sim.metrics.RunMetrics`, ``.passed``), exactly what
-`gnc.sim.verify.run_one` returns. Supported: DP goal scenarios (``[[goals]]``) on the ideal
-(6 or 3 DOF) or basin plant, any observer, thruster failures, disturbances and motion-capture
-noise, latency and dropouts; missions, velocity profiles and the hifi plant still run in the
-harness (`ArgumentError` says so).
+`gnc.sim.verify.run_one` returns. Supported: DP goal scenarios (``[[goals]]``), velocity
+profiles (``[[segments]]``) and missions (``[[legs]]``: DP goals, velocity segments and LOS
+path legs, `gnc.whole_run_mission`) on the ideal (6 or 3 DOF) or basin plant, any observer,
+thruster failures, disturbances and motion-capture noise, latency and dropouts, with the PID
+controller; the hifi plant and MPC bundles still run in the harness (`ArgumentError` says
+so for hifi).
 
 The compiled library (``<vessel>_whole``) is built through `gnc.codegen.build` (content-hash
 cache) on the first call for a (vessel, rates, gains, observer, plant, run length) and kept
