@@ -4,80 +4,21 @@ and the five stage kernels give the same Newton step as a dense KKT solve."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
-
-from gnc.mpc.ipm import riccati_ipm
-
-NX, NR, NE, N = 4, 2, 1, 8
-NZ = NX + NR + NE
-
-
-def _qp(rng: np.random.Generator) -> dict:
-    """A random MPC-shaped QP: input bounds, a soft state bound with its slack, slack >= 0."""
-    rows = []
-    for i in range(NR):
-        for sgn in (1.0, -1.0):
-            r = np.zeros(NZ)
-            r[NX + i] = sgn
-            rows.append(r)
-    for sgn in (1.0, -1.0):
-        r = np.zeros(NZ)
-        r[0], r[NX + NR] = sgn, -1.0
-        rows.append(r)
-    r = np.zeros(NZ)
-    r[NX + NR] = -1.0
-    rows.append(r)
-    Hs, hs = [], []
-    for _ in range(N + 1):
-        M = rng.standard_normal((NX + NR, NX + NR))
-        H = np.zeros((NZ, NZ))
-        H[: NX + NR, : NX + NR] = M @ M.T + np.eye(NX + NR)
-        H[-1, -1] = 2.0
-        Hs.append(H)
-        h = rng.standard_normal(NZ)
-        h[-1] = 5.0
-        hs.append(h)
-    return {
-        "C": np.array(rows),
-        "d": np.tile([0.3, 0.3, 0.25, 0.25, 0.08, 0.08, 0.0], (N + 1, 1)).T,
-        "H": Hs,
-        "h": np.column_stack(hs),
-        "A": np.hstack([np.eye(NX) + 0.1 * rng.standard_normal((NX, NX)) for _ in range(N)]),
-        "B": np.hstack([0.3 * rng.standard_normal((NX, NR)) for _ in range(N)]),
-        "b": np.column_stack([0.05 * rng.standard_normal(NX) for _ in range(N)]),
-        "xi0": np.array([0.2, -0.1, 0.05, 0.0]),
-    }
-
-
-def _solver(qp: dict, tol: float) -> ca.Function:
-    return riccati_ipm(
-        "t_ipm_warm", nx=NX, nu=NR + NE, N=N, C=qp["C"],
-        H_sparsity=ca.sparsify(ca.DM(qp["H"][0])).sparsity(),
-        A_sparsity=ca.Sparsity.dense(NX, NX), B_sparsity=ca.Sparsity.dense(NX, NR),
-        max_iter=60, tol=tol, n_elim=NE,
-    )  # fmt: skip
-
-
-def _solve(S: ca.Function, qp: dict, z0, t0, lam0) -> dict[str, np.ndarray]:
-    out = S(
-        xi0=qp["xi0"], H=ca.horzcat(*[ca.sparsify(ca.DM(H)) for H in qp["H"]]), h=qp["h"],
-        A=qp["A"], B=qp["B"], b=qp["b"], d=qp["d"], z0=z0, t0=t0, lam0=lam0,
-    )  # fmt: skip
-    return {k: np.array(v) for k, v in out.items()}
+from mpc_random_qp import NR, NX, NZ, N, qp_solver, random_mpc_qp, solve_qp
 
 
 def test_warm_start_same_optimum_fewer_iterations() -> None:
     rng = np.random.default_rng(7)
-    qp = _qp(rng)
-    S = _solver(qp, 1e-10)
+    qp = random_mpc_qp(rng)
+    S = qp_solver("t_ipm_warm", qp, max_iter=60, tol=1e-10)
     nc = qp["C"].shape[0]
     zeros_c = np.zeros((nc, N + 1))
-    cold = _solve(S, qp, np.zeros((NZ, N + 1)), zeros_c, zeros_c)
+    cold = solve_qp(S, qp, np.zeros((NZ, N + 1)), zeros_c, zeros_c)
     # the next tick's QP: the same structure, a moved initial state and linear terms
     nxt = dict(qp, xi0=qp["xi0"] + 0.02, h=qp["h"] + 0.05 * rng.standard_normal(qp["h"].shape))
-    ref = _solve(S, nxt, np.zeros((NZ, N + 1)), zeros_c, zeros_c)
-    warm = _solve(S, nxt, cold["z"], cold["t"], cold["lam"])
+    ref = solve_qp(S, nxt, np.zeros((NZ, N + 1)), zeros_c, zeros_c)
+    warm = solve_qp(S, nxt, cold["z"], cold["t"], cold["lam"])
     n_warm, n_ref = warm["iters"].item(), ref["iters"].item()
     assert n_warm < n_ref < 60, (n_warm, n_ref)
     np.testing.assert_allclose(warm["z"], ref["z"], atol=1e-7)
@@ -96,19 +37,14 @@ def test_first_iteration_is_the_dense_newton_step() -> None:
     """One Mehrotra iteration (max_iter = 1) from a given interior point equals the same
     predictor-corrector step computed with a dense solve of the whole KKT system (NumPy)."""
     rng = np.random.default_rng(11)
-    qp = _qp(rng)
-    S1 = riccati_ipm(
-        "t_ipm_one", nx=NX, nu=NR + NE, N=N, C=qp["C"],
-        H_sparsity=ca.sparsify(ca.DM(qp["H"][0])).sparsity(),
-        A_sparsity=ca.Sparsity.dense(NX, NX), B_sparsity=ca.Sparsity.dense(NX, NR),
-        max_iter=1, tol=1e-300, n_elim=NE, warm_floor=1e-300,
-    )  # fmt: skip
+    qp = random_mpc_qp(rng)
+    S1 = qp_solver("t_ipm_one", qp, max_iter=1, tol=1e-300, warm_floor=1e-300)
     C, d = qp["C"], qp["d"]
     nc, N1 = C.shape[0], N + 1
     z = 0.1 * rng.standard_normal((NZ, N1))
     t = rng.uniform(0.5, 1.5, (nc, N1))
     lam = rng.uniform(0.5, 1.5, (nc, N1))
-    got = _solve(S1, qp, z, t, lam)
+    got = solve_qp(S1, qp, z, t, lam)
     # dense reference: variables [z (all stages); nu (dynamics multipliers, x_0 and N steps)]
     n_z = NZ * N1
     Hd = np.zeros((n_z, n_z))

@@ -8,6 +8,8 @@ import casadi as ca
 import cvxpy as cp
 import numpy as np
 import pytest
+from mpc_random_qp import NR, NX, NZ, qp_solver, random_mpc_qp, solve_qp
+from mpc_random_qp import N as NQP
 
 from gnc.allocation import dynamic_function
 from gnc.allocation.config import DynamicConfig
@@ -15,7 +17,6 @@ from gnc.allocation.layout import configuration_matrix, force_slices
 from gnc.errors import ArgumentError, ConfigError
 from gnc.models import fleet
 from gnc.mpc import MpcConfig, build_ocp, load_mpc_config, mpc_config_from_table, mpc_functions
-from gnc.mpc.ipm import riccati_ipm
 from gnc.mpc.limits import tau_box, thruster_decisions
 from gnc.mpc.solver import mpc_function, reference_solver, warm_start_size
 
@@ -131,48 +132,17 @@ def test_riccati_ipm_equals_clarabel() -> None:
     """The stage-wise interior point on a random MPC-shaped QP (bounds, coupled rows, slacks
     eliminated per stage) against clarabel on the same QP."""
     rng = np.random.default_rng(3)
-    nx, nr, ne, N = 4, 2, 1, 8
-    nu, nz = nr + ne, nx + nr + ne
-    rows = []
-    for i in range(nr):  # input bounds
-        for sgn in (1.0, -1.0):
-            r = np.zeros(nz)
-            r[nx + i] = sgn
-            rows.append(r)
-    for sgn in (1.0, -1.0):  # a soft state bound with the slack
-        r = np.zeros(nz)
-        r[0], r[nx + nr] = sgn, -1.0
-        rows.append(r)
-    r = np.zeros(nz)
-    r[nx + nr] = -1.0
-    rows.append(r)
-    C = np.array(rows)
-    d_stage = np.array([0.3, 0.3, 0.25, 0.25, 0.08, 0.08, 0.0])
-    Hs, hs = [], []
-    for _ in range(N + 1):
-        M = rng.standard_normal((nx + nr, nx + nr))
-        H = np.zeros((nz, nz))
-        H[: nx + nr, : nx + nr] = M @ M.T + np.eye(nx + nr)
-        H[-1, -1] = 2.0
-        Hs.append(H)
-        h = rng.standard_normal(nz)
-        h[-1] = 5.0
-        hs.append(h)
-    As = [np.eye(nx) + 0.1 * rng.standard_normal((nx, nx)) for _ in range(N)]
-    Bs = [0.3 * rng.standard_normal((nx, nr)) for _ in range(N)]
-    bs = [0.05 * rng.standard_normal(nx) for _ in range(N)]
-    xi0 = np.array([0.2, -0.1, 0.05, 0.0])
-    qp = riccati_ipm(
-        "t_ipm", nx=nx, nu=nu, N=N, C=C, H_sparsity=ca.sparsify(ca.DM(Hs[0])).sparsity(),
-        A_sparsity=ca.Sparsity.dense(nx, nx), B_sparsity=ca.Sparsity.dense(nx, nr),
-        max_iter=50, tol=1e-12, n_elim=ne,
-    )  # fmt: skip
+    qp_data = random_mpc_qp(rng)
+    C, Hs, xi0 = qp_data["C"], qp_data["H"], qp_data["xi0"]
+    nx, nr, nz, N = NX, NR, NZ, NQP
+    d_stage = qp_data["d"][:, 0]
+    hs = list(qp_data["h"].T)
+    As = [qp_data["A"][:, k * nx : (k + 1) * nx] for k in range(N)]
+    Bs = [qp_data["B"][:, k * nr : (k + 1) * nr] for k in range(N)]
+    bs = list(qp_data["b"].T)
+    qp = qp_solver("t_ipm", qp_data, max_iter=50, tol=1e-12)
     zero = np.zeros((C.shape[0], N + 1))
-    out = qp(
-        xi0=xi0, H=ca.horzcat(*[ca.sparsify(ca.DM(H)) for H in Hs]), h=np.column_stack(hs),
-        A=np.hstack(As), B=np.hstack(Bs), b=np.column_stack(bs),
-        d=np.tile(d_stage, (N + 1, 1)).T, z0=np.zeros((nz, N + 1)), t0=zero, lam0=zero,
-    )  # fmt: skip
+    out = solve_qp(qp, qp_data, np.zeros((nz, N + 1)), zero, zero)
     Z = np.array(out["z"])
     # the same QP for clarabel (through cvxpy), written stage by stage
     z = cp.Variable((nz, N + 1))
@@ -186,7 +156,7 @@ def test_riccati_ipm_equals_clarabel() -> None:
     prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
     assert prob.status == cp.OPTIMAL
     Zr = z.value
-    assert float(out["iters"]) < 50
+    assert out["iters"].item() < 50
     np.testing.assert_allclose(Z, Zr, atol=1e-6)
     J = sum(0.5 * Z[:, k] @ Hs[k] @ Z[:, k] + hs[k] @ Z[:, k] for k in range(N + 1))
     np.testing.assert_allclose(J, prob.value, rtol=1e-10)
