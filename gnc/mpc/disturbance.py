@@ -66,8 +66,8 @@ def disturbance_estimator(
     model = VesselModel(params, dof=3)
     step = rk4(model, dt)
     _, M = holding_load(model)
-    d_max = np.maximum(np.abs(tau_box(params, rate_limit_N_s, inner=False).hi),
-                       np.abs(tau_box(params, rate_limit_N_s, inner=False).lo))  # fmt: skip
+    reach = tau_box(params, rate_limit_N_s, inner=False)
+    d_max = np.maximum(np.abs(reach.hi), np.abs(reach.lo))
     z = ca.SX.sym("z", DISTURBANCE_STATE_SIZE)
     x_hat = ca.SX.sym("x_hat", 6)
     tau_prev = ca.SX.sym("tau_prev", 3)
