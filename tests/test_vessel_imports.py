@@ -66,6 +66,7 @@ DESIGN_SIDE = {
     "gnc.plant_hifi": "the symbolic hifi plant (wave loads, fluid memory)",
     "gnc.hifi_period": "the symbolic hifi simulation period (CasADi)",
     "gnc.whole_run": "the symbolic whole-run fold and goal sequencer (CasADi)",
+    "gnc.whole_run_mission": "the symbolic mission sequencer of whole runs (CasADi)",
     "gnc.hydro.fluid_memory": "SciPy fit of the fluid-memory state-space model",
     "gnc.hydro.kernel_fit": "SciPy least-squares fit of one retardation kernel",
     "gnc.symbolic": "CasADi helpers (ssa, Rz)",

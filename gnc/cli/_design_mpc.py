@@ -92,11 +92,12 @@ def measure_solve_time(rt: Any, *, ticks: int = 250) -> SolveTimes:
     n_u = int(mpc.inputs["u_prev"].size)
     u_prev, w = np.zeros(n_u), np.zeros(rec.n_w)
     mask = np.ones(len(man.layout.thrusters))
+    d = np.zeros(3)  # no load disturbance: calm basin
     x = np.zeros(6)
     times, status = [], []
     for _ in range(ticks):
         t0 = time.perf_counter()
-        r = mpc.call(x, eta_ref, nu_ref, u_prev, w, mask)
+        r = mpc.call(x, eta_ref, nu_ref, u_prev, w, mask, d)
         times.append(time.perf_counter() - t0)
         status.append(float(np.asarray(r["status"]).reshape(-1)[0]))
         w = np.array(r["w_next"], dtype=float).reshape(-1)
