@@ -174,7 +174,7 @@ def _layout(
     n_legs_max: int,
     n_wp_max: int,
 ) -> WholeRunLayout:
-    from gnc.whole_run_mission import MSTATE, leg_rows
+    from gnc.whole_run_mission import MISSION_OUTPUTS, MSTATE, leg_rows
 
     basin = "a" in period.name_in()
     state = [("x", int(period.numel_in("x")))]
@@ -213,7 +213,7 @@ def _layout(
     if sequencer == "goals":
         outputs.append(("seq", 2))
     elif sequencer == "mission":
-        outputs.append(("mission", 15))
+        outputs.append(("mission", sum(n for _name, n in MISSION_OUTPUTS)))
     return WholeRunLayout(tuple(state), tuple(series), tuple(outputs))
 
 
@@ -270,7 +270,14 @@ def _sequencer_stage(
         held = ca.if_else(real, held, 0)
         ref_t = _replace(ref, ref_off, {"eta_r": goal})
         return {"seq": seq_next}, ref_t, s, done_before, [seq_next[0], held]
-    from gnc.whole_run_mission import MSTATE, REF_NAMES, leg_rows, mission_update_function
+    from gnc.whole_run_mission import (
+        MISSION_OUTPUTS,
+        MSTATE_INDEX,
+        REF_NAMES,
+        leg_rows,
+        mission_update_function,
+        split_refs,
+    )
 
     upd = mission_update_function(n_legs_max, n_wp_max)
     table = ca.reshape(X[so["legs"]], leg_rows(n_wp_max), n_legs_max)
@@ -278,12 +285,9 @@ def _sequencer_stage(
     m_next, refs_next, done_before = upd(X[so["mission"]], refs, t, x_hat, table, X[so["n_legs"]])
     m_next = ca.if_else(real, m_next, X[so["mission"]])
     refs_next = ca.if_else(real, refs_next, refs)
-    parts, off = {}, 0
-    for name, n in REF_NAMES:
-        parts[name] = refs_next[off : off + n]
-        off += n
+    parts = split_refs(refs_next)
     ref_t = _replace(ref, ref_off, parts)
-    mi = {name: i for i, name in enumerate(MSTATE)}
+    mi = MSTATE_INDEX
     if y_int is not None:  # a new path segment restarts the ILOS integral (and r_d memory)
         reset = ca.logic_and(real, m_next[mi["reset"]])
         whole = ca.logic_and(reset, m_next[mi["segment"]] == 0)
@@ -291,9 +295,8 @@ def _sequencer_stage(
         s = ca.vertcat(
             s[:i0], ca.if_else(reset, 0, s[i0]), ca.if_else(whole, 0, s[i1]), s[i1 + 1 :]
         )
-    kind = m_next[mi["kind"]]
-    outs = [kind, parts["mode"], m_next[mi["leg"]], parts["eta_r"], parts["nu_d_dot"],
-            parts["wp_from"], parts["wp_to"], parts["U_d"]]  # fmt: skip
+    values = {"kind": m_next[mi["kind"]], "leg": m_next[mi["leg"]], **parts}
+    outs = [values[name] for name, _n in MISSION_OUTPUTS]
     return {"mission": m_next, "ref": ref_t}, ref_t, s, done_before, outs
 
 

@@ -32,10 +32,13 @@ from gnc.errors import ArgumentError
 __all__ = [
     "LEG_KIND_CODE",
     "LEG_ROWS_FIXED",
+    "MISSION_OUTPUTS",
     "MSTATE",
+    "MSTATE_INDEX",
     "REF_NAMES",
     "leg_rows",
     "mission_update_function",
+    "split_refs",
 ]
 
 #: Kind codes of row 0 of the leg table.
@@ -47,8 +50,14 @@ MSTATE = ("leg", "t0", "started", "segment", "inside", "t_inside", "reset", "kin
 #: The tick reference ports the mission sets, in the order of ``refs``.
 REF_NAMES = (("mode", 1), ("eta_r", 3), ("nu_d", 3), ("nu_d_dot", 3), ("wp_from", 2),
              ("wp_to", 2), ("U_d", 1))  # fmt: skip
+#: The whole run's per-period mission outputs (name, size), in order: the leg's kind code,
+#: the mode, the leg index after the update, then the references the log keeps.
+MISSION_OUTPUTS = (("kind", 1), ("mode", 1), ("leg", 1), ("eta_r", 3), ("nu_d_dot", 3),
+                   ("wp_from", 2), ("wp_to", 2), ("U_d", 1))  # fmt: skip
 _N_REFS = sum(n for _name, n in REF_NAMES)
-_R = {name: i for i, name in enumerate(MSTATE)}
+#: Index of each scalar of `MSTATE` in the mission state.
+MSTATE_INDEX = {name: i for i, name in enumerate(MSTATE)}
+_R = MSTATE_INDEX
 
 
 def leg_rows(n_wp_max: int) -> int:
@@ -56,7 +65,8 @@ def leg_rows(n_wp_max: int) -> int:
     return LEG_ROWS_FIXED + 2 * int(n_wp_max)
 
 
-def _refs_split(refs: ca.MX) -> dict[str, ca.MX]:
+def split_refs(refs: ca.MX) -> dict[str, ca.MX]:
+    """``refs`` (`REF_NAMES` order) as ``{name: block}``."""
     out, off = {}, 0
     for name, n in REF_NAMES:
         out[name] = refs[off : off + n]
@@ -109,7 +119,7 @@ def _dp_branch(n_rows: int) -> ca.Function:
     t_in_new = ca.if_else(inside, ca.if_else(had > 0.5, t_in, t), 0)
     held = ca.logic_and(inside, t - t_in_new >= col[7] - 1e-9)
     ended = ca.logic_or(held, t - t0 >= col[8])
-    parts = _refs_split(refs)
+    parts = split_refs(refs)
     parts["eta_r"] = col[2:5]
     return _branch(
         "mission_dp_step", list(ins), [ended, held, seg, inside, t_in_new, 0, _refs_join(parts)]
@@ -124,7 +134,7 @@ def _velocity_branch(n_rows: int) -> ca.Function:
     s, ds = _smoothstep(tau, col[6])
     nu0 = col[7:10]
     dnu = col[2:5] - nu0
-    parts = _refs_split(refs)
+    parts = split_refs(refs)
     parts["nu_d"] = ca.if_else(ended, parts["nu_d"], nu0 + s * dnu)
     parts["nu_d_dot"] = ca.if_else(ended, parts["nu_d_dot"], ds * dnu)
     return _branch(
@@ -161,7 +171,7 @@ def _path_branch(n_rows: int, n_wp_max: int) -> ca.Function:
     ended = ca.logic_or(finished, timed_out)
     s, _ds = _smoothstep(t - t0, col[4])
     u0 = col[7]
-    parts = _refs_split(refs)
+    parts = split_refs(refs)
     parts["U_d"] = ca.if_else(ended, parts["U_d"], u0 + s * (col[3] - u0))
     parts["wp_from"] = ca.if_else(ended, parts["wp_from"], a_out)
     parts["wp_to"] = ca.if_else(ended, parts["wp_to"], b_out)
@@ -187,7 +197,7 @@ def _iteration_function(n_legs_max: int, n_wp_max: int) -> ca.Function:
     t_in = ca.if_else(start, 0, m[_R["t_inside"]])
     kind = ca.if_else(start, col[0], m[_R["kind"]])
     reset = ca.logic_or(m[_R["reset"]], ca.logic_and(start, col[0] == LEG_KIND_CODE["path"]))
-    parts = _refs_split(refs)
+    parts = split_refs(refs)
     parts["mode"] = ca.if_else(start, col[1], parts["mode"])
     step = ca.Function.conditional(
         "mission_leg_step", [_dp_branch(n_rows), _velocity_branch(n_rows)],

@@ -108,11 +108,16 @@ class WholeRunLibrary:
 
     def offsets(self, key: str) -> dict[str, slice]:
         """Slices of the blocks of ``state``, ``series`` or ``outputs``."""
-        out, off = {}, 0
-        for name, size in self.record["layout"][key]:
-            out[name] = slice(off, off + int(size))
-            off += int(size)
-        return out
+        return _block_offsets(self.record["layout"][key])
+
+
+def _block_offsets(blocks: Iterable[tuple[str, int]]) -> dict[str, slice]:
+    """``{name: slice}`` of packed ``(name, size)`` blocks."""
+    out, off = {}, 0
+    for name, size in blocks:
+        out[name] = slice(off, off + int(size))
+        off += int(size)
+    return out
 
 
 _LIBS: dict[tuple, WholeRunLibrary] = {}
@@ -382,17 +387,18 @@ def _result(
 ) -> RunResult:
     """The harness's `RunResult` from one run's output columns (n_out, n_ticks) and final
     state."""
-    from gnc.whole_run_mission import MSTATE
+    from gnc.whole_run_mission import MISSION_OUTPUTS, MSTATE
 
     sc, stack = p.scenario, p.stack
     oo, so = lib.offsets("outputs"), lib.offsets("state")
+    mio = _block_offsets(MISSION_OUTPUTS)
     k = sc.steps_per_control
     kind = lib.record.get("sequencer", "goals")
     n_used = out.shape[1]
     if kind == "goals":
         n_end, leg_after = p.goal_poses.shape[0], out[oo["seq"]][0]  # type: ignore[union-attr]
     elif kind == "mission":
-        n_end, leg_after = len(sc.legs), out[oo["mission"]][2]
+        n_end, leg_after = len(sc.legs), out[oo["mission"]][mio["leg"].start]
     if kind != "profile":
         done = np.flatnonzero(leg_after > n_end - 0.5)
         n_used = int(done[0]) + 1 if done.size else out.shape[1]
@@ -413,14 +419,14 @@ def _result(
         # the DP sequencer ends at most one leg per tick, the one that just held or timed out
         legs = _finished_legs(t, leg_n, np.repeat(held[:, None] > 0.5, n_end, axis=1), None)
     elif kind == "mission":
-        mo = out[oo["mission"], :n_used].T  # kind, mode, leg, eta_r, nu_d_dot, wp, U_d
-        code = mo[:, 0]
+        mo = out[oo["mission"], :n_used].T  # MISSION_OUTPUTS per row
+        code = mo[:, mio["kind"].start]
         log_rows = np.full((n_used, 13), np.nan)
-        log_rows[:, 0:2] = mo[:, 1:3]
+        log_rows[:, 0:2] = mo[:, mio["mode"].start : mio["leg"].stop]
         is_dp, is_path = code == 0, code == 2
-        log_rows[is_dp, 2:5] = mo[is_dp, 3:6]
-        log_rows[:, 5:8] = np.where((code == 1)[:, None], mo[:, 6:9], 0.0)
-        log_rows[is_path, 8:13] = mo[is_path, 9:14]
+        log_rows[is_dp, 2:5] = mo[is_dp, mio["eta_r"]]
+        log_rows[:, 5:8] = np.where((code == 1)[:, None], mo[:, mio["nu_d_dot"]], 0.0)
+        log_rows[is_path, 8:13] = mo[is_path, mio["wp_from"].start : mio["U_d"].stop]
         arrays.update(mission_arrays(log_rows))
         passed = X_end[so["mission"]][len(MSTATE) :] > 0.5
         kinds = mission_sequencer(sc).kinds

@@ -324,19 +324,23 @@ def channel_units(arrays: dict[str, np.ndarray]) -> dict[str, str]:
     return out
 
 
+def _leg_modes(controller: str) -> dict[str, Mode]:
+    """The modes DP and path legs run in on ``controller`` (``mpc``: ``mpc``, ``mpc_path``)."""
+    mpc = controller == "mpc"
+    return {"dp": Mode.MPC if mpc else Mode.DP, "path": Mode.MPC_PATH if mpc else Mode.PATH}
+
+
 def start_mode(scenario: Scenario, controller: str) -> str:
     """The mode label a run starts in: the scenario's mode, DP and path legs on the
-    ``controller``'s modes (``mpc``: ``mpc``, ``mpc_path``)."""
-    dp_mode = Mode.MPC if controller == "mpc" else Mode.DP
-    path_mode = Mode.MPC_PATH if controller == "mpc" else Mode.PATH
-    return {"dp": dp_mode.label, "path": path_mode.label}.get(scenario.mode, scenario.mode)
+    ``controller``'s modes."""
+    leg_mode = _leg_modes(controller).get(scenario.mode)
+    return scenario.mode if leg_mode is None else leg_mode.label
 
 
 def mode_codes(controller: str) -> dict[str, float]:
     """Mode code of each mission leg kind (and every mode label) for ``controller``."""
     codes = {m.label: float(m) for m in Mode}
-    codes["dp"] = float(Mode.MPC if controller == "mpc" else Mode.DP)
-    codes["path"] = float(Mode.MPC_PATH if controller == "mpc" else Mode.PATH)
+    codes.update({kind: float(m) for kind, m in _leg_modes(controller).items()})
     return codes
 
 
