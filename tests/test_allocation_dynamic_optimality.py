@@ -1,6 +1,8 @@
 """The dynamic allocator's per-step CLF-CBF QP is solved, not only kept feasible.
 
-Oracle: the same per-step problem, ``min 1/2 |v - v_nom|_W^2 + c/2 |B v - tau|_Q^2`` over the
+Oracle: the same per-step problem, ``min 1/2 |v - v_nom|_W^2 + c/2 |B v - tau|_Q^2`` (``Q``
+the allocator's default load-error weights, `gnc.allocation._core.load_error_weights`,
+written here from the thruster positions) over the
 product of each thruster's set (fixed: the rate and CBF interval; azimuth: the CBF disc, the
 rate box and the slew cone's two half-planes), written in cvxpy and solved by clarabel, with
 the problem data (``v_nom``, the previous forces, the disc radius and the cone rays) read from
@@ -24,6 +26,12 @@ from gnc.models import fleet
 DT = 0.02
 
 
+def _q(lay: Layout) -> np.ndarray:
+    """Load-error weights: 1 on surge and sway, 1/l^2 on yaw (l: RMS horizontal arm [m])."""
+    r = np.array([t.position[:2] for t in lay.thrusters])
+    return np.array([1.0, 1.0, 1.0 / np.mean(np.sum(r**2, axis=1))])
+
+
 def _reference(lay: Layout, cfg: DynamicConfig):
     """Parametrised cvxpy problem of one step and a function setting its parameters."""
     nf, nt = lay.nf, lay.nt
@@ -45,7 +53,7 @@ def _reference(lay: Layout, cfg: DynamicConfig):
             cons += [v[sl] >= lo, v[sl] <= hi]
     c = cfg.tracking_weight
     obj = 0.5 * cp.sum(cp.multiply(lay.w_f, cp.square(v - vn)))
-    obj = obj + 0.5 * c * cp.sum_squares(lay.B @ v - tau)
+    obj = obj + 0.5 * c * cp.sum(cp.multiply(_q(lay), cp.square(lay.B @ v - tau)))
     prob = cp.Problem(cp.Minimize(obj), cons)
 
     def solve(vn_a, xi_a, tau_a, geo_a, cone_a) -> float:
@@ -83,7 +91,7 @@ def test_steps_solve_the_per_step_qp() -> None:
     lay = Layout(params, cfg.dof, cfg.thrust_weight)
     sub = {n: f.find_function(n) for n in ("dyn_pinv", "dyn_pre", "dyn_geometry")}
     solve = _reference(lay, cfg)
-    W, B, c = lay.w_f, lay.B, cfg.tracking_weight
+    W, B, c, Q = lay.w_f, lay.B, cfg.tracking_weight, _q(lay)
     state = np.zeros(f.size1_in(0))
     ones = np.ones(f.size1_in(4))
     gaps = []
@@ -96,7 +104,7 @@ def test_steps_solve_the_per_step_qp() -> None:
         geo = sub["dyn_geometry"](xi, *rest[2:])
         vn, xi, tt, geo, cone = (np.asarray(x, float).ravel() for x in (vn, xi, tt, geo, rest[2]))
         v = np.asarray(out[1], float).ravel()
-        j = 0.5 * np.sum(W * (v - vn) ** 2) + 0.5 * c * np.sum((B @ v - tt) ** 2)
+        j = 0.5 * np.sum(W * (v - vn) ** 2) + 0.5 * c * np.sum(Q * (B @ v - tt) ** 2)
         j_ref = solve(vn, xi, tt, geo, cone)
         gaps.append((j - j_ref) / (1.0 + j_ref))
         state = np.asarray(out[0], float).ravel()
@@ -104,6 +112,7 @@ def test_steps_solve_the_per_step_qp() -> None:
     assert gaps.min() > -1e-7  # never better than the optimum: the oracle is the same problem
     # the dual Newton this replaced (four damped steps) left 24 % of these samples above 1e-7
     # and a 95th percentile of 0.52 (checked: this test fails on it)
-    # (measured: 98.7 % within 1e-7, 95th percentile 2e-14, worst 0.015)
+    # (measured: 98.7 % within 1e-7, 95th percentile 4e-14, worst 0.023; with Q = 1 before the
+    # moment-arm weights: 98.7 %, 2e-14, 0.015)
     assert np.mean(gaps <= 1e-7) >= 0.95, np.percentile(gaps, [50, 80, 95])
     assert np.percentile(gaps, 95) <= 1e-6 and gaps.max() <= 0.05, gaps.max()

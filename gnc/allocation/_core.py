@@ -153,6 +153,28 @@ def project_box_disc(p, F, r, geometry):
     return v, J
 
 
+def load_error_weights(params: Any, dof: int) -> np.ndarray:
+    """Default weights ``Q`` of the generalised-force error: forces and moments alike in N.
+
+    1 on each force; ``1 / l_j^2`` [1/m^2] on the moment about body axis ``j``, with ``l_j``
+    the RMS distance of the thrusters from that axis (yaw: sqrt(x^2 + y^2) of the thruster
+    positions [m], BODY frame, origin CO). A moment error of ``l_j`` N m then costs what an
+    error of 1 N does: the error a pair of thrusters at the mean arm would make, instead of
+    counting 1 N m as 1 N (which lets a least-squares allocator trade yaw for surge and sway
+    on a vessel whose arms are well under 1 m).
+    """
+    r = np.array([t.position for t in params.thrusters], dtype=float)  # (n_thr, 3) [m]
+    # perpendicular distance to the x, y and z body axes (roll, pitch and yaw arms)
+    arms = {
+        "K": np.sqrt(np.mean(r[:, 1] ** 2 + r[:, 2] ** 2)),
+        "M": np.sqrt(np.mean(r[:, 0] ** 2 + r[:, 2] ** 2)),
+        "N": np.sqrt(np.mean(r[:, 0] ** 2 + r[:, 1] ** 2)),
+    }
+    axes = ("X", "Y", "N") if dof == 3 else ("X", "Y", "Z", "K", "M", "N")
+    w = [1.0 if a in "XYZ" else 1.0 / max(arms[a], 1e-3) ** 2 for a in axes]
+    return np.asarray(w)
+
+
 class Layout:
     """Numeric layout data of one vessel for one DOF set (built once, read-only)."""
 
@@ -179,6 +201,7 @@ class Layout:
             scale += [float(s)] * t.n_forces
         self.f_scale = np.asarray(scale)
         self.tau_reach = np.abs(self.B) @ self.f_scale
+        self.tau_weight = load_error_weights(params, dof)
         self.az = [i for i, t in enumerate(self.thrusters) if t.kind == "azimuth"]
 
     def expand(self, per_thruster: ca.SX) -> ca.SX:

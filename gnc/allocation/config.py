@@ -76,7 +76,8 @@ class QpConfig:
         Weight per thruster (default all 1).
     tau_priority : tuple of float, optional
         Relative weight ``w_j`` of each generalised-force error (``(1, 1, 10)`` puts yaw
-        before surge and sway); default all 1.
+        before surge and sway); default `gnc.allocation._core.load_error_weights`: 1 on
+        forces, ``1 / l^2`` [1/m^2] on moments (``l`` the thrusters' RMS arm).
     slack_l1, slack_quadratic : float
         ``q1`` [1/N] and ``q2`` [1/N^2] (times ``w_j``).
     n_polygon : int
@@ -149,7 +150,9 @@ class DynamicConfig:
     thrust_weight : tuple of float, optional
         Weight per thruster (default all 1).
     tau_priority : tuple of float, optional
-        Weights ``Q`` of the generalised-force error (``(1, 1, 10)``: yaw before surge, sway).
+        Weights ``Q`` of the generalised-force error (``(1, 1, 10)``: yaw before surge, sway);
+        default `gnc.allocation._core.load_error_weights`: 1 on forces, ``1 / l^2`` [1/m^2]
+        on moments (``l`` the thrusters' RMS arm), so N m and N are weighed alike.
     azimuth_weight : float
         Weight [1] of the azimuth deviation from ``azimuth_ref_rad`` (force component normal
         to the reference direction) in the null-space cost; 0 disables it.

@@ -185,7 +185,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     nf, nt, h = lay.nf, lay.nt, cfg.dt
     lam_h = cfg.dt / cfg.rho
     U = _rates(lay, cfg)
-    prio = np.ones(nt) if cfg.tau_priority is None else np.asarray(cfg.tau_priority, float)
+    prio = lay.tau_weight if cfg.tau_priority is None else np.asarray(cfg.tau_priority, float)
     az_idx = [i for i, t in enumerate(lay.thrusters) if t.kind == "azimuth"]
     refs = np.zeros(len(az_idx)) if cfg.azimuth_ref_rad is None else np.asarray(cfg.azimuth_ref_rad)
     if refs.shape != (len(az_idx),):

@@ -139,7 +139,7 @@ def qp_problem_data(params: Any, config: QpConfig) -> dict:
     Returns a dict with ``B``, ``w_f``, ``q1``, ``q2`` (per DOF) and ``lay`` (the `Layout`).
     """
     lay = Layout(params, config.dof, config.thrust_weight)
-    prio = np.ones(lay.nt) if config.tau_priority is None else np.asarray(config.tau_priority)
+    prio = lay.tau_weight if config.tau_priority is None else np.asarray(config.tau_priority)
     return {
         "lay": lay,
         "B": lay.B,
