@@ -55,6 +55,7 @@ from targets import target
 
 from gnc.allocation.config import DynamicConfig
 from gnc.allocation.dynamic import STOP_TOL
+from gnc.codegen.builder import toolchain
 from gnc.models import fleet
 from gnc.rt import runtime
 from gnc.sim.batch import prepare, whole_run_library
@@ -77,7 +78,7 @@ def _cpu_best(fn, repeat: int) -> float:
 
 
 def _compiled_map(f: ca.Function, n: int, tmp: Path) -> ca.Function:
-    """``f.map(n)`` (serial) generated to C, compiled with ``-O3`` and loaded."""
+    """``f.map(n)`` (serial) generated to C, compiled with the bundles' native flags and loaded."""
     mapped = f.map(n, "serial")
     name = f"{f.name()}_map{n}"
     ins = mapped.mx_in()
@@ -87,7 +88,8 @@ def _compiled_map(f: ca.Function, n: int, tmp: Path) -> ca.Function:
     gen.add(g)
     gen.generate(str(tmp) + os.sep)
     so = tmp / f"{name}.so"
-    subprocess.run(["gcc", "-O3", "-fPIC", "-shared", "-o", str(so), str(c), "-lm"], check=True)
+    tc = toolchain("native")
+    subprocess.run([tc.cc, *tc.flags, "-o", str(so), str(c), "-lm"], check=True)
     return ca.external(name, str(so))
 
 

@@ -38,7 +38,10 @@ def test_aarch64_under_qemu_equals_native(cache, key: str) -> None:
     native = build(bundle, target="native", cache_dir=cache)
     arm = build(bundle, target="aarch64", cache_dir=cache)
     assert arm.hash != native.hash and arm.manifest["arch"] == "aarch64"
-    assert arm.manifest["flags"] == ["-O3", "-mcpu=cortex-a72", "-fPIC", "-shared"]
+    assert arm.manifest["flags"] == [
+        "-O3", "-mcpu=cortex-a72", "-fno-semantic-interposition", "-fno-math-errno", "-fPIC",
+        "-shared",
+    ]  # fmt: skip
     rng = np.random.default_rng(5)
     inputs = {f.name(): random_inputs(f, N_SAMPLES, rng) for f in bundle.functions}
     got_arm = evaluate_with_driver(arm.directory, inputs)  # qemu-aarch64

@@ -87,12 +87,17 @@ def _compiler_version(cc: str) -> tuple[str, str]:
 def toolchain(target: str) -> Toolchain:
     """The `Toolchain` of ``target``; raise `CodegenError` if its compiler is missing."""
     check_choice("target", target, TARGETS)
+    # value-preserving speed flags: -fno-semantic-interposition lets gcc inline the generated
+    # code's own exported helpers (casadi_sq, casadi_fmax, ...: otherwise a PLT call each) and
+    # -fno-math-errno lets it merge sin/cos pairs into sincos and reuse atan2 and sqrt results;
+    # neither changes a number (unlike -ffast-math)
+    fast = ("-fno-semantic-interposition", "-fno-math-errno")
     if target == "native":
-        cc, flags, arch = "gcc", ("-O3", "-fPIC", "-shared"), machine()
+        cc, flags, arch = "gcc", ("-O3", *fast, "-fPIC", "-shared"), machine()
     else:
         cc, flags, arch = (
             "aarch64-linux-gnu-gcc",
-            ("-O3", "-mcpu=cortex-a72", "-fPIC", "-shared"),
+            ("-O3", "-mcpu=cortex-a72", *fast, "-fPIC", "-shared"),
             "aarch64",
         )
     version, triple = _compiler_version(cc)
@@ -233,8 +238,9 @@ def build(
     ----------
     bundle : Bundle
     target : {"native", "aarch64"}
-        ``native``: ``gcc -O3 -fPIC -shared``; ``aarch64``:
-        ``aarch64-linux-gnu-gcc -O3 -mcpu=cortex-a72 -fPIC -shared`` (Raspberry Pi 4/5).
+        ``native``: ``gcc -O3 -fno-semantic-interposition -fno-math-errno -fPIC -shared``;
+        ``aarch64``: ``aarch64-linux-gnu-gcc -O3 -mcpu=cortex-a72`` and the same (Raspberry
+        Pi 4/5).
     cache_dir : str or Path, optional
         Default `default_cache_dir` (``$GNC_CACHE_DIR`` or ``~/.cache/gnc``); one directory
         ``<name>-<hash[:16]>`` per build.
