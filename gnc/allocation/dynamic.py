@@ -91,6 +91,7 @@ from gnc.allocation._cone import (
     servo_next,
     servo_range,
     slew_half_width,
+    wrap_angle,
 )
 from gnc.allocation._core import (
     DEMAND_FACTOR,
@@ -106,9 +107,14 @@ from gnc.allocation._core import (
 )
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
-from gnc.symbolic import ssa
 
-__all__ = ["DynamicAllocator", "dynamic_function", "dynamic_state_size", "state_bounds"]
+__all__ = [
+    "DynamicAllocator",
+    "dynamic_function",
+    "dynamic_state_size",
+    "newton_direction",
+    "state_bounds",
+]
 
 #: A Newton step runs only while the previous one left a residual ``|v - Proj_C(...)|_inf``
 #: above this (relative to ``1 + |v|_inf``); at most ``DynamicConfig.newton_iterations`` run.
@@ -156,6 +162,82 @@ def _rates(lay: Layout, cfg: DynamicConfig) -> np.ndarray:
             f"(rates {U[bad].tolist()} N/s, dt={cfg.dt}, zeta={cfg.zeta})"
         )
     return U
+
+
+def newton_direction(J: list, r: Any, lay: Layout, gamma: float, q: np.ndarray) -> Any:
+    """Solve the semismooth Newton system ``(I - J (I - gamma H)) d = r`` by its structure.
+
+    ``H = W + B^T Q B`` (``W = diag(lay.w_f)``, ``Q = diag(q)``: the tracking weights times
+    ``c``) is diagonal plus rank ``nt``, and ``J = blockdiag(J_i)`` (the projection's
+    generalised Jacobian: 1x1 for a fixed thruster, 2x2 for an azimuth or vectored one,
+    symmetric positive semidefinite with eigenvalues in ``[0, 1]``). With
+    ``D = I - J (I - gamma W)`` (block diagonal, ``D_i = I - k_i J_i``, ``k_i = 1 - gamma w_i
+    in [0, 1)``: eigenvalues ``>= gamma w_i > 0``) the matrix is ``D + (gamma J B^T)(Q B)``,
+    and the Woodbury identity gives
+
+        d = y - gamma G B^T (I + gamma Q B G B^T)^-1 Q B y,   y = D^-1 r,   G = D^-1 J
+
+    with 2x2 block inverses in closed form and one ``nt x nt`` solve (3x3 in 3 DOF) instead
+    of a dense ``nf x nf`` one (the same step to round-off).
+
+    Parameters
+    ----------
+    J : list of casadi.SX
+        The blocks ``J_i`` (``(n_i, n_i)``, ``n_i`` the thruster's force count) in layout order.
+    r : casadi.SX, shape (nf,)
+        Right-hand side (the natural residual).
+    lay : Layout
+        Thruster layout (``B``, ``w_f``, slices).
+    gamma : float
+        The residual's step ``1 / lambda_max(H)``.
+    q : numpy.ndarray, shape (nt,)
+        Diagonal of ``c Q``.
+
+    Returns
+    -------
+    casadi.SX, shape (nf,)
+        The Newton direction ``d``.
+    """
+    d_inv, gs = [], []
+    for i, sl in enumerate(lay.slices):
+        Ji = J[i]
+        k = 1.0 - gamma * float(lay.w_thr[i])
+        if sl.stop - sl.start == 1:
+            d_inv.append(1.0 / (1.0 - k * Ji))
+        else:
+            a, b, c, e = 1.0 - k * Ji[0, 0], -k * Ji[0, 1], -k * Ji[1, 0], 1.0 - k * Ji[1, 1]
+            d_inv.append(ca.blockcat([[e, -b], [-c, a]]) * (1.0 / (a * e - b * c)))
+        gs.append(d_inv[-1] @ Ji)
+    D_inv, Jd = ca.diagcat(*d_inv), ca.diagcat(*J)
+    GBt = ca.diagcat(*gs) @ ca.DM(lay.B.T)  # (nf, nt)
+    QB = ca.DM(q[:, None] * lay.B)
+    cap_inv = ca.inv(ca.DM.eye(lay.nt) + gamma * (QB @ GBt))
+    H = np.diag(lay.w_f) + lay.B.T @ (q[:, None] * lay.B)
+    M = ca.DM(np.eye(lay.nf) - gamma * H)
+
+    def apply(rhs):
+        y = D_inv @ rhs
+        return y - gamma * (GBt @ (cap_inv @ (QB @ y)))
+
+    # one step of iterative refinement: the Woodbury form loses ~ cond(D) digits where the
+    # low-rank term makes the matrix well conditioned; the refined step is the dense solve's
+    d = apply(r)
+    return d + apply(r - (d - Jd @ (M @ d)))
+
+
+def _newton_solver(lay: Layout, gamma: float, q: np.ndarray) -> ca.Function:
+    """``(r, J_0, J_1, ...) -> d`` solving the Newton system: the structured solve
+    (`newton_direction`) or the dense one, whichever has fewer instructions (dense on 5
+    forces: C/S Voyager, Enterprise; structured from 6: Saucer 537 vs 682, Drillship 1,131
+    vs 4,394)."""
+    J = [ca.SX.sym(f"J{i}", sl.stop - sl.start, sl.stop - sl.start) for i, sl in
+         enumerate(lay.slices)]  # fmt: skip
+    r = ca.SX.sym("r", lay.nf)
+    H = np.diag(lay.w_f) + lay.B.T @ (q[:, None] * lay.B)
+    M = ca.DM(np.eye(lay.nf) - gamma * H)
+    dense = ca.Function("dyn_dense", [r, *J], [ca.solve(ca.DM.eye(lay.nf) - ca.diagcat(*J) @ M, r)])
+    woodbury = ca.Function("dyn_woodbury", [r, *J], [newton_direction(J, r, lay, gamma, q)])
+    return min((woodbury, dense), key=lambda f: f.n_instructions())
 
 
 def _in_range(alpha, ranges: list) -> Any:
@@ -215,7 +297,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     lam_prev, lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))
     alpha_raw, al_ok = sane(state[o[6] :], 1e3)
     al_ok = al_ok if n_az else ca.SX(1.0)
-    alpha_prev = ca.if_else(ca.fabs(alpha_raw) <= np.pi, alpha_raw, ssa(alpha_raw))
+    alpha_prev = wrap_angle(alpha_raw)
     ranges = [servo_range(t) for t in lay.thrusters]
     alpha_prev = _in_range(alpha_prev, [ranges[i] for i in az_idx])
     tau_b = ca.DM(bounds["tau"])
@@ -361,7 +443,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
                 Ji = ca.diag(ca.logic_and(pi > lo, pi < hi))
             vs.append(vi * m_t[i])
             Js.append(Ji * m_t[i])
-        return ca.vertcat(*vs), ca.diagcat(*Js)
+        return ca.vertcat(*vs), Js
 
     # semismooth Newton on the primal natural residual (nf unknowns); every candidate is a
     # projection onto C, so feasible. The QP is min 1/2 v^T H v - g^T v over C with
@@ -376,7 +458,6 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     H_np = np.diag(lay.w_f) + lay.B.T @ Qc @ lay.B
     gamma_pg = 1.0 / float(np.linalg.eigvalsh(H_np).max())
     H, BtQ = ca.DM(H_np), ca.DM(lay.B.T @ Qc)
-    newton_M = ca.DM.eye(nf) - gamma_pg * H
 
     lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
     pre = ca.Function(
@@ -430,7 +511,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     # the residual |v - vp|_inf and the next v (vp if the Newton system gave no finite step)
     v_it = ca.SX.sym("v", nf)
     vp, J_p = project(v_it - gamma_pg * (H @ v_it - g_lin), xi_s, m_s, *ctx[4:])
-    v_nx = v_it - ca.solve(ca.DM.eye(nf) - J_p @ newton_M, v_it - vp)
+    v_nx = v_it - _newton_solver(lay, gamma_pg, np.diag(Qc))(v_it - vp, *J_p)
     v_nx = ca.if_else(ca.mmax(ca.fabs(v_nx)) < ca.inf, v_nx, vp)
     res = ca.mmax(ca.fabs(v_it - vp))
     newton = ca.Function("dyn_newton", [v_it, *ctx], [v_nx, vp, objective(vp), res], {"cse": True})
