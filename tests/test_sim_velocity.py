@@ -97,15 +97,14 @@ def test_voyager_tracks_the_velocity_profile(rt, rt_instant_servos, observer: st
     ideal = run(velocity_profile("voyager", observer=observer, seed=1), rt_instant_servos)
     assert ideal.passed and ideal.metrics.yaw_rate_rmse_deg_s < 0.3
     # the fleet vessel: 2 rad/s servos within +-90 deg turn the azimuths' yaw moment slowly:
-    # every leg still within its tolerances. Yaw-rate RMSE measured 0.87 deg/s EKF (0.51 before
-    # a927fc3): the dynamic allocator now solves its per-tick QP exactly, and that QP's
-    # tracking weights count an N m of yaw moment as an N of force, so it gives up yaw for
-    # surge and sway. A known regression, open in issue 12 (weights per axis from the thrusters'
-    # moment arm); the bound guards against anything worse.
+    # every leg still within its tolerances. Yaw-rate RMSE measured 0.32 deg/s EKF, 0.44 truth
+    # (0.51 EKF before a927fc3; 0.87 between a927fc3 and 092a5de, when the allocator's exact
+    # per-tick QP counted an N m of yaw moment as an N of force and gave up yaw for surge and
+    # sway: the load-error weights now come from the thrusters' moment arm)
     res = run(velocity_profile("voyager", observer=observer, seed=1), rt)
     m = res.metrics
     assert [leg.passed for leg in m.legs] == [True] * 4, segments_table(m)
-    assert m.speed_rmse_m_s < 0.012 and m.yaw_rate_rmse_deg_s < 1.0
+    assert m.speed_rmse_m_s < 0.012 and m.yaw_rate_rmse_deg_s < 0.75
     assert "speed RMSE" in velocity_table(m) and "runs passed: 1 / 1" in summary_table([m])
     # the log alone reproduces the metrics
     res.log.save(tmp_path / "log.npz")
