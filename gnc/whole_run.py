@@ -45,6 +45,14 @@ from dataclasses import dataclass
 import casadi as ca
 
 from gnc.errors import ArgumentError
+from gnc.rt.whole_run_layout import (
+    MISSION_OUTPUTS,
+    MSTATE,
+    MSTATE_INDEX,
+    REF_NAMES,
+    block_offsets,
+    leg_rows,
+)
 
 __all__ = [
     "GOAL_FIELDS",
@@ -144,15 +152,6 @@ class WholeRunLayout:
     series: tuple[tuple[str, int], ...]
     outputs: tuple[tuple[str, int], ...]
 
-    @staticmethod
-    def offsets(blocks: Sequence[tuple[str, int]]) -> dict[str, slice]:
-        """``{name: slice}`` of packed blocks."""
-        out, off = {}, 0
-        for name, size in blocks:
-            out[name] = slice(off, off + int(size))
-            off += int(size)
-        return out
-
     def to_json(self) -> dict:
         """Plain data for the manifest's ``extra``."""
         return {
@@ -174,8 +173,6 @@ def _layout(
     n_legs_max: int,
     n_wp_max: int,
 ) -> WholeRunLayout:
-    from gnc.whole_run_mission import MISSION_OUTPUTS, MSTATE, leg_rows
-
     basin = "a" in period.name_in()
     state = [("x", int(period.numel_in("x")))]
     if basin:
@@ -270,14 +267,7 @@ def _sequencer_stage(
         held = ca.if_else(real, held, 0)
         ref_t = _replace(ref, ref_off, {"eta_r": goal})
         return {"seq": seq_next}, ref_t, s, done_before, [seq_next[0], held]
-    from gnc.whole_run_mission import (
-        MISSION_OUTPUTS,
-        MSTATE_INDEX,
-        REF_NAMES,
-        leg_rows,
-        mission_update_function,
-        split_refs,
-    )
+    from gnc.whole_run_mission import mission_update_function, split_refs
 
     upd = mission_update_function(n_legs_max, n_wp_max)
     table = ca.reshape(X[so["legs"]], leg_rows(n_wp_max), n_legs_max)
@@ -350,10 +340,10 @@ def period_body_function(
     if history < steps:
         raise ArgumentError(f"history must be >= steps ({steps}), got {history}")
     lay = _layout(period, steps, history, sequencer, n_goals_max, n_legs_max, n_wp_max)
-    ref_off = WholeRunLayout.offsets(ref_layout)
+    ref_off = block_offsets(ref_layout)
     if "eta_r" not in ref_off:
         raise ArgumentError(f"{period.name()}: the reference layout has no eta_r")
-    so, co = lay.offsets(lay.state), lay.offsets(lay.series)
+    so, co = block_offsets(lay.state), block_offsets(lay.series)
     n_X, n_col = so[lay.state[-1][0]].stop, co[lay.series[-1][0]].stop
     n_ref, n_s = so["ref"].stop - so["ref"].start, so["s"].stop - so["s"].start
     X = ca.MX.sym("X", n_X)

@@ -8,7 +8,8 @@ switching with the acceptance radius, timeout), the hand-over to the next leg wi
 tick, and the ILOS integral reset. The references it sets go to the tick's ``ref`` port and
 the mode through its ``mode`` input, so the multiplexer blends every switch as in the harness.
 
-Leg table (`LEG_ROWS` rows, one column per leg, zero padded to ``L`` legs)::
+Leg table (`gnc.rt.whole_run_layout.leg_rows` rows, one column per leg, zero padded to ``L``
+legs)::
 
     row 0  kind (0 dp, 1 velocity, 2 path)     row 1  mode code of the leg (gnc.rt.modes.Mode)
     dp:        2-4 eta [m, m, rad], 5 pos_inside [m], 6 yaw_inside [rad], 7 hold [s],
@@ -18,9 +19,8 @@ Leg table (`LEG_ROWS` rows, one column per leg, zero padded to ``L`` legs)::
                less the margin), 6 timeout [s], 7 start surge speed [m/s],
                10 + 2 j, 11 + 2 j: waypoint j (x, y) [m] NED, j < W
 
-Mission state ``m`` (`MSTATE` + ``L``): ``[leg, t0, started, segment, inside, t_inside, reset,
-kind]`` then one ``passed`` flag per leg. References ``refs`` (`REF_NAMES`, 15): ``mode``,
-``eta_r`` (3), ``nu_d`` (3), ``nu_d_dot`` (3), ``wp_from`` (2), ``wp_to`` (2), ``U_d`` (1).
+The mission state, the references and the outputs are laid out in `gnc.rt.whole_run_layout`
+(plain data the run-time reader `gnc.sim.batch` shares).
 """
 
 from __future__ import annotations
@@ -28,41 +28,19 @@ from __future__ import annotations
 import casadi as ca
 
 from gnc.errors import ArgumentError
+from gnc.rt.whole_run_layout import (
+    LEG_KIND_CODE,
+    LEG_ROWS_FIXED,
+    MSTATE,
+    MSTATE_INDEX,
+    REF_NAMES,
+    leg_rows,
+)
 
-__all__ = [
-    "LEG_KIND_CODE",
-    "LEG_ROWS_FIXED",
-    "MISSION_OUTPUTS",
-    "MSTATE",
-    "MSTATE_INDEX",
-    "REF_NAMES",
-    "leg_rows",
-    "mission_update_function",
-    "split_refs",
-]
+__all__ = ["mission_update_function", "split_refs"]
 
-#: Kind codes of row 0 of the leg table.
-LEG_KIND_CODE = {"dp": 0, "velocity": 1, "path": 2}
-#: Rows of the leg table before the waypoints.
-LEG_ROWS_FIXED = 10
-#: Scalars of the mission state before the per-leg ``passed`` flags.
-MSTATE = ("leg", "t0", "started", "segment", "inside", "t_inside", "reset", "kind")
-#: The tick reference ports the mission sets, in the order of ``refs``.
-REF_NAMES = (("mode", 1), ("eta_r", 3), ("nu_d", 3), ("nu_d_dot", 3), ("wp_from", 2),
-             ("wp_to", 2), ("U_d", 1))  # fmt: skip
-#: The whole run's per-period mission outputs (name, size), in order: the leg's kind code,
-#: the mode, the leg index after the update, then the references the log keeps.
-MISSION_OUTPUTS = (("kind", 1), ("mode", 1), ("leg", 1), ("eta_r", 3), ("nu_d_dot", 3),
-                   ("wp_from", 2), ("wp_to", 2), ("U_d", 1))  # fmt: skip
 _N_REFS = sum(n for _name, n in REF_NAMES)
-#: Index of each scalar of `MSTATE` in the mission state.
-MSTATE_INDEX = {name: i for i, name in enumerate(MSTATE)}
 _R = MSTATE_INDEX
-
-
-def leg_rows(n_wp_max: int) -> int:
-    """Rows of the leg table for up to ``n_wp_max`` waypoints per path leg."""
-    return LEG_ROWS_FIXED + 2 * int(n_wp_max)
 
 
 def split_refs(refs: ca.MX) -> dict[str, ca.MX]:

@@ -14,10 +14,11 @@ import pytest
 from test_whole_run import _assert_same_run
 
 from gnc.rt import runtime
+from gnc.rt.whole_run_layout import MSTATE, REF_NAMES, leg_rows
 from gnc.sim.batch import _leg_table, run_whole
 from gnc.sim.loop import mission_sequencer, mode_codes, run
 from gnc.sim.scenario import Goal, PathLeg, Scenario, VelocitySegment
-from gnc.whole_run_mission import MSTATE, REF_NAMES, leg_rows, mission_update_function
+from gnc.whole_run_mission import mission_update_function
 
 X0 = (-12.0, -2.0, 0.0, 0.0, 0.0, 0.0)
 

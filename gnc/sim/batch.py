@@ -50,6 +50,13 @@ from gnc.models.params import STATE3_INDEX
 from gnc.rt import runtime
 from gnc.rt.runlog import RunLog
 from gnc.rt.stack import ControlStack
+from gnc.rt.whole_run_layout import (
+    LEG_KIND_CODE,
+    LEG_ROWS_FIXED,
+    MISSION_OUTPUTS,
+    MSTATE,
+    block_offsets,
+)
 from gnc.sim.loop import (
     MocapFeed,
     RunResult,
@@ -108,16 +115,7 @@ class WholeRunLibrary:
 
     def offsets(self, key: str) -> dict[str, slice]:
         """Slices of the blocks of ``state``, ``series`` or ``outputs``."""
-        return _block_offsets(self.record["layout"][key])
-
-
-def _block_offsets(blocks: Iterable[tuple[str, int]]) -> dict[str, slice]:
-    """``{name: slice}`` of packed ``(name, size)`` blocks."""
-    out, off = {}, 0
-    for name, size in blocks:
-        out[name] = slice(off, off + int(size))
-        off += int(size)
-    return out
+        return block_offsets(self.record["layout"][key])
 
 
 _LIBS: dict[tuple, WholeRunLibrary] = {}
@@ -264,8 +262,6 @@ class Prepared:
 
 def _leg_table(scenario: Scenario, n_rows: int, L: int, W: int) -> np.ndarray:
     """The mission's leg table (`gnc.whole_run_mission`), columns ``(n_rows, L)``."""
-    from gnc.whole_run_mission import LEG_KIND_CODE, LEG_ROWS_FIXED
-
     mission = mission_sequencer(scenario)
     codes = mode_codes("pid")
     table = np.zeros((n_rows, L))
@@ -387,11 +383,9 @@ def _result(
 ) -> RunResult:
     """The harness's `RunResult` from one run's output columns (n_out, n_ticks) and final
     state."""
-    from gnc.whole_run_mission import MISSION_OUTPUTS, MSTATE
-
     sc, stack = p.scenario, p.stack
     oo, so = lib.offsets("outputs"), lib.offsets("state")
-    mio = _block_offsets(MISSION_OUTPUTS)
+    mio = block_offsets(MISSION_OUTPUTS)
     k = sc.steps_per_control
     kind = lib.record.get("sequencer", "goals")
     n_used = out.shape[1]
