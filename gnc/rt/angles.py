@@ -21,19 +21,39 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["wrap_angle"]
+__all__ = ["wrap_angle", "wrap_float"]
 
+_PI = math.pi
 _TWO_PI = 2.0 * math.pi
 #: Scalar types of the float path (a tuple: a union built per call costs ~1 us, the hot path
 #: of the simulation loop and the sequencer calls this twice per tick).
 _SCALARS = (float, int, np.floating, np.integer)
 
 
-def _wrap_float(a: float, upper: bool) -> float:
-    w = (a + math.pi) % _TWO_PI - math.pi  # in [-pi, pi] (pi only by rounding of the modulo)
+def wrap_float(a: float, upper: bool = False) -> float:
+    """`wrap_angle` of one Python float [rad], without its type dispatch (the per-tick path
+    of the goal sequencer and the simulation loop); bit-identical to `wrap_angle`.
+
+    Parameters
+    ----------
+    a : float
+        Angle [rad] (a Python float or a NumPy float64 scalar).
+    upper : bool
+        As `wrap_angle`: ``[-pi, pi)`` (default) or ``(-pi, pi]``.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> wrap_float(3 * math.pi / 2) == wrap_angle(3 * math.pi / 2)
+    True
+    """
+    w = (a + _PI) % _TWO_PI - _PI  # in [-pi, pi] (pi only by rounding of the modulo)
     if upper:
-        return w + _TWO_PI if w <= -math.pi else w
-    return w - _TWO_PI if w >= math.pi else w
+        return w + _TWO_PI if w <= -_PI else w
+    return w - _TWO_PI if w >= _PI else w
 
 
 def wrap_angle(a: Any, *, upper: bool = False) -> Any:
@@ -56,7 +76,7 @@ def wrap_angle(a: Any, *, upper: bool = False) -> Any:
         the shape of ``a``. The scalar and the array path give bit-identical values.
     """
     if isinstance(a, _SCALARS) and not isinstance(a, bool):
-        return _wrap_float(float(a), upper)
+        return wrap_float(float(a), upper)
     w = np.mod(np.asarray(a, dtype=float) + np.pi, _TWO_PI) - np.pi
     if upper:
         return np.where(w <= -np.pi, w + _TWO_PI, w)

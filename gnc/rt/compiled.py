@@ -12,6 +12,7 @@ import ctypes
 import difflib
 import threading
 import types
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -394,6 +395,7 @@ class CompiledFunction:
         fn.argtypes = None
         self._fn = fn
         self._closed = False
+        self._steppers: weakref.WeakSet = weakref.WeakSet()  # `gnc.rt.stepping`, closed with it
         self._threads = threads
         self._exclusive = threads == "exclusive"
         self._lock = threading.Lock()  # guards the owner's workspace (C call and buffers)
@@ -536,6 +538,8 @@ class CompiledFunction:
                 return
             self._closed = True
             self._fn = _closed_call
+            for st in list(self._steppers):
+                st.close()
             if self._release is not None:
                 self._release.restype = None
                 with _checkout_lock:

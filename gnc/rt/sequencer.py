@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gnc.errors import ArgumentError, check_shape
-from gnc.rt.angles import wrap_angle
+from gnc.rt.angles import wrap_float
 
 __all__ = ["GoalSequencer", "LegResult"]
 
@@ -83,6 +83,22 @@ class GoalSequencer:
         self.results: list[LegResult] = []
         self._t_start: float | None = None
         self._t_inside: float | None = None
+        # per leg, as Python floats (the same IEEE doubles: the arithmetic of `update` is
+        # unchanged, without a NumPy scalar per operation): x, y, psi, the shrunk tolerances,
+        # the hold time less the 1e-9 s rounding allowance and the timeout; the goal rows as
+        # views, returned without indexing the array each tick
+        self._n = n
+        self._legs = tuple(
+            zip(
+                *(self.poses.T.tolist()),
+                self.pos_inside.tolist(),
+                self.yaw_inside.tolist(),
+                (self.hold - 1e-9).tolist(),
+                self.timeout.tolist(),
+                strict=True,
+            )
+        )
+        self._rows = tuple(self.poses)
 
     @property
     def done(self) -> bool:
@@ -95,28 +111,34 @@ class GoalSequencer:
         return self.poses[min(self.leg, self.poses.shape[0] - 1)]
 
     def update(self, t: float, eta: np.ndarray) -> np.ndarray:
-        """Advance with the pose ``eta`` at time ``t`` [s]; return the goal to track."""
-        if self.done:
-            return self.goal
-        if self._t_start is None:
-            self._t_start = t
+        """Advance with the pose ``eta`` at time ``t`` [s]; return the goal to track.
+
+        ``eta`` : sequence of at least 3 floats ``[x, y, psi]`` [m, m, rad] (NED).
+        """
         k = self.leg
-        g = self.poses[k]
-        d_psi = wrap_angle(float(eta[2]) - float(g[2]))
+        if k >= self._n:  # done: hold the last goal
+            return self._rows[-1]
+        t_start = self._t_start
+        if t_start is None:
+            t_start = self._t_start = t
+        gx, gy, gpsi, pos_inside, yaw_inside, hold, timeout = self._legs[k]
+        ex, ey, epsi = eta[0], eta[1], eta[2]
         inside = (
-            math.hypot(float(eta[0]) - float(g[0]), float(eta[1]) - float(g[1]))
-            <= self.pos_inside[k]
-            and abs(d_psi) <= self.yaw_inside[k]
+            math.hypot(float(ex) - gx, float(ey) - gy) <= pos_inside
+            and abs(wrap_float(float(epsi) - gpsi)) <= yaw_inside
         )
         if not inside:
             self._t_inside = None
-        elif self._t_inside is None:
-            self._t_inside = t
-        held = inside and t - self._t_inside >= self.hold[k] - 1e-9
-        timed_out = t - self._t_start >= self.timeout[k]
-        if held or timed_out:
-            self.results.append(LegResult(k, self._t_start, t, bool(held)))
-            self.leg += 1
+            held = False
+        else:
+            if self._t_inside is None:
+                self._t_inside = t
+            held = t - self._t_inside >= hold
+        if held or t - t_start >= timeout:
+            self.results.append(LegResult(k, t_start, t, held))
+            self.leg = k = k + 1
             self._t_start = t
             self._t_inside = None
-        return self.goal
+            if k >= self._n:
+                return self._rows[-1]
+        return self._rows[k]

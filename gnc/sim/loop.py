@@ -30,12 +30,13 @@ from gnc.allocation.outputs import azimuth_angle_series
 from gnc.errors import ArgumentError
 from gnc.models import fleet
 from gnc.models.params import STATE3_INDEX
-from gnc.rt.angles import wrap_angle
+from gnc.rt.angles import wrap_angle, wrap_float
 from gnc.rt.log_channels import lookup
 from gnc.rt.modes import Mode
 from gnc.rt.runlog import RunLog
 from gnc.rt.sequencer import GoalSequencer
 from gnc.rt.stack import ControlStack
+from gnc.rt.stepping import stepper
 from gnc.sim.metrics import RunMetrics, VelocityRunMetrics, scenario_metrics
 from gnc.sim.mission import MissionSequencer
 from gnc.sim.mission_metrics import MissionMetrics
@@ -472,19 +473,86 @@ def run(
             + (" with a hydrodynamic database (vessel_bundle(hydro=...))" if key == "hifi" else "")
         )
     period = rt[stack.tick_layout.period[key]]
-    # The period's own input buffers are the loop's state: written in place, no copy per call.
-    ins = period.inputs
-    x, s, pose, pose_valid = ins["x"], ins["s"], ins["pose"], ins["pose_valid"]
-    ref, env_in = ins["ref"], ins["env"]
-    x[:] = 0.0  # the buffers outlive a run: nothing of the previous one may leak in
+    row_layout = stack.tick_layout.row
+    rows = np.full((n_ticks, sum(int(n) for _name, n in row_layout)), np.nan)
+    poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
+    poses[0:3] = x0[:3]
+    # Per tick n the period reads env row n, writes its log row and its plant steps' poses
+    # into row n of the run's arrays, and carries plant and tick state over to tick n + 1
+    # (gnc.rt.stepping: on the compiled library, C pointers into these arrays, no copy).
+    bound = {
+        "env": env.reshape(n_ticks, 8 * k),
+        "row": rows,
+        "poses": poses[3:].reshape(n_ticks, 3 * k),  # row n: the poses of period n's steps
+    }
+    feedback = {"x_next": "x", "s_next": "s"}
+    acts = None
+    if basin:
+        acts = np.full((n_ticks, int(np.prod(period.info.outputs["act"]))), np.nan)
+        bound["act"] = acts
+        feedback["a_next"] = "a"
+    ref0 = initial_reference(stack, scenario, mode0)
+    mission = mission_sequencer(scenario) if scenario.is_mission else None
+    dp = scenario.mode == "dp" and mission is None
+    ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
+    if ref_series is not None:  # a velocity profile: every tick's reference known up front
+        ref_rows = np.repeat(ref0[None, :], n_ticks, axis=0)
+        ref_parts = _ref_parts(stack, ref_rows)
+        ref_parts["nu_d"][:] = ref_series[:, 0:3]
+        ref_parts["nu_d_dot"][:] = ref_series[:, 3:6]
+        bound["ref"] = ref_rows
+    with stepper(period, rows=bound, feedback=feedback) as st:
+        return _run_ticks(
+            scenario, rt, manifest, stack, st, controller, n_ticks, k, x0, basin, kind, feed,
+            rows, poses, acts, ref0, mission, dp, ref_series, progress, on_tick,
+        )  # fmt: skip
+
+
+def _ref_parts(stack: ControlStack, ref: np.ndarray) -> dict[str, np.ndarray]:
+    """Views of the tick reference's parts (`gnc.tick.tick_layout` ``ref``) in ``ref``
+    (one vector, or one row per tick)."""
+    part, off = {}, 0
+    for name, size in stack.tick_layout.ref:
+        part[name] = ref[..., off : off + int(size)]
+        off += int(size)
+    return part
+
+
+def _run_ticks(
+    scenario: Scenario,
+    rt: Any,
+    manifest: Any,
+    stack: ControlStack,
+    st: Any,
+    controller: str,
+    n_ticks: int,
+    k: int,
+    x0: np.ndarray,
+    basin: bool,
+    kind: str,
+    feed: MocapFeed,
+    rows: np.ndarray,
+    poses: np.ndarray,
+    acts: np.ndarray | None,
+    ref0: np.ndarray,
+    mission: MissionSequencer | None,
+    dp: bool,
+    ref_series: np.ndarray | None,
+    progress: bool,
+    on_tick: Callable[..., None] | None,
+) -> RunResult:
+    """The ticks of `run` on the period's stepper ``st``, then the log and the metrics."""
+    row_layout = stack.tick_layout.row
+    ins = st.inputs  # the stepper's own buffers of the inputs not bound to rows
+    x = st.current_at("x", 0)
+    x[:] = 0.0
     if scenario.plant_dof == 6:
         x[list(STATE3_INDEX)] = x0
     else:
         x[:] = x0
-    a = acts = t_in = None
+    t_in = None
     if basin:
-        a = ins["a"]
-        a[:] = 0.0  # at rest, servos at 0
+        st.current_at("a", 0)[:] = 0.0  # at rest, servos at 0
         if kind == "hifi":
             from gnc.sim.hifi_inputs import hifi_plant_vector, load_hydro, sea_wave_vector
 
@@ -505,51 +573,38 @@ def run(
                 f"{scenario.vessel} fleet entry gives {p_plant.size}: rebuild the bundle"
             )
         ins["p_plant"][:] = p_plant
-        acts = np.full((n_ticks, period.outputs["act"].size), np.nan)
+    pose, pose_valid = ins["pose"], ins["pose_valid"]
     pose[:] = 0.0
-    s[:] = stack.state
+    pose_valid[:] = 0.0
+    st.current_at("s", 0)[:] = stack.state
     thruster_names = list(manifest.layout.names)
     health = scenario.health_mask(n_ticks, thruster_names)
     mask = ins["mask"]
     mask[:] = health[0]
     changes = set(np.flatnonzero(np.any(np.diff(health, axis=0) != 0, axis=1)) + 1)
-    part, off = {}, 0
-    for name, size in stack.tick_layout.ref:
-        part[name] = ref[off : off + int(size)]
-        off += int(size)
-    ref[:] = initial_reference(stack, scenario, mode0)
-    eta_r, nu_d, nu_d_dot = part["eta_r"], part["nu_d"], part["nu_d_dot"]
-    row_layout = stack.tick_layout.row
-    width = sum(int(n) for _name, n in row_layout)
-    rows = np.full((n_ticks, width), np.nan)
-    poses = np.empty(3 * (n_ticks * k + 1))  # true pose after every plant step
-    poses[0:3] = x0[:3]
-    mission = mission_sequencer(scenario) if scenario.is_mission else None
-    dp = scenario.mode == "dp" and mission is None
+    part = None
+    if "ref" in ins:
+        ins["ref"][:] = ref0
+        part = _ref_parts(stack, ins["ref"])
     seq = goal_sequencer(scenario) if dp else None
     legs = np.full(n_ticks, np.nan)
     goals = np.full((n_ticks, 3), np.nan)
     n_goals = len(scenario.goals)
-    ref_series = None if dp or mission else scenario.velocity_reference(n_ticks)
+    leg_of_tick = [0] * n_ticks if dp else None  # the sequencer's leg after each tick's update
     if mission is not None:
         codes = mode_codes(controller)
         # the LOS state inside the packed state: [ILOS integral, last r_d] (gnc.control.los)
         y_int = _state_slice(stack, "y_int")
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0
-    sample_step, noise = feed.step, feed.noise
-    # per-tick hot path: the output buffers (the same arrays after every call) and the
-    # per-tick rows of the inputs bound once, no dict lookup or slice arithmetic per tick
-    out = period.outputs
-    o_row, o_poses, o_x, o_s = out["row"], out["poses"], out["x_next"], out["s_next"]
-    o_a, o_act = (out["a_next"], out["act"]) if acts is not None else (None, None)
-    x_hat_out = o_row[6:12]  # the estimate of the last call, as rows[n, 6:12]
-    env_rows = env.reshape(n_ticks, 8 * k)
+    x_hat_rows = rows[:, 6:12]  # row n: the estimate of tick n (the next tick's x_hat)
+    # per-tick hot path: Python ints and floats of the mocap plan (the same doubles; the
+    # pose is summed and wrapped in float arithmetic, as NumPy's elementwise add does it)
+    sample_step, noise = feed.step.tolist(), feed.noise.tolist()
     poses3 = poses.reshape(-1, 3)
-    poses_after = poses[3:].reshape(n_ticks, 3 * k)  # row n: the poses of period n's steps
     leg_set = -1  # the leg whose goal eta_r holds
-    valid_set = -1.0  # the value pose_valid holds
-    evaluate = period.evaluate
+    valid_set = 0.0  # the value pose_valid holds
+    step = st.step
     plant_dt = scenario.plant_dt
     bar = None
     if progress:
@@ -557,49 +612,45 @@ def run(
 
         bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
     n = 0
+    done = False
     for n in range(n_ticks):
         t_n = n * k * plant_dt
-        if mission is not None:
-            _mission_tick(mission, t_n, x_hat, part, codes, mission_log[n])
+        if seq is not None:
+            goal = seq.update(t_n, x_hat)
+            leg_n = seq.leg  # n_goals once done
+            if leg_n != leg_set:  # a goal changes only with its leg
+                part["eta_r"][:] = goal  # type: ignore[index]
+                leg_set = leg_n
+            leg_of_tick[n] = leg_n  # type: ignore[index]
+            done = leg_n >= n_goals
+        elif mission is not None:
+            _mission_tick(mission, t_n, x_hat, part, codes, mission_log[n])  # type: ignore[arg-type]
             if mission.reset_integral:
                 # a new segment restarts the integral; a path leg's first tick also the r_d
                 # memory of the rate limit (the vessel comes out of another mode at rest)
-                s[y_int if mission.segment == 0 else y_int.start] = 0.0
-        elif seq is not None:
-            goal = seq.update(t_n, x_hat)
-            seq_done = seq.done
-            leg_n = n_goals if seq_done else seq.leg
-            if leg_n != leg_set:  # a goal changes only with its leg
-                eta_r[:] = goal
-                leg_set = leg_n
-            goals[n] = goal
-            legs[n] = leg_n
-        else:
-            nu_d[:] = ref_series[n, 0:3]
-            nu_d_dot[:] = ref_series[n, 3:6]
-        st = sample_step[n]
-        if st >= 0:
-            np.add(poses3[st], noise[n], pose)
-            pose[2] = wrap_angle(float(pose[2]))
+                st.current_at("s", n)[y_int if mission.segment == 0 else y_int.start] = 0.0
+            done = mission.done
+        i = sample_step[n]
+        if i >= 0:
+            px, py, ppsi = poses3[i].tolist()
+            zx, zy, zpsi = noise[n]
+            pose[0] = px + zx
+            pose[1] = py + zy
+            pose[2] = wrap_float(ppsi + zpsi)
             if valid_set != 1.0:
                 pose_valid[0] = valid_set = 1.0
         elif valid_set != 0.0:
             pose_valid[0] = valid_set = 0.0
-        env_in[:] = env_rows[n]
         if t_in is not None:
             t_in[0] = t_n
         if n in changes:
             mask[:] = health[n]
-        evaluate()
-        rows[n] = o_row
-        poses_after[n] = o_poses
-        x[:] = o_x
-        s[:] = o_s
-        if o_a is not None:
-            a[:] = o_a
-            acts[n] = o_act
-        x_hat = x_hat_out
+        step(n)
+        x_hat = x_hat_rows[n]
         if on_tick is not None:  # e.g. the live view (gnc.view.feed.SimTap)
+            if seq is not None:
+                legs[n] = leg_n
+                goals[n] = goal
             on_tick(
                 t=n * k * scenario.plant_dt,
                 row=rows[n],
@@ -609,9 +660,9 @@ def run(
             )
         if bar is not None:
             bar.update(1)
-        if (seq is not None and seq_done) or (mission is not None and mission.done):
+        if done:
             break
-        if n % _CHECK_EVERY == 0 and not math.isfinite(float(x.sum())):
+        if n % _CHECK_EVERY == 0 and not math.isfinite(float(st.current_at("x", n + 1).sum())):
             raise ArgumentError(
                 f"the plant state became non-finite by t = {(n + 1) * scenario.control_dt:.2f} s"
             )
@@ -627,6 +678,9 @@ def run(
     if mission is not None:
         arrays.update(mission_arrays(mission_log[:n_used]))
     elif dp:
+        leg_idx = np.array(leg_of_tick[:n_used], dtype=np.int64)
+        legs[:n_used] = leg_idx  # leg_n = n_goals once done; the goal then the last one
+        goals[:n_used] = seq.poses[np.minimum(leg_idx, n_goals - 1)]  # type: ignore[union-attr]
         arrays["goal"] = goals[:n_used]
         arrays["leg"] = legs[:n_used]
     else:
