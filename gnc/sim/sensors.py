@@ -37,12 +37,21 @@ class _Clock:
         return self.k * self.period
 
     def due(self, t: float) -> int:
-        """Number of sample instants in ``[k period, t]`` not yet taken (0 or more)."""
-        n = 0
-        while self.k * self.period <= t + 1e-9 * self.period:
-            self.k += 1
-            n += 1
-        return n
+        """Number of sample instants in ``[k period, t]`` not yet taken (0 or more).
+
+        Instant ``k`` is reached when ``k period <= t + 1e-9 period`` (in floating point);
+        that test is monotone in ``k``, so the first instant not reached is found from the
+        quotient and settled by the same test (no step-by-step walk over a long horizon).
+        """
+        k0, p = self.k, self.period
+        limit = t + 1e-9 * p
+        k = max(k0, int(limit / p)) if limit >= 0.0 else k0
+        while k > k0 and (k - 1) * p > limit:
+            k -= 1
+        while k * p <= limit:
+            k += 1
+        self.k = k
+        return k - k0
 
 
 @dataclass(frozen=True)
@@ -147,16 +156,18 @@ class Mocap:
         rng, n = self._rng, self.BLOCK
         dropped = np.zeros(n, dtype=bool)
         if self.dropout_rate > 0:
-            start = rng.random(n) < self.dropout_rate
-            length = rng.geometric(1.0 / self._n_drop_mean, n)
+            start = (rng.random(n) < self.dropout_rate).tolist()
+            length = rng.geometric(1.0 / self._n_drop_mean, n).tolist()
             left = self._drop_left
+            flags = [False] * n
             for i in range(n):  # bursts are sequential: a new one starts only after the last
                 if left == 0 and start[i]:
-                    left = int(length[i])
+                    left = length[i]
                 if left > 0:
                     left -= 1
-                    dropped[i] = True
+                    flags[i] = True
             self._drop_left = left
+            dropped[:] = flags
         self._noise = rng.standard_normal((n, self.n)) * self.sigma
         self._dropped = dropped
         self._next = 0
