@@ -38,7 +38,7 @@ def test_first_iteration_is_the_dense_newton_step() -> None:
     predictor-corrector step computed with a dense solve of the whole KKT system (NumPy)."""
     rng = np.random.default_rng(11)
     qp = random_mpc_qp(rng)
-    S1 = qp_solver("t_ipm_one", qp, max_iter=1, tol=1e-300, warm_floor=1e-300)
+    S1 = qp_solver("t_ipm_one", qp, max_iter=1, tol=1e-300, warm_floor=1e-300, warm_mu=0.0)
     C, d = qp["C"], qp["d"]
     nc, N1 = C.shape[0], N + 1
     z = 0.1 * rng.standard_normal((NZ, N1))

@@ -282,11 +282,34 @@ def test_config_table_strict_and_round_trip(tmp_path) -> None:
         MpcConfig(Q_eta=(1.0, 0.0, 1.0))
 
 
-def test_example_mpc_config_loads() -> None:
-    """examples/mpc/tau_actuator_lag.toml is a valid ``[mpc]`` table that changes the weights."""
-    from pathlib import Path
+def test_weights_default_per_variant() -> None:
+    """Weights left out take the variant's defaults (`VARIANT_WEIGHTS`), also after
+    ``dataclasses.replace(cfg, variant=...)``; configured ones are kept; the OCP's stage Hessian
+    in the decisions is ``2 (R + R_rate + R_rate)`` (this stage's and the next stage's rate
+    term share ``u_k``; here ``2 (R + R_rate)`` of one stage's cost)."""
+    import dataclasses
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "mpc" / "tau_actuator_lag.toml"
-    cfg = load_mpc_config(path)
-    assert cfg.variant == "tau" and cfg.R_rate != MpcConfig().R_rate
-    assert cfg.Q_eta[2] < MpcConfig().Q_eta[2]
+    from gnc.mpc.config import VARIANT_WEIGHTS, WEIGHTS
+    from gnc.mpc.solver import _qp_data
+
+    assert VARIANT_WEIGHTS["tau"]["R_rate"] != VARIANT_WEIGHTS["thruster"]["R_rate"]
+    tau = MpcConfig(N=4)
+    thr = dataclasses.replace(tau, variant="thruster")
+    for name in WEIGHTS:
+        assert tau.weight(name) == VARIANT_WEIGHTS["tau"][name]
+        assert thr.weight(name) == VARIANT_WEIGHTS["thruster"][name]
+    assert thr == MpcConfig(N=4, variant="thruster")
+    given = dataclasses.replace(MpcConfig(N=4, R_rate=(3.0,)), variant="thruster")
+    assert given.weight("R_rate") == (3.0,) and given.weight("Q_eta") == thr.weight("Q_eta")
+    assert "R_rate" not in tau.to_table() and mpc_config_from_table(tau.to_table()) == tau
+    for cfg in (tau, given):
+        ocp = build_ocp("voyager", cfg)
+        H = np.array(ca.DM(_qp_data(ocp)[0](np.zeros(3), np.zeros(3), np.zeros(ocp.m))[0]))
+        iu = 6 + ocp.m
+        force = ~ocp.is_angle
+        r_u = cfg.weights("R", int(force.sum()))
+        r_du = cfg.weights("R_rate", int(force.sum()))
+        np.testing.assert_allclose(np.diag(H)[iu : iu + ocp.m][force], 2 * (r_u + r_du))
+        np.testing.assert_allclose(np.diag(H)[2], 2 * cfg.weight("Q_eta")[2])
+    with pytest.raises(ArgumentError, match="weights"):
+        tau.weight("N")

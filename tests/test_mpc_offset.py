@@ -60,9 +60,9 @@ def _lq_law(parts: dict) -> tuple[np.ndarray, np.ndarray]:
     cfg = parts["cfg"]
     ocp = build_ocp(VESSEL, cfg)
     A, B = (np.array(m) for m in step_jacobian(parts["plant"])(np.zeros(6), np.zeros(3), 0))
-    Q = np.diag(np.concatenate([cfg.Q_eta, cfg.Q_nu]))
-    R = np.eye(3) * cfg.R[0]
-    S = np.eye(3) * cfg.R_rate[0]
+    Q = np.diag(np.concatenate([cfg.weight("Q_eta"), cfg.weight("Q_nu")]))
+    R = np.eye(3) * cfg.weight("R")[0]
+    S = np.eye(3) * cfg.weight("R_rate")[0]
     # X = Phi x0 + Gam U over stages 1..N, U = [u_0; ...; u_{N-1}]
     Phi = np.vstack([np.linalg.matrix_power(A, k) for k in range(1, N + 1)])
     Gam = np.zeros((6 * N, 3 * N))

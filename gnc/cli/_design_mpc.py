@@ -136,8 +136,8 @@ def _run(args: argparse.Namespace) -> int:
     print(f"MPC of {params.display_name}: variant {cfg.variant}, solver {cfg.solver}, "
           f"max_iter {cfg.max_iter}, qp_max_iter {cfg.qp_max_iter}")  # fmt: skip
     print(f"horizon N = {cfg.N} stages x dt = {cfg.dt:g} s = {cfg.N * cfg.dt:g} s")
-    print(f"Q_eta {list(cfg.Q_eta)}  Q_nu {list(cfg.Q_nu)}  R {list(cfg.R)}  "
-          f"R_rate {list(cfg.R_rate)}  R_alpha_rate {cfg.R_alpha_rate:g}")  # fmt: skip
+    w = {n: cfg.weight(n) for n in ("Q_eta", "Q_nu", "R", "R_rate", "R_alpha_rate")}
+    print("  ".join(f"{n} {list(v) if isinstance(v, tuple) else v}" for n, v in w.items()))
     source = "configured" if cfg.P_N is not None else "DARE at rest"
     print(f"terminal weight P_N ({source}): diag {np.array2string(np.diag(P), precision=4)}, "
           f"eigenvalues {np.array2string(np.linalg.eigvalsh(P), precision=4)}")  # fmt: skip

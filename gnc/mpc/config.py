@@ -11,10 +11,10 @@ nearest valid key)::
     solver = "rti"                # "rti" | "sqp" | "sqpmethod" (see gnc.mpc.solver)
     max_iter = 1                  # SQP iterations per call (rti: always 1)
     tol = 1e-8                    # step norm at which the SQP stops [decision-vector units]
-    Q_eta = [20.0, 20.0, 10.0]    # pose error weights [1/m^2, 1/m^2, 1/rad^2]
-    Q_nu = [2.0, 2.0, 1.0]        # velocity error weights [s^2/m^2, s^2/m^2, s^2/rad^2]
+    Q_eta = [20.0, 20.0, 2.0]     # pose error weights [1/m^2, 1/m^2, 1/rad^2]
+    Q_nu = [2.0, 2.0, 2.0]        # velocity error weights [s^2/m^2, s^2/m^2, s^2/rad^2]
     R = [0.05]                    # force weights [1/N^2 (1/(N m)^2 for yaw)], 1 or m entries
-    R_rate = [0.5]                # force-increment weights, per stage [1/N^2]
+    R_rate = [20.0]               # force-increment weights, per stage [1/N^2]
     R_alpha_rate = 0.05           # azimuth angle-increment weight [1/rad^2] (variant thruster)
     P_N = [...]                   # 36 numbers, row-major terminal weight; absent: DARE
     walls = [-5.0, 5.0, -5.0, 5.0]  # [north_min, north_max, east_min, east_max] [m]; absent: none
@@ -31,7 +31,9 @@ nearest valid key)::
     disturbance_T = 3.0           # [s] filter of the load-disturbance estimate (EKF, truth)
 
 Weights are of the squared errors of the reference-aligned pose error
-``[R(psi_ref)^T (p - p_ref); psi - psi_ref]`` and of ``nu - nu_ref`` (body frame).
+``[R(psi_ref)^T (p - p_ref); psi - psi_ref]`` and of ``nu - nu_ref`` (body frame). The five
+weights (``Q_eta, Q_nu, R, R_rate, R_alpha_rate``; the values above are variant ``tau``'s) left
+out of the table take the variant's defaults, `VARIANT_WEIGHTS`.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ __all__ = [
     "SCHEMA",
     "SOLVERS",
     "VARIANTS",
+    "VARIANT_WEIGHTS",
+    "WEIGHTS",
     "MpcConfig",
     "load_mpc_config",
     "mpc_config_from_table",
@@ -63,6 +67,37 @@ Solver = Literal["rti", "sqp", "sqpmethod"]
 VARIANTS: tuple[str, ...] = ("tau", "thruster")
 #: The solver chains (`gnc.mpc.solver`).
 SOLVERS: tuple[str, ...] = ("rti", "sqp", "sqpmethod")
+#: The weights whose default depends on the variant (`VARIANT_WEIGHTS`).
+WEIGHTS: tuple[str, ...] = ("Q_eta", "Q_nu", "R", "R_rate", "R_alpha_rate")
+
+#: Default weights per variant (`MpcConfig` fields left ``None``), chosen by measurement on
+#: C/S Voyager's basin plant (EKF, seed 0; ``scripts/mpc_variant_table.py``, which prints the
+#: table). Variant ``tau`` hands its load to the dynamic allocator, whose servo slew and thrust
+#: lags it cannot see, on a hull with 0.12-0.15x the model's surge and sway damping: with the
+#: weights of variant ``thruster`` (``R_rate`` 0.5, yaw ``Q_eta`` 10 / ``Q_nu`` 1) it ran a
+#: 0.34 Hz sway/yaw limit cycle (basin path lap 204 N s, PID 80 N s; 4-corner 79.9 N s, yaw
+#: RMSE 0.78 deg). A rate weight 40x larger and a softer yaw (the former
+#: ``examples/mpc/tau_actuator_lag.toml``) damp it: path lap 103 N s, cross-track RMSE 0.0021 m;
+#: 4-corner 0.0155 m, 0.56 deg, 54.0 N s, below PID + dynamic allocation on position RMSE and
+#: impulse (0.0178 m, 66.6 N s). Variant ``thruster`` models the rates and the slew itself;
+#: the same weights cost it position on the 4-corner (0.0416 against 0.0140 m), so it keeps
+#: the stiffer ones.
+VARIANT_WEIGHTS: dict[str, dict[str, tuple[float, ...] | float]] = {
+    "tau": {
+        "Q_eta": (20.0, 20.0, 2.0),
+        "Q_nu": (2.0, 2.0, 2.0),
+        "R": (0.05,),
+        "R_rate": (20.0,),
+        "R_alpha_rate": 0.05,
+    },
+    "thruster": {
+        "Q_eta": (20.0, 20.0, 10.0),
+        "Q_nu": (2.0, 2.0, 1.0),
+        "R": (0.05,),
+        "R_rate": (0.5,),
+        "R_alpha_rate": 0.05,
+    },
+}
 
 
 def _floats(name: str, value: object, length: int | None, *, positive: bool) -> tuple:
@@ -111,13 +146,16 @@ class MpcConfig:
         SQP iterations per call (``rti``: 1 whatever is given).
     tol : float
         Step (infinity norm) at which the SQP counts as converged.
-    Q_eta, Q_nu : tuple of 3 floats
+    Q_eta, Q_nu : tuple of 3 floats or None
         Stage weights of the pose and velocity errors (positive).
-    R, R_rate : tuple of floats
+    R, R_rate : tuple of floats or None
         Weights of the forces and of their increments per stage; one number (every force) or
         one per force decision variable of the variant (``tau``: 3).
-    R_alpha_rate : float
+    R_alpha_rate : float or None
         Weight of the azimuth angle increments [1/rad^2] (variant ``thruster``).
+        These five weights: ``None`` (the default) is the variant's `VARIANT_WEIGHTS` entry,
+        kept ``None`` in the instance (so ``dataclasses.replace(cfg, variant=...)`` takes the
+        new variant's defaults); read them with `weight`.
     P_N : tuple of 36 floats or None
         Terminal weight (row-major 6x6); ``None``: the DARE solution of the model linearised
         at rest, sampled by the OCP's own RK4 step, with ``Q = diag(Q_eta, Q_nu)`` and the
@@ -154,11 +192,11 @@ class MpcConfig:
     solver: Solver = "rti"
     max_iter: int = 1
     tol: float = 1e-8
-    Q_eta: tuple[float, ...] = (20.0, 20.0, 10.0)
-    Q_nu: tuple[float, ...] = (2.0, 2.0, 1.0)
-    R: tuple[float, ...] = (0.05,)
-    R_rate: tuple[float, ...] = (0.5,)
-    R_alpha_rate: float = 0.05
+    Q_eta: tuple[float, ...] | None = None
+    Q_nu: tuple[float, ...] | None = None
+    R: tuple[float, ...] | None = None
+    R_rate: tuple[float, ...] | None = None
+    R_alpha_rate: float | None = None
     P_N: tuple[float, ...] | None = None
     walls: tuple[float, ...] | None = None
     wall_margin: float = 0.2
@@ -188,15 +226,15 @@ class MpcConfig:
             raise ArgumentError(f"tau_box must be 'inner' or 'outer', got {self.tau_box!r}")
         if self.solver not in SOLVERS:
             raise ArgumentError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("dt", "tol", "qp_tol", "R_alpha_rate", "default_rate_limit_N_s",
-                     "disturbance_T"):  # fmt: skip
+        for name in ("dt", "tol", "qp_tol", "default_rate_limit_N_s", "disturbance_T"):
             sets(self, name, _number(name, getattr(self, name)))
+        if self.R_alpha_rate is not None:
+            sets(self, "R_alpha_rate", _number("R_alpha_rate", self.R_alpha_rate))
         for name in ("wall_margin", "wall_l1", "wall_l2", "speed_l1", "speed_l2"):
             sets(self, name, _number(name, getattr(self, name), positive=False))
-        for name in ("Q_eta", "Q_nu"):
-            sets(self, name, _floats(name, getattr(self, name), 3, positive=True))
-        for name in ("R", "R_rate"):
-            sets(self, name, _floats(name, getattr(self, name), None, positive=True))
+        for name, length in (("Q_eta", 3), ("Q_nu", 3), ("R", None), ("R_rate", None)):
+            if getattr(self, name) is not None:
+                sets(self, name, _floats(name, getattr(self, name), length, positive=True))
         if self.P_N is not None:
             P = np.asarray(_floats("P_N", self.P_N, 36, positive=False)).reshape(6, 6)
             if not np.allclose(P, P.T) or np.linalg.eigvalsh(0.5 * (P + P.T)).min() < 0:
@@ -215,9 +253,18 @@ class MpcConfig:
         if self.solver == "rti":
             sets(self, "max_iter", 1)
 
+    def weight(self, name: str) -> tuple[float, ...] | float:
+        """The weight ``name`` (one of `WEIGHTS`): the configured one, else the variant's
+        default (`VARIANT_WEIGHTS`)."""
+        if name not in WEIGHTS:
+            raise ArgumentError(f"{name!r} is not one of the weights {WEIGHTS}")
+        v = getattr(self, name)
+        return VARIANT_WEIGHTS[self.variant][name] if v is None else v
+
     def weights(self, name: str, m: int) -> np.ndarray:
-        """``R`` or ``R_rate`` broadcast to the ``m`` force decision variables of a stage."""
-        v = np.asarray(getattr(self, name), dtype=float)
+        """``R`` or ``R_rate`` (`weight`) broadcast to the ``m`` force decision variables of a
+        stage."""
+        v = np.asarray(self.weight(name), dtype=float)
         if v.size == 1:
             return np.full(m, v[0])
         if v.size != m:

@@ -114,9 +114,11 @@ def _back_sub(L: ca.SX, Y: ca.SX) -> ca.SX:
     return X
 
 
-def _ratio(v: ca.SX, dv: ca.SX) -> ca.SX:
-    """Largest ``a`` in (0, 1] with ``v + a dv >= 0`` (``v > 0``), one stage."""
-    return ca.fmin(1.0, ca.mmin(ca.if_else(dv < 0, -v / dv, 1.0)))
+def _inv_step(v_inv: ca.SX, dv: ca.SX) -> ca.SX:
+    """``1 / a`` for the largest ``a`` with ``v + a dv >= 0`` (``v > 0``; ``v_inv = 1 / v``),
+    one stage; below 1 where every ``a`` up to 1 is feasible (the caller takes the max with
+    1): the step length with one division per iteration instead of one per row."""
+    return ca.mmax(-dv * v_inv)
 
 
 def _check_elim(name: str, C: np.ndarray, H_sparsity: ca.Sparsity, nx: int, nr: int,
@@ -153,11 +155,12 @@ def _kernels(
         "B", B_sparsity), sym("b", nx)  # fmt: skip
     d, t, lam, z = sym("d", nc), sym("t", nc), sym("lam", nc), sym("z", nz)
     dtdl, sm = sym("dtdl", nc), sym("sigma_mu")
-    D = lam / t
+    ti, li = sym("tinv", nc), sym("laminv", nc)  # 1 / t and 1 / lam, once per iteration
+    D = lam * ti
 
     def gradient(corrector: bool) -> ca.SX:
         """``h + C^T gamma`` of the predictor (affine) or corrector right-hand side."""
-        gamma = D * (t - d) - ((dtdl - sm) / t if corrector else 0)
+        gamma = D * (t - d) - ((dtdl - sm) * ti if corrector else 0)
         return h + ca.mtimes(Cd.T, gamma)
 
     # backward sweep of the predictor: factor (barrier-modified Riccati) and back-substitute
@@ -194,9 +197,9 @@ def _kernels(
 
     p_k, kk = back(p, P, K, L, E, gradient(False))
     bwd_pred = ca.Function(
-        f"{name}_bwd_pred", [P, p, H, h, A, B, b, d, t, lam],
+        f"{name}_bwd_pred", [P, p, H, h, A, B, b, d, t, lam, ti],
         [Pk, p_k, K, L, E, hs_inv, kk],
-        ["P", "p", "H", "h", "A", "B", "b", "d", "t", "lam"],
+        ["P", "p", "H", "h", "A", "B", "b", "d", "t", "lam", "tinv"],
         ["P_k", "p_k", "K", "L", "E", "hs_inv", "k"], opts,
     )  # fmt: skip
 
@@ -206,8 +209,10 @@ def _kernels(
                           ("K", "L", "E", "hs_inv", "k"))  # fmt: skip
     p_c, k_c = back(p, Pn, Ks, Ls, Es, gradient(True))
     bwd_corr = ca.Function(
-        f"{name}_bwd_corr", [p, Pn, A, B, b, Ks, Ls, Es, h, d, t, lam, dtdl, sm], [p_c, k_c],
-        ["p", "P_next", "A", "B", "b", "K", "L", "E", "h", "d", "t", "lam", "dtdl", "sigma_mu"],
+        f"{name}_bwd_corr", [p, Pn, A, B, b, Ks, Ls, Es, h, d, t, lam, ti, dtdl, sm],
+        [p_c, k_c],
+        ["p", "P_next", "A", "B", "b", "K", "L", "E", "h", "d", "t", "lam", "tinv", "dtdl",
+         "sigma_mu"],
         ["p_k", "k"], opts,
     )  # fmt: skip
 
@@ -219,33 +224,36 @@ def _kernels(
         return ca.mtimes(A, xi) + ca.mtimes(B, u) + b, ca.vertcat(xi, u, s_el)
 
     # forward sweep of the predictor: the step, its length to the boundary, mu_aff's terms
-    acc = sym("acc", 4)  # [largest step, sum t lam, sum t dl + lam dt, sum dt dl]
+    acc = sym("acc", 4)  # [1 / largest step, sum t lam, sum t dl + lam dt, sum dt dl]
     xn, zn = forward(gradient(False))
     dt = d - ca.mtimes(Cd, zn) - t
     dl = -lam - D * dt
     acc_n = ca.vertcat(
-        ca.fmin(acc[0], ca.fmin(_ratio(t, dt), _ratio(lam, dl))),
+        ca.fmax(acc[0], ca.fmax(_inv_step(ti, dt), _inv_step(li, dl))),
         acc[1] + ca.dot(t, lam),
         acc[2] + ca.dot(t, dl) + ca.dot(lam, dt),
         acc[3] + ca.dot(dt, dl),
     )
     fwd_pred = ca.Function(
-        f"{name}_fwd_pred", [xi, acc, Ks, ks, A, B, b, Es, hi, h, d, t, lam],
+        f"{name}_fwd_pred", [xi, acc, Ks, ks, A, B, b, Es, hi, h, d, t, lam, ti, li],
         [xn, acc_n, dt * dl],
-        ["xi", "acc", "K", "k", "A", "B", "b", "E", "hs_inv", "h", "d", "t", "lam"],
+        ["xi", "acc", "K", "k", "A", "B", "b", "E", "hs_inv", "h", "d", "t", "lam", "tinv",
+         "laminv"],
         ["xi_next", "acc_next", "dtdl"], opts,
     )  # fmt: skip
 
     # forward sweep of the corrector: the step and its length to the boundary
-    amax = sym("amax")
+    amax = sym("amax_inv")  # 1 / the largest step so far
     xn, zn = forward(gradient(True))
     dt = d - ca.mtimes(Cd, zn) - t
-    dl = -(t * lam + dtdl - sm + lam * dt) / t
+    dl = -(t * lam + dtdl - sm + lam * dt) * ti
     fwd_corr = ca.Function(
-        f"{name}_fwd_corr", [xi, amax, Ks, ks, A, B, b, Es, hi, h, d, t, lam, dtdl, sm, z],
-        [xn, ca.fmin(amax, ca.fmin(_ratio(t, dt), _ratio(lam, dl))), zn - z, dt, dl],
-        ["xi", "amax", "K", "k", "A", "B", "b", "E", "hs_inv", "h", "d", "t", "lam", "dtdl",
-         "sigma_mu", "z"], ["xi_next", "amax_next", "dz", "dt", "dl"], opts,
+        f"{name}_fwd_corr",
+        [xi, amax, Ks, ks, A, B, b, Es, hi, h, d, t, lam, ti, li, dtdl, sm, z],
+        [xn, ca.fmax(amax, ca.fmax(_inv_step(ti, dt), _inv_step(li, dl))), zn - z, dt, dl],
+        ["xi", "amax_inv", "K", "k", "A", "B", "b", "E", "hs_inv", "h", "d", "t", "lam", "tinv",
+         "laminv", "dtdl", "sigma_mu", "z"], ["xi_next", "amax_inv_next", "dz", "dt", "dl"],
+        opts,
     )  # fmt: skip
 
     # the step: new iterate, its complementarity and residual
@@ -278,7 +286,8 @@ def riccati_ipm(
     n_elim: int = 0,
     t_min: float = 1.0,
     lam0: float = 1.0,
-    warm_floor: float = 0.2,
+    warm_floor: float = 0.05,
+    warm_mu: float = 0.05,
 ) -> ca.Function:
     """The QP solver of the module docstring as one `casadi.Function`.
 
@@ -305,9 +314,13 @@ def riccati_ipm(
         recursion, which then runs on ``nu - n_elim`` inputs.
     t_min, lam0 : float
         Cold starting point: slacks ``max(d - C z0, t_min)``, multipliers ``lam0``.
-    warm_floor : float
+    warm_floor, warm_mu : float
         Warm starting point (``t0``, ``lam0`` inputs all positive, e.g. the last solution's):
-        each entry at least ``warm_floor`` (off the boundary, so the first steps are long).
+        slacks ``max(t0, warm_floor)`` (off the boundary, so the first steps are long), then
+        multipliers ``max(lam0, warm_mu / t)``: no pair's complementarity below ``warm_mu``
+        (an inactive row keeps its slack, the primal residual of the shifted iterate, and gets
+        a multiplier on the central path of ``mu = warm_mu``; an active row keeps its
+        multiplier). Why these values: the module docstring.
 
     Returns
     -------
@@ -348,6 +361,7 @@ def riccati_ipm(
     Hk, hk, Ak, Bk, bk, dk = (blocks(M, w) for M, w in
                               ((H, nz), (h, 1), (A1, nx), (B1, nr), (b1, 1), (d, 1)))  # fmt: skip
     zk, tk, lk = blocks(z, 1), blocks(t, 1), blocks(lam, 1)
+    tik, lik = blocks(1 / t, 1), blocks(1 / lam, 1)
     stages = range(N1)
     # predictor (affine scaling): factor and back-substitute backwards, then forwards
     # fac[k]: P_{k+1} (the cost-to-go the stage was factored with), K, L, E, hs_inv, k
@@ -355,14 +369,15 @@ def riccati_ipm(
     P, p = ca.MX.zeros(nx, nx), ca.MX.zeros(nx, 1)
     for k in reversed(stages):
         Pn = P
-        P, p, *f = kern["bwd_pred"](P, p, Hk[k], hk[k], Ak[k], Bk[k], bk[k], dk[k], tk[k], lk[k])
+        P, p, *f = kern["bwd_pred"](P, p, Hk[k], hk[k], Ak[k], Bk[k], bk[k], dk[k], tk[k], lk[k],
+                                    tik[k])  # fmt: skip
         fac[k] = [Pn, *f]
     xi, acc, dtdl = xi0, ca.MX(ca.DM([1, 0, 0, 0])), [None] * N1
     for k in stages:
         Pn, K, L, E, hi, kk = fac[k]
         xi, acc, dtdl[k] = kern["fwd_pred"](xi, acc, K, kk, Ak[k], Bk[k], bk[k], E, hi, hk[k],
-                                            dk[k], tk[k], lk[k])  # fmt: skip
-    a_aff, s0, s1, s2 = (acc[i] for i in range(4))
+                                            dk[k], tk[k], lk[k], tik[k], lik[k])  # fmt: skip
+    a_aff, s0, s1, s2 = 1 / acc[0], acc[1], acc[2], acc[3]
     mu = s0 / n_all
     mu_aff = (s0 + a_aff * (s1 + a_aff * s2)) / n_all
     sm = (mu_aff / mu) ** 3 * mu
@@ -372,15 +387,15 @@ def riccati_ipm(
     for k in reversed(stages):
         Pn, K, L, E, hi, kk = fac[k]
         p, kc[k] = kern["bwd_corr"](p, Pn, Ak[k], Bk[k], bk[k], K, L, E, hk[k], dk[k], tk[k],
-                                    lk[k], dtdl[k], sm)  # fmt: skip
+                                    lk[k], tik[k], dtdl[k], sm)  # fmt: skip
     xi, amax, steps = xi0, ca.MX(1), [None] * N1
     for k in stages:
         Pn, K, L, E, hi, kk = fac[k]
         xi, amax, *steps[k] = kern["fwd_corr"](
-            xi, amax, K, kc[k], Ak[k], Bk[k], bk[k], E, hi, hk[k], dk[k], tk[k], lk[k], dtdl[k],
-            sm, zk[k],
-        )
-    a = ca.fmin(_TAU * amax, 1.0)
+            xi, amax, K, kc[k], Ak[k], Bk[k], bk[k], E, hi, hk[k], dk[k], tk[k], lk[k], tik[k],
+            lik[k], dtdl[k], sm, zk[k],
+        )  # fmt: skip
+    a = ca.fmin(_TAU / amax, 1.0)
     sr, new = ca.MX(ca.DM([0, 0])), []
     for k in stages:
         sr, *nk = kern["update"](sr, zk[k], tk[k], lk[k], *steps[k], a, dk[k])
@@ -411,11 +426,14 @@ def riccati_ipm(
     B1 = ca.horzcat(B, ca.MX(ca.DM(B_sparsity, 0)))
     b1 = ca.horzcat(b, ca.MX.zeros(nx, 1))
     data = [xi0, H, h, A1, B1, b1, d]
-    # a warm start (t0, lam0 positive) is pushed off the boundary by `warm_floor`; zeros: cold
     warm = ca.mmin(ca.vertcat(ca.vec(t0), ca.vec(l0))) > 0
     zk = z0
-    tk = ca.if_else(warm, ca.fmax(t0, warm_floor), ca.fmax(d - ca.mtimes(Cd, z0), t_min))
-    lk = ca.if_else(warm, ca.fmax(l0, warm_floor), lam0 * ca.MX.ones(nc, N1))
+    # a warm start (t0, lam0 positive): slacks floored at `warm_floor`, then each multiplier
+    # raised until its pair's product is at least `warm_mu`; zeros: cold
+    t_w = ca.fmax(t0, warm_floor)
+    l_w = ca.fmax(l0, warm_mu / t_w)
+    tk = ca.if_else(warm, t_w, ca.fmax(d - ca.mtimes(Cd, z0), t_min))
+    lk = ca.if_else(warm, l_w, lam0 * ca.MX.ones(nc, N1))
     done = ca.MX(0)
     iters = ca.MX(0)
     muk = ca.sum1(ca.sum2(tk * lk)) / n_all

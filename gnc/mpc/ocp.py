@@ -90,8 +90,8 @@ def terminal_weight(params: VesselParams, config: MpcConfig) -> np.ndarray:
         return np.asarray(config.P_N, dtype=float).reshape(6, 6)
     step = rk4(VesselModel(params, dof=3), config.dt)
     F, G = (np.array(a) for a in step_jacobian(step)(np.zeros(6), np.zeros(3), np.zeros(2)))
-    Q = np.diag(np.concatenate([config.Q_eta, config.Q_nu]))
-    r = np.asarray(config.R, dtype=float)
+    Q = np.diag(np.concatenate([config.weight("Q_eta"), config.weight("Q_nu")]))
+    r = np.asarray(config.weight("R"), dtype=float)
     R = np.diag(r if r.size == 3 else np.full(3, r.mean()))
     P = solve_discrete_are(F, G, Q, R)
     return 0.5 * (P + P.T)
@@ -407,13 +407,13 @@ def build_ocp(vessel: str | VesselParams, config: MpcConfig) -> MpcOcp:
     )  # fmt: skip
 
     # stage costs over q = [x, v, u, s]
-    Qw = ca.DM(np.concatenate([config.Q_eta, config.Q_nu]))
+    Qw = ca.DM(np.concatenate([config.weight("Q_eta"), config.weight("Q_nu")]))
     P_N = terminal_weight(params, config)
     n_force = int(np.sum(~is_angle))
     R_u, R_du = np.zeros(m), np.zeros(m)
     R_u[~is_angle] = config.weights("R", n_force)
     R_du[~is_angle] = config.weights("R_rate", n_force)
-    R_du[is_angle] = config.R_alpha_rate
+    R_du[is_angle] = config.weight("R_alpha_rate")
     l1 = np.array(
         [config.wall_l1] * (ns - (config.speed_max is not None))
         + [config.speed_l1] * (config.speed_max is not None)
