@@ -1,12 +1,14 @@
-"""The sample clock of the simulated sensors (`gnc.sim.sensors._Clock.due`) against the
-step-by-step walk it replaced: the same count and position for every rate and time."""
+"""The motion-capture plan's bookkeeping against the step-by-step loops it replaced: the
+sample clock (`gnc.sim.sensors._Clock.due`: the same count and position for every rate and
+time) and the dropout bursts (`Mocap._block`: the same dropped samples, bursts carried over
+block boundaries)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gnc.sim.sensors import _Clock
+from gnc.sim.sensors import Mocap, _Clock
 
 
 def _walk(clock: _Clock, t: float) -> int:
@@ -33,3 +35,32 @@ def test_due_counts_the_instants_the_walk_counts(rate_hz: float) -> None:
     for horizon in (0.0, 1e-12, 132.9, 400.0):  # a whole run's plan at once
         a, b = _Clock(rate_hz), _Clock(rate_hz)
         assert a.due(horizon) == _walk(b, horizon)
+
+
+def _bursts(start: np.ndarray, length: np.ndarray, left: int) -> tuple[list[bool], int]:
+    """The reference: the sample-by-sample burst machine (a start inside a burst ignored)."""
+    dropped = []
+    for i in range(start.size):
+        if left == 0 and start[i]:
+            left = int(length[i])
+        dropped.append(left > 0)
+        left = max(left - 1, 0)
+    return dropped, left
+
+
+@pytest.mark.parametrize(("rate", "mean_s"), [(0.01, 0.2), (0.2, 0.5), (0.05, 4.0), (0.6, 9.0)])
+def test_dropout_bursts_match_the_sequential_machine(rate: float, mean_s: float) -> None:
+    m = Mocap([0.001, 0.001, 0.003], rng=np.random.default_rng(11), rate_hz=100.0,
+              dropout_rate=rate, dropout_mean_s=mean_s)  # fmt: skip
+    ref_rng = np.random.default_rng(11)
+    left, n_carried = 0, 0
+    for _ in range(40):
+        m._block()
+        start = ref_rng.random(m.BLOCK) < rate
+        length = ref_rng.geometric(1.0 / m._n_drop_mean, m.BLOCK)
+        ref_rng.standard_normal((m.BLOCK, 3))  # the block's noise, drawn after the bursts
+        n_carried += left > 0
+        want, left = _bursts(start, length, left)
+        assert m._dropped.tolist() == want
+        assert m._drop_left == left
+    assert n_carried > 0 or mean_s < 1.0  # long bursts do cross block boundaries

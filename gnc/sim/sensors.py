@@ -156,18 +156,21 @@ class Mocap:
         rng, n = self._rng, self.BLOCK
         dropped = np.zeros(n, dtype=bool)
         if self.dropout_rate > 0:
-            start = (rng.random(n) < self.dropout_rate).tolist()
+            start = rng.random(n) < self.dropout_rate
             length = rng.geometric(1.0 / self._n_drop_mean, n).tolist()
+            # bursts are sequential: a burst started at sample j (length >= 1) drops samples
+            # [j, j + length[j]); a start inside a burst (or inside the one carried over
+            # from the last block) is ignored
             left = self._drop_left
-            flags = [False] * n
-            for i in range(n):  # bursts are sequential: a new one starts only after the last
-                if left == 0 and start[i]:
-                    left = length[i]
-                if left > 0:
-                    left -= 1
-                    flags[i] = True
+            end = min(left, n)
+            dropped[:end] = True
+            left -= end
+            for j in np.flatnonzero(start).tolist():
+                if j >= end:
+                    end = j + length[j]
+                    dropped[j:end] = True
+                    left = max(end - n, 0)
             self._drop_left = left
-            dropped[:] = flags
         self._noise = rng.standard_normal((n, self.n)) * self.sigma
         self._dropped = dropped
         self._next = 0
