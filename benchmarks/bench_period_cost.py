@@ -21,19 +21,28 @@ The allocator and plant maps are compiled with the bundle's flags (``-O3``), asi
 temporary directory. Times are CPU seconds of this process (the machine may be shared), the
 best of several repetitions.
 
-Measured on C/S Voyager (a 2-core machine shared with other jobs, CPU time): the allocator
-executes 7,672 SX instructions per call (9,578 with its former dual Newton on the tracking
-multiplier, which always ran its four iterations and its eight-point line search in 46 % of
-the ticks; 12,742 before that driver carried each dual point). Its semismooth Newton on the
-primal residual runs 3.34 steps per call on average (1,567 instructions each; histogram over
-the 6,646 calls: 1 step 128, 2 steps 1,267, 3 steps 1,460, 4 steps, the cap, 3,791) and
-its answers are closer to the QP's optimum (worst objective gap against clarabel on this
-run's demands 1.3 instead of 28.9). A plant step ~1,250 instructions; the whole period
-14.9 us (CPU, load ~6 on 2 cores; the former driver measured 14.5 us and, in a run at a
-load ~3 on the same day, 24.4 us: read times under load with care). 5,000x real time needs
-<= 4 us a period: the allocator is still the largest part, and a cheaper projection (the
-Newton step is mostly the box-disc-cone projection and its Jacobian) or fewer steps at the
-cap are what remains.
+Measured on C/S Voyager (a 2-core machine shared with other jobs). Machine level first
+(callgrind x86 instruction counts of the allocator map on the run's inputs, a C driver, load
+independent): 30,041 x86 instructions a call at 092a5de, of which the Newton steps 43 %, libm
+trigonometry 15 % (atan2 7 %, sin/cos 7 %: `gnc.symbolic.ssa`'s ``atan2(sin a, cos a)`` in
+the servo and cone helpers, and sin/cos that ``-fmath-errno`` kept from merging), and 17 % in
+PLT calls to the generated code's own exported helpers (casadi_copy, casadi_sq, casadi_fmax,
+...: interposable in a shared library, so never inlined) and the libm fmin/fmax behind them.
+Three cuts, each value-preserving or round-off only: the bundles' flags
+``-fno-semantic-interposition -fno-math-errno`` (`gnc.codegen.builder`; bit-identical outputs:
+30,041 -> 23,393), angle wrapping by whole turns instead of ``atan2(sin, cos)``
+(`gnc.allocation._cone.wrap_angle`) and the Newton start at the projected unconstrained
+optimum ``Proj_C(H^-1 g)`` instead of the last multiplier's dual point (Newton steps a call
+3.18 -> 2.80; calls at the cap of four 3,211 -> 2,331 of 6,646): 20,332 x86 instructions,
+CPU 7.37 -> 3.91 us a call (best of three in one run, load ~5). SX instructions executed
+per call 7,441 -> 6,903 (Newton step 1,571 -> 1,559: on 5 forces the dense solve is cheaper
+than the Woodbury one, 437 vs 450 instructions; on the Drillship's 12 the structured solve
+takes 1,131 instead of 4,394). In this benchmark's run (load ~6): whole period 10.3 us
+(21.2 us at load ~1 before), allocator 8.5 us (13.3), plant step 1.6 us (2.0), 1,253 SX
+instructions. What remains: ~35 % of the calls still run four Newton steps, most of them a
+2- or 3-cycle between active pieces of the box-disc-cone sets (no globalisation), and the
+box-disc-cone projection (8 corner candidates, if-else chains on the 2x2 Jacobians) is
+~70 % of a step; the plant's two steps alone are ~3 us of the 4 us that 5,000x needs.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
 """
@@ -135,10 +144,10 @@ def _executed(alloc: ca.Function, cols: list[np.ndarray]) -> tuple[dict, dict, d
         ins = [c[:, k] for c in cols]
         runs["dyn_pinv"] += int(not np.all(ins[4] == 1.0))  # else its all-healthy values
         pinv = sub["dyn_pinv"](ins[4])
-        vn, mm, lm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*ins, *pinv)
+        vn, mm, _z, _e, _xd, xi, tt, *_rest = sub["dyn_pre"](*ins, *pinv)
         cone = _rest[2:]
         ctx = [vn, xi, mm, tt, sub["dyn_geometry"](xi, *cone), *cone]
-        v, _obj = sub["dyn_start"](lm, *ctx)
+        v, _obj = sub["dyn_start"](*ctx)
         for p in ("dyn_pre", "dyn_geometry", "dyn_start", "dyn_post"):
             runs[p] += 1
         steps = 0

@@ -100,7 +100,7 @@ def test_steps_solve_the_per_step_qp() -> None:
         tau = np.array([0.6 * np.sin(0.8 * t), 0.5 * np.cos(0.5 * t), 0.15 * np.sin(1.1 * t)])
         ins = [state, tau, np.zeros(3), 0.0, ones]
         out = f(*ins)
-        vn, _m, _l, _z, _e, _xd, xi, tt, *rest = sub["dyn_pre"](*ins, *sub["dyn_pinv"](ones))
+        vn, _m, _z, _e, _xd, xi, tt, *rest = sub["dyn_pre"](*ins, *sub["dyn_pinv"](ones))
         geo = sub["dyn_geometry"](xi, *rest[2:])
         vn, xi, tt, geo, cone = (np.asarray(x, float).ravel() for x in (vn, xi, tt, geo, rest[2]))
         v = np.asarray(out[1], float).ravel()
@@ -112,7 +112,8 @@ def test_steps_solve_the_per_step_qp() -> None:
     assert gaps.min() > -1e-7  # never better than the optimum: the oracle is the same problem
     # the dual Newton this replaced (four damped steps) left 24 % of these samples above 1e-7
     # and a 95th percentile of 0.52 (checked: this test fails on it)
-    # (measured: 98.7 % within 1e-7, 95th percentile 4e-14, worst 0.023; with Q = 1 before the
-    # moment-arm weights: 98.7 %, 2e-14, 0.015)
-    assert np.mean(gaps <= 1e-7) >= 0.95, np.percentile(gaps, [50, 80, 95])
-    assert np.percentile(gaps, 95) <= 1e-6 and gaps.max() <= 0.05, gaps.max()
+    # (measured: 100 % within 1e-7, 95th percentile 1e-14, worst 4.6e-13 from the projected
+    # unconstrained optimum; 98.7 %, 4e-14 and 0.023 from the last multiplier's dual point,
+    # which fails the bounds below)
+    assert np.mean(gaps <= 1e-7) >= 0.99, np.percentile(gaps, [50, 80, 95])
+    assert np.percentile(gaps, 95) <= 1e-6 and gaps.max() <= 1e-6, gaps.max()

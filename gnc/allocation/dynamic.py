@@ -56,8 +56,11 @@ optimum: the step solves ``(I - J (I - gamma H)) dv = -F`` with ``J`` the projec
 generalised Jacobian, exact on each piece of ``C`` (a corner or an edge of the rate box or of
 the cone, the disc, the interior), so it ends in a few steps once the active piece is found,
 where a dual method on the tracking multiplier crawls: at a corner the dual is flat to
-``(c Q)^-1``. It starts from the projection of the dual point of the multiplier kept in the
-state (``lambda = c Q (B v - tau)`` of the last answer). Every candidate is a projection onto
+``(c Q)^-1``. The step's matrix is block diagonal (``J``) times diagonal plus rank ``nt``
+(``H``): where it is cheaper (from 6 forces) it is solved by the Woodbury identity with 2x2
+block inverses and one ``nt x nt`` solve, refined once (`newton_direction`), else densely. It
+starts from the projection of the unconstrained optimum ``H^-1 g`` (exact when no limit
+binds). Every candidate is a projection onto
 ``C`` (the limits and rates hold exactly at every sample whatever the iteration count); the
 answer is the last candidate unless its objective is worse than an earlier one beyond
 round-off. In the generated code a Newton step only runs while the previous residual is above
@@ -72,6 +75,11 @@ equilibrium ``u_nom = 0``: ``xi = xi_d`` on the manifold at the minimum of
 ``1/2 xi^T H_J xi`` (the minimum-norm solution for ``H_J = W``).
 ``H_J = W + k_az sum n_ref n_ref^T`` optionally penalises an azimuth's force normal to its
 reference direction (deviation from the reference angle).
+
+Cost (C/S Voyager's 4-corner run, `benchmarks/bench_period_cost.py`): 6,903 SX instructions
+executed per call (pre 1,001, geometry 417, start 877, Newton step 1,559 x 2.80, post 236),
+~20,300 x86 instructions, ~3.9 us CPU compiled (7.4 us, 30,000 x86 instructions, before the
+codegen flags, `wrap_angle` and the unconstrained start).
 """
 
 from __future__ import annotations
@@ -130,7 +138,7 @@ def dynamic_state_size(nf: int, nt: int, n_az: int) -> int:
 
     ``xi``: the forces [N]; ``zeta``: the null-space variable [N]; ``tau_prev``: the last
     (effective) demand; ``tau_dot``: its smoothed derivative; ``started``: 1 after the first
-    call; ``lambda``: the tracking multiplier (warm start of the next step); ``alpha``: the
+    call; ``lambda``: the tracking multiplier of the answer; ``alpha``: the
     servo angle [rad] of each azimuth in layout order (body frame, from x toward y). All zeros
     is the clean start (servo angles 0).
     """
@@ -294,7 +302,8 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     tau_prev, tp_ok = sane(state[o[2] : o[3]], ca.DM(bounds["tau"]))
     tdot_prev, td_ok = sane(state[o[3] : o[4]], ca.DM(bounds["tau_dot"]))
     started, st_ok = sane(state[o[4]], 1.0)
-    lam_prev, lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))
+    # the last answer's multiplier: an output kept in the state (its layout), checked, not read
+    lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))[1]
     alpha_raw, al_ok = sane(state[o[6] :], 1e3)
     al_ok = al_ok if n_az else ca.SX(1.0)
     alpha_prev = wrap_angle(alpha_raw)
@@ -451,22 +460,19 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     # F(v) = v - Proj_C(v - gamma (H v - g)) is zero exactly at the optimum, and the Newton
     # matrix I - J (I - gamma H) (J: the projection's generalised Jacobian) is exact on each
     # piece of C (a vertex, an edge or a ray of the rate box / cone, the disc, the interior),
-    # so the iteration ends in a few steps once the active piece is found. The warm start is
-    # the projection of the dual point of the multiplier kept in the state.
-    Winv = ca.DM(1.0 / lay.w_f)
+    # so the iteration ends in a few steps once the active piece is found. The start is the
+    # projection of the unconstrained optimum H^-1 g.
     Qc = cfg.tracking_weight * np.diag(prio)
     H_np = np.diag(lay.w_f) + lay.B.T @ Qc @ lay.B
     gamma_pg = 1.0 / float(np.linalg.eigvalsh(H_np).max())
     H, BtQ = ca.DM(H_np), ca.DM(lay.B.T @ Qc)
 
-    lmb0 = ca.if_else(started > 0.5, lam_prev, ca.DM.zeros(nt))
     pre = ca.Function(
         "dyn_pre",
         [state, tau_in, tau_dot_raw, use, mask, K, P],
         [
             v_nom,
             m_t,
-            lmb0,
             zeta_next,
             est,
             xi_d,
@@ -492,7 +498,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
         for k, i in enumerate(az_idx)
     ]
     post = ca.Function("dyn_post", [v_s, a_s, g_s], [f_fin, ca.vertcat(*a_next)], {"cse": True})
-    l_s, vn_s = ca.SX.sym("lambda", nt), ca.SX.sym("v_nom", nf)
+    vn_s = ca.SX.sym("v_nom", nf)
     xi_s, m_s, tau_s = ca.SX.sym("xi", nf), ca.SX.sym("m", lay.n_thr), ca.SX.sym("tau", nt)
     n_geo = sum(26 + (4 if i in coned else 0) for i in az_idx)
     ctx = [vn_s, xi_s, m_s, tau_s, ca.SX.sym("geo", n_geo)]
@@ -504,9 +510,14 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     def objective(v):
         return 0.5 * ca.dot(v, H @ v) - ca.dot(g_lin, v)
 
-    # warm start: the dual point of the kept multiplier, v(lambda) = Proj_C(v_nom - W^-1 B^T l)
-    v0, _ = project(vn_s - Winv * (B.T @ l_s), xi_s, m_s, *ctx[4:])
-    start = ca.Function("dyn_start", [l_s, *ctx], [v0, objective(v0)], {"cse": True})
+    # start: the projection of the unconstrained optimum, v0 = Proj_C(H^-1 g) (exact when no
+    # limit binds; on Voyager's 4-corner run 2.80 Newton steps a call instead of 3.18 from the
+    # dual point of the last multiplier, Proj_C(v_nom - W^-1 B^T lambda); uncapped, 83 %
+    # instead of 76 % of the calls end within four steps: benchmarks/bench_period_cost.py)
+    H_inv = np.linalg.inv(H_np)
+    v_unc = ca.DM(H_inv @ np.diag(lay.w_f)) @ vn_s + ca.DM(H_inv @ lay.B.T @ Qc) @ tau_s
+    v0, _ = project(v_unc, xi_s, m_s, *ctx[4:])
+    start = ca.Function("dyn_start", ctx, [v0, objective(v0)], {"cse": True})
     # one Newton step from v: the projected point vp (a feasible candidate), its objective,
     # the residual |v - vp|_inf and the next v (vp if the Newton system gave no finite step)
     v_it = ca.SX.sym("v", nf)
@@ -537,11 +548,11 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     healthy = ca.Function("dyn_pinv_healthy", [mask], pinv(np.ones(lay.n_thr)))
     pinv_switch = ca.Function.if_else("dyn_pinv_switch", healthy, pinv)
     K_m, P_m = pinv_switch(ca.mmin(args[4] == 1.0), args[4])
-    vn_m, m_m, lm, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(
+    vn_m, m_m, zeta_m, est_m, xi_d_m, xi_m, tau_m, alpha_m, fault_m, *cone_m = pre(
         *args, K_m, P_m
     )
     ctx_m = [vn_m, xi_m, m_m, tau_m, geo_f(xi_m, *cone_m), *cone_m]
-    v_m, obj_m = start(lm, *ctx_m)
+    v_m, obj_m = start(*ctx_m)
     best_m, moving = v_m, ca.MX(1.0)
     for _ in range(cfg.newton_iterations):
         v_m, best_m, obj_m, res_m = step_fn(moving, v_m, best_m, obj_m, *ctx_m)
