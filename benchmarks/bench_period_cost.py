@@ -37,12 +37,14 @@ optimum ``Proj_C(H^-1 g)`` instead of the last multiplier's dual point (Newton s
 CPU 7.37 -> 3.91 us a call (best of three in one run, load ~5). SX instructions executed
 per call 7,441 -> 6,903 (Newton step 1,571 -> 1,559: on 5 forces the dense solve is cheaper
 than the Woodbury one, 437 vs 450 instructions; on the Drillship's 12 the structured solve
-takes 1,131 instead of 4,394). In this benchmark's run (load ~6): whole period 10.3 us
-(21.2 us at load ~1 before), allocator 8.5 us (13.3), plant step 1.6 us (2.0), 1,253 SX
-instructions. What remains: ~35 % of the calls still run four Newton steps, most of them a
-2- or 3-cycle between active pieces of the box-disc-cone sets (no globalisation), and the
-box-disc-cone projection (8 corner candidates, if-else chains on the 2x2 Jacobians) is
-~70 % of a step; the plant's two steps alone are ~3 us of the 4 us that 5,000x needs.
+takes 1,131 instead of 4,394). In this benchmark's run (load ~4-6, so the timed parts are
+inflated and the rest comes out negative): whole period 10.2 us (21.2 us at load ~1
+before), allocator 7.9 us (13.3). A plant step: 1,253 SX, 3,760 x86 instructions (37 % libm
+sincos and tan: the rotation J(eta) in each RK4 stage), 0.6 us in the C driver, the flags
+change nothing there. What remains: ~35 % of the calls still run four Newton steps, most
+of them a 2- or 3-cycle between two pieces of an azimuth's set (a cone ray and a rate-box
+edge; the optimum at their corner, no globalisation), and the box-disc-cone projection (8
+corner candidates, if-else chains on the 2x2 Jacobians) is ~70 % of a step.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_period_cost.py``.
 """
