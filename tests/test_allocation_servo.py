@@ -138,16 +138,22 @@ def test_servo_holds_at_zero_demand(kind: str) -> None:
     p = _params("voyager", servo="ranged")
     alloc = _alloc(kind, p, **({"gamma": 0.5} if kind == "dynamic" else {}))
     for _ in range(200):
-        alloc(np.array([0.4, 0.5, 0.05]))
-    held = None
+        out = alloc(np.array([0.4, 0.5, 0.05]))
+    held, last_turning = None, out["alpha"].copy()
     for k in range(2500 if kind == "dynamic" else 400):
         out = alloc(np.zeros(3))
         mags = [np.hypot(*out["f"][sl]) for sl in _az_slices(p)]
+        if max(mags) >= 1e-6:
+            last_turning = out["alpha"].copy()  # the angles while a force still points
         if held is None and max(mags) < 1e-9 and k > 100:
             held = out["alpha"].copy()
         if held is not None:
             np.testing.assert_array_equal(out["alpha"], held)  # no spinning at zero force
-    assert held is not None and np.abs(held).max() > 0.3  # held where it was, not reset to 0
+    # held where the last force pointed, not reset to 0 (the dynamic allocator's decaying
+    # forces turn the servos on their way down: where they stop depends on the weights)
+    assert held is not None
+    np.testing.assert_allclose(held, last_turning, atol=1e-3)
+    assert np.abs(held).max() > 0.1, held
 
 
 @pytest.mark.parametrize("kind", ["dynamic", "qp"])
