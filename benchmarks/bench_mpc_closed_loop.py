@@ -2,7 +2,8 @@
 
 The 4-corner DP test on C/S Voyager (EKF, noisy motion capture) in mode ``mpc`` on the
 compiled MPC bundle (`gnc.bundles.vessel_bundle` with ``mpc``, variants ``tau`` and
-``thruster``, the default `gnc.mpc.MpcConfig`: RTI, N = 20), beside the same test on the PID
+``thruster``, the default `gnc.mpc.MpcConfig` with each variant's default weights,
+`gnc.mpc.config.VARIANT_WEIGHTS`: RTI, N = 20), beside the same test on the PID
 bundle, measured in this one run on one core; ideal and basin plants. A run includes its set-up,
 the log and the metrics. The MPC bundles are built (or found in the cache) first; the build
 time is printed, not counted.

@@ -71,17 +71,24 @@ SOLVERS: tuple[str, ...] = ("rti", "sqp", "sqpmethod")
 WEIGHTS: tuple[str, ...] = ("Q_eta", "Q_nu", "R", "R_rate", "R_alpha_rate")
 
 #: Default weights per variant (`MpcConfig` fields left ``None``), chosen by measurement on
-#: C/S Voyager's basin plant (EKF, seed 0; ``scripts/mpc_variant_table.py``, which prints the
-#: table). Variant ``tau`` hands its load to the dynamic allocator, whose servo slew and thrust
-#: lags it cannot see, on a hull with 0.12-0.15x the model's surge and sway damping: with the
-#: weights of variant ``thruster`` (``R_rate`` 0.5, yaw ``Q_eta`` 10 / ``Q_nu`` 1) it ran a
-#: 0.34 Hz sway/yaw limit cycle (basin path lap 204 N s, PID 80 N s; 4-corner 79.9 N s, yaw
-#: RMSE 0.78 deg). A rate weight 40x larger and a softer yaw (the former
-#: ``examples/mpc/tau_actuator_lag.toml``) damp it: path lap 103 N s, cross-track RMSE 0.0021 m;
-#: 4-corner 0.0155 m, 0.56 deg, 54.0 N s, below PID + dynamic allocation on position RMSE and
-#: impulse (0.0178 m, 66.6 N s). Variant ``thruster`` models the rates and the slew itself;
-#: the same weights cost it position on the 4-corner (0.0416 against 0.0140 m), so it keeps
-#: the stiffer ones.
+#: C/S Voyager's basin plant (EKF, seed 0; ``scripts/mpc_variant_table.py`` prints the table:
+#: 4-corner position / yaw RMSE against the reference and impulse; path lap time, cross-track
+#: RMSE and impulse). PID + dynamic allocation: 0.0178 m, 0.39 deg, 66.6 N s; lap 261.1 s,
+#: 0.022 m, 79.8 N s.
+#:
+#: - ``tau`` hands its load to the dynamic allocator, whose servo slew and thrust lags it
+#:   cannot see, on a hull with 0.12-0.15x the model's surge and sway damping. With the stiff
+#:   weights (``R_rate`` 0.5, yaw ``Q_eta`` 10 / ``Q_nu`` 1) it ran a 0.34 Hz sway/yaw limit
+#:   cycle: 0.0123 m, 0.78 deg, 79.9 N s; lap 204 N s. A 40x rate weight and a softer yaw
+#:   damp it: 0.0155 m, 0.56 deg, 54.0 N s; lap 268.4 s, 0.0021 m, 103 N s. ``R`` 0.5 on top
+#:   (lap 89.9 N s) costs the 4-corner 0.041 m.
+#: - ``thruster`` models the rates and the slew itself; the tau weights cost it the 4-corner
+#:   (0.042 m, 2.1 deg; ``R_rate`` 20 alone 0.17 m). Its impulse was in ``R``, which weighs
+#:   the forces about the least-norm target (`gnc.mpc.ocp`): at 0.05 the OCP pays little for
+#:   thrust the allocation cancels (lap 418 N s, 4-corner 0.0140 m, 0.49 deg, 59.9 N s); at 0.5:
+#:   0.0167 m, 0.88 deg, 55.3 N s; lap 262.0 s, 0.0026 m, 96.7 N s (``R_alpha_rate`` 1:
+#:   lap 316 N s; ``R_rate`` 5 with ``R_alpha_rate`` 0.5: 393 N s, with ``R`` 0.5 too: 92.7 N s
+#:   and 0.0176 m).
 VARIANT_WEIGHTS: dict[str, dict[str, tuple[float, ...] | float]] = {
     "tau": {
         "Q_eta": (20.0, 20.0, 2.0),
@@ -93,7 +100,7 @@ VARIANT_WEIGHTS: dict[str, dict[str, tuple[float, ...] | float]] = {
     "thruster": {
         "Q_eta": (20.0, 20.0, 10.0),
         "Q_nu": (2.0, 2.0, 1.0),
-        "R": (0.05,),
+        "R": (0.5,),
         "R_rate": (0.5,),
         "R_alpha_rate": 0.05,
     },

@@ -53,11 +53,26 @@ dominates) the same changes took 31.5 M to 9.2 M instructions per step (IPM iter
 9.5: the floor matters more there, the multipliers of its 49 rows per stage start far from
 the central path).
 
-The warm-start floor, measured along the same loops (mean IPM iterations for floors 0.01,
-0.05, 0.1, 0.2, 0.5, 1): Voyager tau 9.6, 10.1, 9.0, 8.3, 8.0, 8.2; Voyager thruster 14.6,
-10.6, 9.6, 9.5, 10.0, 10.3; Drillship thruster 18.9, 11.2, 11.4, 9.5, 9.3, 8.9. A lower QP
-tolerance buys less (Voyager tau, floor 0.01: 9.6 at 1e-6, 8.2 at 1e-4, with tau off by
-1e-2 N) and a hard cap of 5 iterations moves the first input by up to 0.2 N, so the
+The warm start, measured along the same loops (mean IPM iterations). The first rule floored
+slacks and multipliers alike (floors 0.01, 0.05, 0.1, 0.2, 0.5, 1: Voyager tau 9.6, 10.1, 9.0,
+8.3, 8.0, 8.2; Voyager thruster 14.6, 10.6, 9.6, 9.5, 10.0, 10.3; Drillship thruster 18.9,
+11.2, 11.4, 9.5, 9.3, 8.9). Flooring a multiplier that is small because its row is inactive
+moves the point off the central path for nothing, so the slacks are floored and only the
+multipliers whose pair's product is below ``warm_mu`` are raised to ``warm_mu / t``
+(`riccati_ipm`). With variant tau's present weights, ``bench_mpc``'s 400-step loop in CasADi's
+virtual machine (mean / max iterations; (slack floor, ``warm_mu``)): both floored at 0.2
+5.54 / 10; (0.2, 0.04) 5.21 / 6; (0.05, 0.01) 4.60 / 7; (0.1, 0.05) 4.54 / 6; (0.05, 0.02)
+4.28 / 6; (0.03, 0.02) 4.18 / 5; **(0.05, 0.05) 4.17 / 5**; Voyager thruster 7.74 -> 7.55 (its
+iterations follow the relinearised ``T cos alpha, T sin alpha``). Re-centring both onto
+``t lam = mu`` with their ratio kept is worse: 21 iterations (often the cap) on variant
+thruster, as it moves the slacks of inactive rows far from ``d - C z``. Compiled, on 200 inputs
+of that loop (callgrind, instructions per call in the library): 1.51 M -> 1.26 M, 5.46 -> 4.40
+iterations. The step lengths and ``lam / t`` use ``1 / t`` and ``1 / lam`` computed once per
+iteration (the kernels had one division per row in each of four kernels and two per row in
+each ratio test).
+
+A lower QP tolerance buys less (Voyager tau, floor 0.01: 9.6 at 1e-6, 8.2 at 1e-4, with tau
+off by 1e-2 N) and a hard cap of 5 iterations moves the first input by up to 0.2 N, so the
 tolerance stays. Condensing (60 decisions in variant tau) would need the barrier-weighted
 state rows (walls, speeds) recondensed every iteration, ``O(N^2)`` stage products against the
 Riccati recursion's ``O(N)``.
