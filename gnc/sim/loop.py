@@ -11,9 +11,11 @@ and the hardware loop run one control law on one state layout.
 Nothing of the run that does not depend on the state is computed in the loop: the
 disturbance time series and every motion-capture sample's noise (`sim.sensors.Mocap.plan`)
 are drawn before it, and the hardware commands (azimuth angles) are derived from the logged
-forces after it. The loop itself adds the noise to the true pose, runs the goal sequencer and
-writes one log row per period. The log (`gnc.rt.runlog.RunLog`) holds named arrays with units,
-the scenario and the bundle's manifest hash, so its metrics can be recomputed from it alone.
+forces after it. The loop itself adds the noise to the true pose and runs the goal
+sequencer; the period reads its disturbance rows from, and writes its log row, true poses
+and state into, the run's own arrays (`gnc.rt.stepping`: no copy per period). The log
+(`gnc.rt.runlog.RunLog`) holds named arrays with units, the scenario and the bundle's
+manifest hash, so its metrics can be recomputed from it alone.
 """
 
 from __future__ import annotations
@@ -597,11 +599,14 @@ def _run_ticks(
         y_int = _state_slice(stack, "y_int")
         mission_log = np.full((n_ticks, 2 + 3 + 3 + 2 + 2 + 1), np.nan)
     x_hat = x0
-    x_hat_rows = rows[:, 6:12]  # row n: the estimate of tick n (the next tick's x_hat)
-    # per-tick hot path: Python ints and floats of the mocap plan (the same doubles; the
-    # pose is summed and wrapped in float arithmetic, as NumPy's elementwise add does it)
+    # per-tick hot path: Python ints and floats of the mocap plan, and memoryviews of the
+    # run's arrays (a float in or out without a NumPy scalar; the same doubles): the pose is
+    # summed and wrapped in float arithmetic, as NumPy's elementwise add does it, and the
+    # sequencers read the estimate x_hat = rows[n, 6:12] of the last tick through a view
     sample_step, noise = feed.step.tolist(), feed.noise.tolist()
-    poses3 = poses.reshape(-1, 3)
+    poses_mv, pose_mv = memoryview(poses), memoryview(pose)
+    rows_mv = memoryview(rows).cast("B").cast("d")
+    width = rows.shape[1]
     leg_set = -1  # the leg whose goal eta_r holds
     valid_set = 0.0  # the value pose_valid holds
     step = st.step
@@ -630,13 +635,12 @@ def _run_ticks(
                 # memory of the rate limit (the vessel comes out of another mode at rest)
                 st.current_at("s", n)[y_int if mission.segment == 0 else y_int.start] = 0.0
             done = mission.done
-        i = sample_step[n]
+        i = 3 * sample_step[n]
         if i >= 0:
-            px, py, ppsi = poses3[i].tolist()
             zx, zy, zpsi = noise[n]
-            pose[0] = px + zx
-            pose[1] = py + zy
-            pose[2] = wrap_float(ppsi + zpsi)
+            pose_mv[0] = poses_mv[i] + zx
+            pose_mv[1] = poses_mv[i + 1] + zy
+            pose_mv[2] = wrap_float(poses_mv[i + 2] + zpsi)
             if valid_set != 1.0:
                 pose_valid[0] = valid_set = 1.0
         elif valid_set != 0.0:
@@ -646,7 +650,7 @@ def _run_ticks(
         if n in changes:
             mask[:] = health[n]
         step(n)
-        x_hat = x_hat_rows[n]
+        x_hat = rows_mv[n * width + 6 : n * width + 12]
         if on_tick is not None:  # e.g. the live view (gnc.view.feed.SimTap)
             if seq is not None:
                 legs[n] = leg_n

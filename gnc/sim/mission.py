@@ -343,7 +343,8 @@ class MissionSequencer:
         return self.leg >= len(self.legs)
 
     def update(self, t: float, x_hat: np.ndarray) -> None:
-        """Advance with the estimate ``x_hat`` (6) at time ``t`` [s]; set mode and references.
+        """Advance with the estimate ``x_hat`` (6; any float sequence) at time ``t`` [s]; set
+        mode and references.
 
         A leg that ends at ``t`` hands over at once: the next leg's references apply to this
         tick. After the last leg the references are held.
