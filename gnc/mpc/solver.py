@@ -40,7 +40,11 @@ other jobs):
   (tau) / 1.15 ms (thruster) per warm RTI step along a closed loop (the first version 1.20 /
   2.11 ms in the same bench session, at a load of 6-9 on the 2 cores), 6.8 / 7.8
   interior-point iterations, 0.69 ms / 2.1 ms from a cold start; C/S Drillship's thruster
-  variant (six azimuths) 2.3 ms (was 6.5 ms); 35-75 s to compile on the loaded machine.
+  variant (six azimuths) 2.3 ms (was 6.5 ms); 35-75 s to compile on the loaded machine. With
+  variant tau's own weights (`gnc.mpc.config.VARIANT_WEIGHTS`) and the warm start that floors
+  the complementarity instead of the multipliers (`gnc.mpc.ipm`): 1.26 M instructions per
+  step (1.51 M with the former warm start on the same 200 inputs), 4.4 interior-point
+  iterations (5.5), 0.29 ms CPU (0.37 ms) at a load of 5.
 
 So one QP per tick (RTI) on the structure-exploiting solver: a fixed, small cost per tick that
 fits the 1 ms / 3 ms budgets, C that runs on the Pi without any library. The converged ``sqp``
@@ -87,8 +91,8 @@ __all__ = [
 
 #: The measured reason for the default solver (module docstring).
 SOLVER_CHOICE = (
-    "rti on gnc.mpc.ipm: one structure-exploiting QP per tick, 0.42 ms (tau) / 1.15 ms (thruster) "
-    "CPU; "
+    "rti on gnc.mpc.ipm: one structure-exploiting QP per tick, 0.29 ms (tau, 1.26 M "
+    "instructions) / 1.15 ms (thruster) CPU; "
     "qrqp 117 ms per step; sqpmethod+qrqp 157 ms per solve; fatrop refuses the OCP's structure "
     "and is not self-contained C"
 )
