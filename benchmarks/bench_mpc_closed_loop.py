@@ -29,16 +29,17 @@ from gnc.sim.scenario import four_corner
 from gnc.sim.verify import build_vessel_library
 
 
-def real_time_factor(scenario, rt, repeat: int = 2) -> tuple[float, float, bool]:
-    """Best real-time factor over ``repeat`` runs, the simulated duration [s], passed."""
-    best, sim_s, passed = 0.0, 0.0, False
+def real_time_factor(scenario, rt, repeat: int = 2) -> tuple[float, float, float, bool]:
+    """Best real-time factor over ``repeat`` runs (wall clock, and CPU time of this process:
+    blind to waiting for a core on a shared machine), the simulated duration [s], passed."""
+    best, best_cpu, sim_s, passed = 0.0, 0.0, 0.0, False
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = run(scenario, rt)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         sim_s, passed = float(res.log["t"][-1]), res.passed
-        best = max(best, sim_s / wall)
-    return best, sim_s, passed
+        best, best_cpu = max(best, sim_s / wall), max(best_cpu, sim_s / cpu)
+    return best, best_cpu, sim_s, passed
 
 
 def main() -> None:
@@ -64,10 +65,10 @@ def main() -> None:
     rtf = {}
     for label, rt in rows:
         for plant, sc in (("ideal", full), ("basin", basin)):
-            f, sim_s, ok = real_time_factor(sc, rt)
+            f, f_cpu, sim_s, ok = real_time_factor(sc, rt)
             rtf[label, plant] = f
-            print(f"  {label:26s} {plant:5s}: {f:8.1f}x real time ({sim_s:.1f} s simulated, "
-                  f"{'PASS' if ok else 'FAIL'})")  # fmt: skip
+            print(f"  {label:26s} {plant:5s}: {f:8.1f}x real time, {f_cpu:8.1f}x in CPU time "
+                  f"({sim_s:.1f} s simulated, {'PASS' if ok else 'FAIL'})")  # fmt: skip
     ratio = rtf[rows[0][0], "ideal"] / rtf["MPC tau", "ideal"]
     print(f"  ratio PID / MPC tau (ideal): {ratio:.1f}x")
     for v in libs:
