@@ -18,7 +18,7 @@ import pytest
 
 from gnc.allocation import QpAllocator, QpConfig
 from gnc.allocation._cone import cone_lines
-from gnc.allocation._core import allowed_pieces
+from gnc.allocation._core import allowed_pieces, load_error_weights
 from gnc.allocation._halfplanes import box_lines, polygon_lines, project_halfplanes
 from gnc.allocation.qp import polygon_normals, qp_problem_data
 from gnc.models import fleet
@@ -168,12 +168,14 @@ def _demands(kind: str, n: int, rng) -> np.ndarray:
     return np.hstack([r * np.cos(k / 4 + ph), r * np.sin(k / 4 + ph), 0.2 * np.sin(k / 3)])
 
 
-def _campaign(layout: str, seed: int):
+def _campaign(layout: str, seed: int, weights: str = "unit"):
     """Run sequences through the QP; compare each step with the oracle where the cone is
     defined (around the servo angle with a slew limit; else a nonzero previous force), not on
-    a boundary between two pieces."""
+    a boundary between two pieces. ``weights``: generalised-force priority all 1 ("unit") or
+    the moment-arm weights of `load_error_weights` ("arm": 1 on forces, 1/l^2 on yaw)."""
     p = _params(layout)
-    cfg = QpConfig(dt=DT)
+    prio = (1.0, 1.0, 1.0) if weights == "unit" else tuple(load_error_weights(p, 3).tolist())
+    cfg = QpConfig(dt=DT, tau_priority=prio)
     alloc = QpAllocator(p, cfg)
     specs = dict(zip((1, 2), LAYOUTS[layout], strict=True))
     ends = {k: [s for s, _ in allowed_pieces(sec) or ()] for k, (_, sec) in specs.items()}
@@ -212,9 +214,17 @@ def _campaign(layout: str, seed: int):
 
 @pytest.mark.parametrize("layout", list(LAYOUTS))
 @pytest.mark.parametrize("seed", [0, 1])
-def test_qp_reaches_the_optimum_with_rate_box_cone_and_sectors(layout: str, seed: int) -> None:
-    errs, n_polished = _campaign(layout, seed)
-    print(f"{layout} seed {seed}: {len(errs)} steps, max |f - f_oracle| = {errs.max():.2e}")
+@pytest.mark.parametrize("weights", ["unit", "arm"])
+def test_qp_reaches_the_optimum_with_rate_box_cone_and_sectors(
+    layout: str, seed: int, weights: str
+) -> None:
+    """With moment-arm weights (yaw ~5x surge) a walk once stopped on a clip bound it could
+    not step past (the kink nudge, relative to a flat direction's huge entry of d, was lost
+    in rounding on the other entries): objective 1656 against 1559 at one step."""
+    errs, n_polished = _campaign(layout, seed, weights)
+    print(
+        f"{layout} seed {seed} {weights}: {len(errs)} steps, max |f - f_oracle| = {errs.max():.2e}"
+    )
     assert len(errs) >= 150
     assert n_polished >= 0.95 * len(errs)
     assert errs.max() <= 1e-6, np.flatnonzero(errs > 1e-6)

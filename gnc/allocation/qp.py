@@ -200,7 +200,8 @@ def _polygon_piece(p, dp, n: int, R: float, normals: np.ndarray):
     d1, d2 = -sg * t, sg * t2
     u = p - v
     a_vert = ca.fmin(ratio(ca.dot(u, d1), ca.dot(dp, d1)), ratio(ca.dot(u, d2), ca.dot(dp, d2)))
-    inside = a <= apo
+    # on the edge line: the piece entered along dp (as `_interval_piece`)
+    inside = ca.logic_or(a < apo, ca.logic_and(a == apo, da <= 0))
     on_edge = ca.fabs(b) < half
     q_edge = apo * nrm + b * t
     q = ca.if_else(inside, p, ca.if_else(on_edge, q_edge, v))
@@ -210,8 +211,15 @@ def _polygon_piece(p, dp, n: int, R: float, normals: np.ndarray):
 
 
 def _interval_piece(p, dp, lo, hi):
-    """Clip of a scalar onto ``[lo, hi]``, its derivative and the step to the next kink."""
-    inside = ca.logic_and(p > lo, p < hi)
+    """Clip of a scalar onto ``[lo, hi]``, its derivative and the step to the next kink.
+
+    A ``p`` exactly on a bound belongs to the piece that ``p + alpha dp`` enters (as in
+    `gnc.allocation._halfplanes`): a walk whose step past the kink is lost in rounding (the
+    nudge is relative to the largest entry of ``dp``, often a flat direction's) then sees the
+    next kink ahead instead of a zero step at this one."""
+    above = ca.logic_or(p > lo, ca.logic_and(p == lo, dp > 0))
+    below = ca.logic_or(p < hi, ca.logic_and(p == hi, dp < 0))
+    inside = ca.logic_and(above, below)
     a_in = ca.fmin(ratio(p - hi, dp), ratio(lo - p, -dp))
     a_out = ca.if_else(p >= hi, ratio(hi - p, -dp), ratio(p - lo, dp))
     return clip(p, lo, hi), inside, ca.if_else(inside, a_in, a_out)
