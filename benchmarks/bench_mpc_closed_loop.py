@@ -8,6 +8,15 @@ bundle, measured in this one run on one core; ideal and basin plants. A run incl
 the log and the metrics. The MPC bundles are built (or found in the cache) first; the build
 time is printed, not counted.
 
+Measured (12:21-12:24 UTC, load 1.6-2.0 on the 2 cores; wall clock, CPU time within 0.3 %):
+PID 836x ideal / 725x basin; MPC tau 70.9x / 67.5x; MPC thruster 32.6x / 34.0x (the previous
+session, with PID at 424x: tau 45.9x / 42.7x, thruster 22.3x / 23.1x). 100x leaves 200 us per
+period; tau takes 282 us, of which the PID loop's own 24 us, so its RTI step must lose another
+third (about 3 interior-point iterations at today's 0.27 M instructions each; it takes 4.4 on
+``bench_mpc``'s loop). Against the former interior-point warm start in one run (CPU time, load
+4.6): tau 76.2x -> 99.0x ideal, 80.9x -> 89.4x basin (old weights and warm start -> new);
+thruster 28.4x -> 35.6x, 25.6x -> 31.4x.
+
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_mpc_closed_loop.py``.
 """
 
