@@ -14,7 +14,9 @@ calm water: another deliberate change of the passive numbers) that run is held a
 and the path lap against ``LOS_RATE_LIMIT`` (the LOS yaw-rate reference rate limited).
 Since ``DYNAMIC_SSN`` (the dynamic allocator solves its per-step QP by a semismooth Newton
 method on the primal residual instead of the dual Newton: answers nearer the QP's optimum,
-so new numbers in every run, each of which allocates with it) every run is held against it.
+so new numbers in every run, each of which allocates with it) every run is held against it,
+and since ``ALLOC_WEIGHTS_START`` (its yaw-moment error weighed by the thrusters' moment arm,
+its Newton started at the projected unconstrained optimum: new numbers again) against that.
 """
 
 from __future__ import annotations
@@ -32,11 +34,16 @@ PASSIVE_MODEL = "f61ec72"  # the passive observer on the model's dynamics (new n
 PASSIVE_CALM = "1e03333"  # its wave model off in calm water (omega_wave = 0; new numbers)
 LOS_RATE_LIMIT = "540d64d"  # the LOS r_d rate limited (new numbers of the path lap)
 DYNAMIC_SSN = "a927fc3"  # the dynamic allocator's primal semismooth Newton (new numbers)
+#: the dynamic allocator's moment-arm load-error weights (092a5de), its cheaper Newton solve,
+#: angle wrapping without libm and its start at the projected unconstrained optimum (the last
+#: of these commits; new numbers, as were 092a5de's)
+ALLOC_WEIGHTS_START = "9f44b46"
 #: reference commit per run of the script (the others: PRE_SPLIT)
-#: (before DYNAMIC_SSN: four_corner_passive at PASSIVE_CALM, path_lap at LOS_RATE_LIMIT)
+#: (before DYNAMIC_SSN: four_corner_passive at PASSIVE_CALM, path_lap at LOS_RATE_LIMIT;
+#: from DYNAMIC_SSN to ALLOC_WEIGHTS_START all five at DYNAMIC_SSN)
 REFERENCE = dict.fromkeys(
     ("four_corner_ekf", "four_corner_basin", "four_corner_passive", "path_lap", "hardware_loop"),
-    DYNAMIC_SSN,
+    ALLOC_WEIGHTS_START,
 )
 SCRIPT = ROOT / "scripts" / "split_equivalence.py"
 
