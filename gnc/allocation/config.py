@@ -76,8 +76,8 @@ class QpConfig:
         Weight per thruster (default all 1).
     tau_priority : tuple of float, optional
         Relative weight ``w_j`` of each generalised-force error (``(1, 1, 10)`` puts yaw
-        before surge and sway); default all 1 (the dynamic allocator's default, the
-        moment-arm weights, stalls this solver's dual Newton on a degenerate step).
+        before surge and sway); default `gnc.allocation._core.load_error_weights`: 1 on
+        forces, ``1 / l^2`` [1/m^2] on moments (``l`` the thrusters' RMS arm).
     slack_l1, slack_quadratic : float
         ``q1`` [1/N] and ``q2`` [1/N^2] (times ``w_j``).
     n_polygon : int

@@ -139,10 +139,8 @@ def qp_problem_data(params: Any, config: QpConfig) -> dict:
     Returns a dict with ``B``, ``w_f``, ``q1``, ``q2`` (per DOF) and ``lay`` (the `Layout`).
     """
     lay = Layout(params, config.dof, config.thrust_weight)
-    # default all 1, not the dynamic allocator's moment-arm weights (lay.tau_weight): with
-    # them the dual Newton stalls short of the optimum on one step of
-    # tests/test_allocation_qp_cone_linesearch.py (objective 1656 against 1559)
-    prio = np.ones(lay.nt) if config.tau_priority is None else np.asarray(config.tau_priority)
+    # default: the moment-arm weights of the dynamic allocator (load_error_weights)
+    prio = lay.tau_weight if config.tau_priority is None else np.asarray(config.tau_priority)
     return {
         "lay": lay,
         "B": lay.B,
