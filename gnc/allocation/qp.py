@@ -49,7 +49,12 @@ clipped / edge / vertex and, per DOF, the sign of the slack. Each iteration take
 direction ``d`` of the current piece (Hessian ``B J W^-1 B^T + D_s``, floored in flat
 directions) and an exact line search along it that walks through up to `_WALK` kinks (each
 kink's step length a closed form: every kink of every projection is tracked), so the dual
-increases monotonically. Three details make it reach the optimum, not only approach it:
+increases monotonically. A ``p`` exactly on a kink belongs to the piece the walk enters
+(clip bounds, polygon edge lines and `project_halfplanes` alike): the walk's nudge past a
+kink is relative to the largest entry of ``d``, often a flat direction's ~1e7 (floored
+curvature), and is lost in rounding on the other entries; a zero step there stopped the
+ascent (moment-arm weights: objective 1656 against 1559). Three details make it reach the
+optimum, not only approach it:
 
 - next to a kink (where the walk leaves the iterate) the Newton model takes the Jacobian of
   the richer neighbouring piece (an edge's rather than a vertex's): on a ridge of the dual
