@@ -118,8 +118,17 @@ def _thruster(vessel: str, spec: dict) -> Thruster:
     return Thruster(**spec)
 
 
+#: Vessel files already read, by ``(resolved path, mtime [ns], size, actuator_hook)``: a
+#: file is parsed once per change (a closed-loop run loads its vessel for the plant; parsing
+#: it was ~8 ms of a 4-corner run's ~140 ms). `VesselParams` is frozen, arrays read-only.
+_READ: dict[tuple, VesselParams] = {}
+
+
 def load_file(path: str | Path) -> VesselParams:
     """Read one vessel file, strictly (`SCHEMA`: unknown keys and wrong types are errors).
+
+    A file unchanged since it was last read (same path, modification time, size and
+    `actuator_hook`) returns the same, immutable, `VesselParams` without parsing it again.
 
     Parameters
     ----------
@@ -137,6 +146,20 @@ def load_file(path: str | Path) -> VesselParams:
     ParameterError
         Physically inadmissible values (from the dataclasses' own validation).
     """
+    try:
+        st = Path(path).stat()
+        key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size, actuator_hook)
+    except OSError:  # unreadable: cf.load reports it
+        key = None
+    if key in _READ:
+        return _READ[key]
+    params = _parse_file(path)
+    if key is not None:
+        _READ[key] = params
+    return params
+
+
+def _parse_file(path: str | Path) -> VesselParams:
     data = cf.load(path, SCHEMA, what="vessel file")
     name = data["name"]
     hull = data["hull"]
