@@ -8,14 +8,14 @@ bundle, measured in this one run on one core; ideal and basin plants. A run incl
 the log and the metrics. The MPC bundles are built (or found in the cache) first; the build
 time is printed, not counted.
 
-Measured (12:21-12:24 UTC, load 1.6-2.0 on the 2 cores; wall clock, CPU time within 0.3 %):
-PID 836x ideal / 725x basin; MPC tau 70.9x / 67.5x; MPC thruster 32.6x / 34.0x (the previous
-session, with PID at 424x: tau 45.9x / 42.7x, thruster 22.3x / 23.1x). 100x leaves 200 us per
-period; tau takes 282 us, of which the PID loop's own 24 us, so its RTI step must lose another
-third (about 3 interior-point iterations at today's 0.27 M instructions each; it takes 4.4 on
-``bench_mpc``'s loop). Against the former interior-point warm start in one run (CPU time, load
-4.6): tau 76.2x -> 99.0x ideal, 80.9x -> 89.4x basin (old weights and warm start -> new);
-thruster 28.4x -> 35.6x, 25.6x -> 31.4x.
+Measured on a quiet machine (2026-12-17 13:06 UTC, load 0.8; wall clock, CPU time within
+0.1 %): PID 1241x ideal / 975x basin; MPC tau 113.6x / 109.8x (100x: met); MPC thruster
+47.3x / 49.1x (the previous session: tau 45.9x / 42.7x, thruster 22.3x / 23.1x). Under load
+(12:21, load 1.6-2.0) the same code gave tau 70.9x and thruster 32.6x: compare figures of one
+run only. Thruster's 100x leaves 200 us per period for an RTI step of ~0.45 ms (``bench_mpc``;
+6.9 interior-point iterations on average): about half of it must go. Against the former
+interior-point warm start in one run (CPU time, load 4.6): tau 76.2x -> 99.0x ideal, 80.9x ->
+89.4x basin (old weights and warm start -> new); thruster 28.4x -> 35.6x, 25.6x -> 31.4x.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_mpc_closed_loop.py``.
 """
