@@ -31,7 +31,7 @@ PLT calls to the generated code's own exported helpers (casadi_copy, casadi_sq, 
 Three cuts, each value-preserving or round-off only: the bundles' flags
 ``-fno-semantic-interposition -fno-math-errno`` (`gnc.codegen.builder`; bit-identical outputs:
 30,041 -> 23,393), angle wrapping by whole turns instead of ``atan2(sin, cos)``
-(`gnc.allocation._cone.wrap_angle`) and the Newton start at the projected unconstrained
+(`gnc.symbolic.wrap_turns`) and the Newton start at the projected unconstrained
 optimum ``Proj_C(H^-1 g)`` instead of the last multiplier's dual point (Newton steps a call
 3.18 -> 2.80; calls at the cap of four 3,211 -> 2,331 of 6,646): 20,332 x86 instructions,
 CPU 7.37 -> 3.91 us a call (best of three in one run, load ~5). SX instructions executed

@@ -5,16 +5,27 @@ The NumPy twins used at run time live in :mod:`gnc.rt.angles` and :mod:`gnc.rt.k
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import casadi as ca
 
-__all__ = ["Rz", "ssa"]
+__all__ = ["Rz", "ssa", "wrap_turns"]
 
 
 def ssa(a: Any) -> Any:
     """Smallest signed angle of a CasADi expression (any shape), in ``[-pi, pi]``."""
     return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+def wrap_turns(a: Any) -> Any:
+    """Angle ``a`` [rad] of a CasADi expression wrapped into ``(-pi, pi]`` by whole turns.
+
+    ``a + 2 pi floor((pi - a) / (2 pi))``: `ssa` without its three libm calls
+    (``atan2(sin a, cos a)``, the costliest instructions of the compiled allocators);
+    ``a`` itself for ``|a| < pi``, else equal to `ssa` to round-off of ``a``.
+    """
+    return a + 2.0 * math.pi * ca.floor((math.pi - a) * (0.5 / math.pi))
 
 
 def Rz(psi: Any) -> Any:

@@ -59,6 +59,7 @@ from gnc.allocation._core import clip
 from gnc.allocation._halfplanes import Line
 from gnc.allocation.outputs import ZERO_FORCE_N
 from gnc.errors import ArgumentError
+from gnc.symbolic import wrap_turns
 
 __all__ = [
     "GOAL_FRACTION",
@@ -73,21 +74,12 @@ __all__ = [
     "servo_next",
     "servo_range",
     "slew_half_width",
-    "wrap_angle",
 ]
 
 #: Angle [rad] within which a force counts as inside a piece (on its boundary ray).
 _ANGLE_TOL = 1e-9
 #: Fraction of ``force_max_N`` below which the goal force does not steer a servo at zero force.
 GOAL_FRACTION = 1e-3
-
-
-def wrap_angle(a):
-    """Angle ``a`` [rad] wrapped into ``(-pi, pi]`` by whole turns: ``a + 2 pi floor((pi - a) /
-    (2 pi))``, `gnc.symbolic.ssa` without its three libm calls (``atan2(sin a, cos a)``: the
-    costliest instructions of the compiled allocators); ``a`` itself for ``|a| < pi``, else
-    equal to ``ssa`` to round-off of ``a``."""
-    return a + 2.0 * np.pi * ca.floor((np.pi - a) * (0.5 / np.pi))
 
 
 def slew_half_width(thruster: Any, dt: float) -> float | None:
@@ -141,7 +133,7 @@ def _aligned(theta, goal, rng):
     whether that is the forward one (the goal's own angle)."""
     lo, hi = rng
     a_g = ca.atan2(goal[1], goal[0])
-    a_r = wrap_angle(a_g + np.pi)
+    a_r = wrap_turns(a_g + np.pi)
 
     def out(a):
         return ca.fmax(ca.fmax(lo - a, a - hi), 0.0)
@@ -177,12 +169,12 @@ def ranged_servo_next(theta, v, goal, thruster: Any, half_width: float, rng):
     has_v = ca.sumsqr(v) >= ZERO_FORCE_N**2
     u = ca.vertcat(ca.cos(theta), ca.sin(theta))
     a_v = ca.atan2(v[1], v[0])
-    a_s = ca.if_else(ca.dot(v, u) >= 0.0, a_v, wrap_angle(a_v + np.pi))
+    a_s = ca.if_else(ca.dot(v, u) >= 0.0, a_v, wrap_turns(a_v + np.pi))
     g_min = GOAL_FRACTION * float(thruster.force_max_N)
     target = ca.if_else(ca.sumsqr(goal) >= g_min**2, _aligned(theta, goal, rng)[0], theta)
     # above zero force the step is the short way (inside the cone); else the way inside the
     # range (the servo cannot pass through the range's gap)
-    d = ca.if_else(has_v, wrap_angle(a_s - theta), target - theta)
+    d = ca.if_else(has_v, wrap_turns(a_s - theta), target - theta)
     return clip(theta + clip(d, -half_width, half_width), lo, hi)
 
 
@@ -322,8 +314,8 @@ def servo_next(alpha, v, goal, thruster: Any, pieces, half_width: float | None):
         ca.sumsqr(goal) >= g_min**2, nearest_allowed(ca.atan2(goal[1], goal[0]), pieces), alpha
     )
     aim = ca.if_else(has_v, a_v, target)
-    new = alpha + clip(wrap_angle(aim - alpha), -w, w)  # exactly alpha when held
-    return wrap_angle(new)
+    new = alpha + clip(wrap_turns(aim - alpha), -w, w)  # exactly alpha when held
+    return wrap_turns(new)
 
 
 def cone_lines(u_lo, u_hi, active) -> list[Line]:

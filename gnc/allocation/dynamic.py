@@ -79,7 +79,7 @@ reference direction (deviation from the reference angle).
 Cost (C/S Voyager's 4-corner run, `benchmarks/bench_period_cost.py`): 6,903 SX instructions
 executed per call (pre 1,001, geometry 417, start 877, Newton step 1,559 x 2.80, post 236),
 ~20,300 x86 instructions, ~3.9 us CPU compiled (7.4 us, 30,000 x86 instructions, before the
-codegen flags, `wrap_angle` and the unconstrained start).
+codegen flags, `gnc.symbolic.wrap_turns` and the unconstrained start).
 """
 
 from __future__ import annotations
@@ -99,7 +99,6 @@ from gnc.allocation._cone import (
     servo_next,
     servo_range,
     slew_half_width,
-    wrap_angle,
 )
 from gnc.allocation._core import (
     DEMAND_FACTOR,
@@ -115,6 +114,7 @@ from gnc.allocation._core import (
 )
 from gnc.allocation.config import DynamicConfig
 from gnc.errors import ArgumentError, check_finite, check_shape
+from gnc.symbolic import wrap_turns
 
 __all__ = [
     "DynamicAllocator",
@@ -306,7 +306,7 @@ def dynamic_function(params: Any, config: DynamicConfig | None = None) -> ca.Fun
     lam_ok = sane(state[o[5] : o[6]], ca.DM(bounds["lambda"]))[1]
     alpha_raw, al_ok = sane(state[o[6] :], 1e3)
     al_ok = al_ok if n_az else ca.SX(1.0)
-    alpha_prev = wrap_angle(alpha_raw)
+    alpha_prev = wrap_turns(alpha_raw)
     ranges = [servo_range(t) for t in lay.thrusters]
     alpha_prev = _in_range(alpha_prev, [ranges[i] for i in az_idx])
     tau_b = ca.DM(bounds["tau"])
